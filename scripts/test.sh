@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Every check, in order; stops at the first failing step and exits non-zero.
+# Ends with one summary line over all test runners: "ddt test: N passed, M failed".
+set -uo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$repo"
+source scripts/env.sh
+target="${CARGO_TARGET_DIR:-$repo/target}"
+logs="$target/test-logs"
+mkdir -p "$logs"
+passed=0
+failed=0
+start=$SECONDS
+
+count() { # add the passed/failed counts of a runner's log
+  local p f
+  p=$(grep -Eo '[0-9]+ passed' "$1" | awk '{s += $1} END {print s + 0}')
+  f=$(grep -Eo '[0-9]+ failed' "$1" | awk '{s += $1} END {print s + 0}')
+  passed=$((passed + p))
+  failed=$((failed + f))
+}
+step() { # name, then the command
+  local name="$1" log
+  shift
+  log="$logs/$(echo "$name" | tr ' /' '__').log"
+  printf '\n=== %s\n' "$name"
+  local t0=$SECONDS
+  if "$@" 2>&1 | tee "$log"; then
+    count "$log"
+    printf '=== %s: ok (%ss)\n' "$name" $((SECONDS - t0))
+  else
+    count "$log"
+    printf '=== %s: FAILED (%ss); log: %s\n' "$name" $((SECONDS - t0)) "$log"
+    printf '\nddt test: %s passed, %s failed\n' "$passed" "$((failed > 0 ? failed : 1))"
+    exit 1
+  fi
+}
+
+step "fmt" cargo fmt --all -- --check
+step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
+step "native tests" cargo test --workspace --locked
+step "wasm32 check of ddt-core" cargo check -p ddt-core --target wasm32-unknown-unknown --locked
+step "wasm tests ddt-core (headless Chromium)" cargo test -p ddt-core --target wasm32-unknown-unknown --locked
+step "wasm tests ddt-viewer (headless Chromium)" cargo test -p ddt-viewer --target wasm32-unknown-unknown --locked
+step "trunk build --release" bash -c 'cd www && trunk build --release'
+wasm=$(ls -S www/dist/*_bg.wasm | head -1)
+echo "release wasm after wasm-opt: $wasm, $(stat -c %s "$wasm") bytes"
+step "browser smoke test" node tests/browser/smoke.mjs www/dist "$target/screenshots"
+
+echo "screenshots: $target/screenshots"
+printf '\nddt test: %s passed, %s failed (%ss)\n' "$passed" "$failed" $((SECONDS - start))
+[ "$failed" -eq 0 ]

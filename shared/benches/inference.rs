@@ -1,0 +1,134 @@
+//! Inference and heatmap speed, each beside a naive baseline measured in the same run.
+//!
+//! `cargo bench -p ddt-core --bench inference` (one thread; criterion prints the time per
+//! iteration and the throughput). The baseline is the textbook implementation: an iterator dot
+//! product per node and path probabilities as products of p and 1 - p.
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use ddt_core::format::{InputSpec, LeafSpec, NodeSpec, TreeFile};
+use ddt_core::RewardTree;
+use ndarray::Array2;
+use std::hint::black_box;
+
+fn tree(depth: usize, dim: usize) -> RewardTree {
+    let nodes = (0..(1 << depth) - 1)
+        .map(|i| NodeSpec::Simple {
+            weights: (0..dim)
+                .map(|j| (((i * 131 + j * 17) % 200) as f32 - 100.0) / 1000.0)
+                .collect(),
+            bias: 0.1,
+        })
+        .collect();
+    RewardTree::from_file(TreeFile {
+        format: "ddt-reward-tree".into(),
+        version: 1,
+        input: InputSpec::Image {
+            channels: 1,
+            height: 28,
+            width: dim / 28,
+            value_range: [0.0, 1.0],
+            normalization: None,
+        },
+        depth,
+        beta: 1.0,
+        nodes,
+        leaves: LeafSpec::Interpolation {
+            r_min: 0.0,
+            r_max: 9.0,
+            logits: (0..1 << depth).map(|l| vec![l as f32 * 0.1, 0.0]).collect(),
+        },
+        metadata: Default::default(),
+    })
+    .expect("valid bench tree")
+}
+
+/// The textbook soft reward: what a direct port of the reference code computes.
+fn naive_soft_reward(tree: &RewardTree, x: &[f32]) -> f32 {
+    let weights: Vec<(&[f32], f32)> = tree
+        .spec()
+        .nodes
+        .iter()
+        .map(|n| match n {
+            NodeSpec::Simple { weights, bias } => (weights.as_slice(), *bias),
+            NodeSpec::Sophisticated { .. } => unreachable!(),
+        })
+        .collect();
+    let p: Vec<f32> = weights
+        .iter()
+        .map(|(w, b)| 1.0 / (1.0 + (-(w.iter().zip(x).map(|(a, b)| a * b).sum::<f32>() + b)).exp()))
+        .collect();
+    let d = tree.depth();
+    (0..tree.n_leaves())
+        .map(|l| {
+            let (mut i, mut path) = (0, 1.0f32);
+            for level in (0..d).rev() {
+                let right = (l >> level) & 1 == 1;
+                path *= if right { 1.0 - p[i] } else { p[i] };
+                i = 2 * i + 1 + usize::from(right);
+            }
+            path * tree.leaf_rewards()[l]
+        })
+        .sum()
+}
+
+fn images(n: usize) -> Array2<f32> {
+    Array2::from_shape_fn((n, 784), |(i, j)| {
+        (((i * 7919 + j * 31) % 256) as f32) / 255.0
+    })
+}
+
+fn batch(c: &mut Criterion) {
+    let t = tree(2, 784);
+    let x = images(1024);
+    let mut g = c.benchmark_group("batch_depth2_784_x1024");
+    g.throughput(Throughput::Elements(1024));
+    g.bench_function("ddt_core", |b| {
+        b.iter(|| black_box(t.forward_batch(black_box(x.view())).expect("shape")))
+    });
+    g.bench_function("naive_baseline", |b| {
+        b.iter(|| {
+            x.outer_iter()
+                .map(|r| naive_soft_reward(&t, r.as_slice().expect("contiguous")))
+                .sum::<f32>()
+        })
+    });
+    g.finish();
+}
+
+fn single(c: &mut Criterion) {
+    let mut g = c.benchmark_group("single_state_784");
+    for depth in [2, 4] {
+        let t = tree(depth, 784);
+        let x = images(1);
+        let x = x.as_slice().expect("contiguous");
+        let mut buf = t.buffers();
+        g.bench_with_input(BenchmarkId::new("ddt_core", depth), &depth, |b, _| {
+            b.iter(|| black_box(t.forward_state(black_box(x), &mut buf).expect("shape")))
+        });
+        g.bench_with_input(BenchmarkId::new("naive_baseline", depth), &depth, |b, _| {
+            b.iter(|| black_box(naive_soft_reward(&t, black_box(x))))
+        });
+    }
+    g.finish();
+}
+
+fn heatmaps(c: &mut Criterion) {
+    let t = tree(4, 784);
+    let mut g = c.benchmark_group("heatmaps_depth4_784");
+    g.bench_function("ddt_core_closed_form", |b| {
+        b.iter(|| black_box(t.pixel_heatmaps().expect("image")))
+    });
+    // Baseline: the definition, one forward per one-pixel image (785 images, batched).
+    let mut one_pixel = Array2::<f32>::zeros((785, 784));
+    for j in 0..784 {
+        one_pixel[[j + 1, j]] = 1.0;
+    }
+    g.bench_function("batch_of_one_pixel_images", |b| {
+        b.iter(|| black_box(t.forward_batch(one_pixel.view()).expect("shape")))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, batch, single, heatmaps);
+criterion_main!(benches);

@@ -1,0 +1,350 @@
+//! Exact inference: routing probabilities, path probabilities, soft and argmax rewards.
+//!
+//! The maths (`../shared/notes/method-and-reference-facts.md`):
+//! - node i routes LEFT with p_i(x) = sigmoid(beta * (w_i . h_i(x) + b_i)), where h_i(x) = x for
+//!   a simple node and flatten(LeakyReLU(conv_i(x))) for a sophisticated one;
+//! - a leaf's path probability is the product of p (left turns) and 1 - p (right turns) along
+//!   its path, computed as a sum of log-sigmoids so that depth-12 trees do not underflow;
+//! - soft reward = sum_l P_l(x) * (Q_l . R); argmax reward = the argmax value of the leaf with
+//!   the largest path probability (ties: lowest leaf index).
+//!
+//! [`RewardTree::forward_state`] fills caller-provided [`InferenceBuffers`] and allocates
+//! nothing (the browser calls it on every stroke); [`RewardTree::forward_batch`] runs the same
+//! kernel row by row, so both give identical bits.
+
+use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, Ix2};
+
+use crate::error::InputError;
+use crate::format::NodeSpec;
+use crate::math::{dot, leaky_relu, log_sigmoid, sigmoid};
+use crate::tree::{ConvGeometry, RewardTree};
+
+/// Scratch and output space for [`RewardTree::forward_state`], sized for one tree.
+#[derive(Debug, Clone)]
+pub struct InferenceBuffers {
+    routing: Vec<f32>,
+    /// log P of reaching every heap position: internal nodes then leaves.
+    log_reach: Vec<f32>,
+    path: Vec<f32>,
+    input: Vec<f32>,
+    conv: Vec<f32>,
+}
+
+impl InferenceBuffers {
+    /// p_i(x), the probability of routing left, for every internal node (heap order).
+    pub fn routing(&self) -> &[f32] {
+        &self.routing
+    }
+
+    /// P_l(x) for every leaf, left to right.
+    pub fn path(&self) -> &[f32] {
+        &self.path
+    }
+
+    /// log P of reaching internal node i (index i) or leaf l (index n_nodes + l).
+    pub fn log_reach(&self) -> &[f32] {
+        &self.log_reach
+    }
+
+    pub(crate) fn conv_scratch(&mut self) -> &mut [f32] {
+        &mut self.conv
+    }
+}
+
+/// The scalar outputs of one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateOutput {
+    /// sum_l P_l(x) * (Q_l . R).
+    pub soft_reward: f32,
+    /// The leaf with the largest path probability.
+    pub argmax_leaf: usize,
+    /// That leaf's argmax reward value.
+    pub argmax_reward: f32,
+}
+
+/// Outputs of a batch of N states.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchOutput {
+    /// [N, n_nodes]: probability of routing left at each node.
+    pub routing: Array2<f32>,
+    /// [N, n_leaves]: path probability of each leaf.
+    pub path: Array2<f32>,
+    /// [N]: soft reward.
+    pub soft_reward: Array1<f32>,
+    /// [N]: argmax leaf.
+    pub argmax_leaf: Array1<usize>,
+    /// [N]: argmax reward.
+    pub argmax_reward: Array1<f32>,
+}
+
+impl RewardTree {
+    /// Buffers sized for this tree, for [`RewardTree::forward_state`].
+    pub fn buffers(&self) -> InferenceBuffers {
+        let n = self.n_nodes();
+        let conv = self
+            .conv
+            .iter()
+            .flatten()
+            .map(ConvGeometry::out_len)
+            .max()
+            .unwrap_or(0);
+        InferenceBuffers {
+            routing: vec![0.0; n],
+            log_reach: vec![0.0; 2 * n + 1],
+            path: vec![0.0; n + 1],
+            input: vec![
+                0.0;
+                if self.normalization.is_some() {
+                    self.input_len
+                } else {
+                    0
+                }
+            ],
+            conv: vec![0.0; conv],
+        }
+    }
+
+    /// One state: fills `buffers` (routing and path probabilities) and returns the rewards.
+    ///
+    /// # Shapes
+    /// - `x`: [input_len], the observation flattened row-major ((C, H, W) for images).
+    pub fn forward_state(
+        &self,
+        x: &[f32],
+        buffers: &mut InferenceBuffers,
+    ) -> Result<StateOutput, InputError> {
+        if x.len() != self.input_len {
+            return Err(InputError::Shape {
+                what: "observation",
+                expected: vec![self.input_len],
+                found: vec![x.len()],
+            });
+        }
+        self.check_buffers(buffers)?;
+        Ok(self.forward_unchecked(x, buffers))
+    }
+
+    /// The soft reward of one state (a convenience over [`RewardTree::forward_state`]).
+    pub fn soft_reward(
+        &self,
+        x: &[f32],
+        buffers: &mut InferenceBuffers,
+    ) -> Result<f32, InputError> {
+        self.forward_state(x, buffers).map(|o| o.soft_reward)
+    }
+
+    /// A batch of states, one per row.
+    ///
+    /// # Shapes
+    /// - `x`: [N, input_len]
+    /// - returns routing [N, n_nodes], path [N, n_leaves], rewards [N]
+    pub fn forward_batch(&self, x: ArrayView2<'_, f32>) -> Result<BatchOutput, InputError> {
+        let (n, d) = x.dim();
+        if d != self.input_len {
+            return Err(InputError::Shape {
+                what: "observations",
+                expected: vec![n, self.input_len],
+                found: vec![n, d],
+            });
+        }
+        let mut out = BatchOutput {
+            routing: Array2::zeros((n, self.n_nodes())),
+            path: Array2::zeros((n, self.n_leaves())),
+            soft_reward: Array1::zeros(n),
+            argmax_leaf: Array1::zeros(n),
+            argmax_reward: Array1::zeros(n),
+        };
+        let mut buffers = self.buffers();
+        let mut row_copy = Vec::new();
+        for (r, row) in x.outer_iter().enumerate() {
+            let state = match row.as_slice() {
+                Some(s) => s,
+                None => {
+                    row_copy.clear();
+                    row_copy.extend(row.iter().copied());
+                    &row_copy[..]
+                }
+            };
+            let o = self.forward_unchecked(state, &mut buffers);
+            out.routing
+                .row_mut(r)
+                .assign(&ndarray::aview1(&buffers.routing));
+            out.path.row_mut(r).assign(&ndarray::aview1(&buffers.path));
+            out.soft_reward[r] = o.soft_reward;
+            out.argmax_leaf[r] = o.argmax_leaf;
+            out.argmax_reward[r] = o.argmax_reward;
+        }
+        Ok(out)
+    }
+
+    /// A batch given in its natural shape: [N, features] or [N, C, H, W].
+    ///
+    /// # Shapes
+    /// - `x`: [N, ...input shape]
+    pub fn forward_batch_nd(&self, x: ArrayViewD<'_, f32>) -> Result<BatchOutput, InputError> {
+        let expected = self.input_shape();
+        let found = x.shape().to_vec();
+        if found.len() != expected.len() + 1 || found[1..] != expected[..] {
+            let mut e = vec![found.first().copied().unwrap_or(0)];
+            e.extend(expected);
+            return Err(InputError::Shape {
+                what: "observations",
+                expected: e,
+                found,
+            });
+        }
+        let n = found[0];
+        let standard = x.as_standard_layout();
+        let flat = standard
+            .view()
+            .into_shape_with_order((n, self.input_len))
+            .map_err(|_| InputError::Shape {
+                what: "observations",
+                expected: vec![n, self.input_len],
+                found: x.shape().to_vec(),
+            })?
+            .into_dimensionality::<Ix2>()
+            .map_err(|_| InputError::Shape {
+                what: "observations",
+                expected: vec![n, self.input_len],
+                found: x.shape().to_vec(),
+            })?;
+        self.forward_batch(flat)
+    }
+
+    /// The shape of one observation: [features] or [C, H, W].
+    pub fn input_shape(&self) -> Vec<usize> {
+        match self.input() {
+            crate::format::InputSpec::Features { names, .. } => vec![names.len()],
+            crate::format::InputSpec::Image {
+                channels,
+                height,
+                width,
+                ..
+            } => vec![*channels, *height, *width],
+        }
+    }
+
+    fn check_buffers(&self, b: &InferenceBuffers) -> Result<(), InputError> {
+        let fresh = self.buffers();
+        let sizes = |b: &InferenceBuffers| {
+            vec![
+                b.routing.len(),
+                b.log_reach.len(),
+                b.path.len(),
+                b.input.len(),
+                b.conv.len(),
+            ]
+        };
+        if sizes(b) != sizes(&fresh) {
+            return Err(InputError::Shape {
+                what: "inference buffers (made by another tree's buffers())",
+                expected: sizes(&fresh),
+                found: sizes(b),
+            });
+        }
+        Ok(())
+    }
+
+    /// The node's pre-sigmoid value beta * (w . h(x) + b), for an already normalised `x`.
+    pub(crate) fn node_logit(&self, i: usize, x: &[f32], conv_scratch: &mut [f32]) -> f32 {
+        let linear = match &self.spec.nodes[i] {
+            NodeSpec::Simple { weights, bias } => dot(weights, x) + bias,
+            NodeSpec::Sophisticated {
+                conv,
+                leaky_relu_slope,
+                weights,
+                bias,
+            } => {
+                let Some(g) = self.conv[i] else {
+                    return 0.0; // unreachable: validation pairs sophisticated nodes with geometry
+                };
+                let out = &mut conv_scratch[..g.out_len()];
+                conv2d(&g, &conv.weights, &conv.bias, x, out);
+                for v in out.iter_mut() {
+                    *v = leaky_relu(*v, *leaky_relu_slope);
+                }
+                dot(weights, out) + bias
+            }
+        };
+        self.spec.beta * linear
+    }
+
+    /// Normalises `x` into `scratch` if the tree asks for it; returns the values nodes see.
+    pub(crate) fn normalized<'a>(&self, x: &'a [f32], scratch: &'a mut [f32]) -> &'a [f32] {
+        match &self.normalization {
+            None => x,
+            Some(ms) => {
+                for ((s, &v), &(mean, inv_std)) in scratch.iter_mut().zip(x).zip(ms) {
+                    *s = (v - mean) * inv_std;
+                }
+                scratch
+            }
+        }
+    }
+
+    fn forward_unchecked(&self, x: &[f32], b: &mut InferenceBuffers) -> StateOutput {
+        let n = self.n_nodes();
+        let x = self.normalized(x, &mut b.input);
+        b.log_reach[0] = 0.0;
+        for i in 0..n {
+            let z = self.node_logit(i, x, &mut b.conv);
+            b.routing[i] = sigmoid(z);
+            let reach = b.log_reach[i];
+            b.log_reach[2 * i + 1] = reach + log_sigmoid(z);
+            b.log_reach[2 * i + 2] = reach + log_sigmoid(-z);
+        }
+        let leaves = &b.log_reach[n..];
+        let mut soft = 0.0f32;
+        let mut best = 0;
+        for (l, (&lr, p)) in leaves.iter().zip(b.path.iter_mut()).enumerate() {
+            *p = lr.exp();
+            soft += *p * self.leaf_soft[l];
+            if lr > leaves[best] {
+                best = l;
+            }
+        }
+        StateOutput {
+            soft_reward: soft,
+            argmax_leaf: best,
+            argmax_reward: self.leaf_argmax[best],
+        }
+    }
+}
+
+/// Direct 2-D convolution with zero padding (PyTorch `Conv2d` semantics), no activation.
+///
+/// # Shapes
+/// - `weights`: [O, C, K, K]; `bias`: [O]; `x`: [C, H, W]; `out`: [O, H', W']
+pub(crate) fn conv2d(g: &ConvGeometry, weights: &[f32], bias: &[f32], x: &[f32], out: &mut [f32]) {
+    let (c_in, h, w) = (g.in_channels, g.in_height, g.in_width);
+    let (k, s, p) = (g.kernel, g.stride, g.padding);
+    for o in 0..g.out_channels {
+        for oy in 0..g.out_height {
+            // Kernel rows that land inside the image: 0 <= oy*s + ky - p < h.
+            let y0 = oy * s;
+            let ky_lo = p.saturating_sub(y0);
+            let ky_hi = k.min((h + p).saturating_sub(y0));
+            for ox in 0..g.out_width {
+                let x0 = ox * s;
+                let kx_lo = p.saturating_sub(x0);
+                let kx_hi = k.min((w + p).saturating_sub(x0));
+                let mut acc = bias[o];
+                if kx_lo < kx_hi {
+                    for c in 0..c_in {
+                        let wbase = (o * c_in + c) * k * k;
+                        for ky in ky_lo..ky_hi {
+                            let iy = y0 + ky - p;
+                            let xrow = &x[(c * h + iy) * w + x0 + kx_lo - p..][..kx_hi - kx_lo];
+                            let wrow = &weights[wbase + ky * k + kx_lo..][..kx_hi - kx_lo];
+                            for (a, b) in xrow.iter().zip(wrow) {
+                                acc += a * b;
+                            }
+                        }
+                    }
+                }
+                out[(o * g.out_height + oy) * g.out_width + ox] = acc;
+            }
+        }
+    }
+}

@@ -1,0 +1,74 @@
+//! # ddt-viewer: the explorer
+//!
+//! A leptos CSR app that runs a reward tree live, in the browser, on `ddt-core` compiled to wasm
+//! (the same code as the command line). Load a tree (bundled example, `?tree=URL`, file picker
+//! or drag and drop), set the input (sliders for feature vectors, a draw pad for images), and
+//! watch every node's routing probability, the path, the chosen leaf and the soft and argmax
+//! rewards change.
+//!
+//! Layout: [`state`] holds the signals; [`tree_view`] draws the SVG tree; [`input_panel`] edits
+//! the input; pure logic ([`layout`], [`color`], [`brush`], [`evaluation`], [`images`]) is tested
+//! natively. `main.rs` only mounts [`App`].
+
+pub mod brush;
+pub mod color;
+pub mod evaluation;
+pub mod images;
+pub mod input_panel;
+pub mod layout;
+pub mod loading;
+pub mod state;
+pub mod tree_view;
+
+use leptos::prelude::*;
+
+use crate::state::AppState;
+
+/// The tree bundled with the page and loaded when no `?tree=` is given.
+pub const DEFAULT_TREE_URL: &str = "trees/default.json";
+
+/// The whole explorer.
+#[component]
+pub fn App() -> impl IntoView {
+    let state = AppState::new();
+    provide_context(state);
+    loading::load_initial_tree(state);
+
+    let rewards = move || {
+        state.evaluation.get().map(|e| match e {
+            Ok(e) => view! {
+                <div class="rewards">
+                    <div class="reward"><span class="label">"soft reward"</span>
+                        <span class="value" id="soft-reward">{format!("{:.4}", e.soft_reward)}</span></div>
+                    <div class="reward"><span class="label">"argmax reward"</span>
+                        <span class="value" id="argmax-reward">{format!("{:.4}", e.argmax_reward)}</span>
+                        <span class="sub">{format!("leaf {}", e.argmax_leaf)}</span></div>
+                </div>
+            }
+            .into_any(),
+            Err(msg) => view! { <div class="error">{msg}</div> }.into_any(),
+        })
+    };
+
+    view! {
+        <main id="ddt-app"
+            on:dragover=move |ev: web_sys::DragEvent| ev.prevent_default()
+            on:drop=move |ev: web_sys::DragEvent| { ev.prevent_default(); loading::load_dropped(state, &ev); }>
+            <header>
+                <h1>"ddt explorer"</h1>
+                <span class="tree-name" id="tree-name">{move || state.tree.get().map(|t| t.name.clone()).unwrap_or_else(|| "no tree loaded".into())}</span>
+                <label class="button">"open tree file…"
+                    <input type="file" id="tree-file" accept=".json,application/json"
+                        on:change=move |ev| loading::load_picked(state, &ev) />
+                </label>
+            </header>
+            {move || state.error.get().map(|e| view! { <div class="error" id="load-error">{e}</div> })}
+            <section class="summary">{rewards}</section>
+            <div class="panels">
+                <section class="input"><input_panel::InputPanel /></section>
+                <section class="tree"><tree_view::TreeView /></section>
+            </div>
+            <footer>{move || state.tree.get().map(|t| view! { <pre class="text-tree">{t.tree.render_text()}</pre> })}</footer>
+        </main>
+    }
+}

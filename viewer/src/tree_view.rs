@@ -1,0 +1,128 @@
+//! The tree as SVG: root at the top, explanation thumbnails in the nodes, edge widths by the
+//! probability of reaching the child, the argmax path highlighted, rewards in the leaves.
+
+use leptos::prelude::*;
+
+use crate::color::diverging;
+use crate::images::{data_url, routing_map_spec};
+use crate::layout::TreeLayout;
+use crate::state::AppState;
+
+const NODE_W: f64 = 92.0;
+const NODE_H: f64 = 104.0;
+const THUMB: f64 = 64.0;
+const LEAF_R: f64 = 30.0;
+
+/// The SVG diagram of the current tree, live on the current input.
+#[component]
+pub fn TreeView() -> impl IntoView {
+    let state = expect_context::<AppState>();
+    // Data URLs depend only on the tree (memoised thumbnails), never on the input.
+    let urls = Memo::new(move |_| {
+        state
+            .thumbnails
+            .with(|ts| ts.iter().map(data_url).collect::<Vec<_>>())
+    });
+    let diagram = move || {
+        let loaded = state.tree.get()?;
+        let tree = loaded.tree.clone();
+        let eval = state.evaluation.get()?.ok()?;
+        let depth = tree.depth();
+        let n = tree.n_nodes();
+        let layout = TreeLayout::new(depth, 118.0, 150.0, 64.0);
+        let on_path = TreeLayout::path_to_leaf(depth, eval.argmax_leaf);
+        let urls = urls.get();
+        let map_spec = routing_map_spec(&tree);
+        let (lo, hi) = tree.reward_bounds();
+        let mid = (lo + hi) / 2.0;
+        let half = ((hi - lo) / 2.0).max(1e-6);
+        let edges = (1..layout.points.len())
+            .map(|c| {
+                let p = TreeLayout::parent(c).unwrap_or(0);
+                let (a, b) = (layout.points[p], layout.points[c]);
+                let reach = f64::from(eval.reach[c]);
+                let class = if on_path.contains(&c) {
+                    "edge argmax"
+                } else {
+                    "edge"
+                };
+                let y1 = a.y + NODE_H / 2.0;
+                let y2 = b.y - if c >= n { LEAF_R } else { NODE_H / 2.0 };
+                let width = format!("{:.2}", 1.0 + 11.0 * reach);
+                view! { <line class=class x1=a.x y1=y1 x2=b.x y2=y2 stroke-width=width /> }
+            })
+            .collect_view();
+        let nodes = (0..n)
+            .map(|i| {
+                let pt = layout.points[i];
+                let (x, y) = (pt.x - NODE_W / 2.0, pt.y - NODE_H / 2.0);
+                let p = eval.routing[i];
+                let href = urls.get(i).cloned().flatten();
+                let marker = map_spec.as_ref().and_then(|s| {
+                    let v = state.input.get();
+                    let fx = (f64::from(v.get(s.x_feature).copied()?) - f64::from(s.x_range[0])) / f64::from(s.x_range[1] - s.x_range[0]);
+                    let fy = (f64::from(v.get(s.y_feature).copied()?) - f64::from(s.y_range[0])) / f64::from(s.y_range[1] - s.y_range[0]);
+                    let (mx, my) = (x + (NODE_W - THUMB) / 2.0 + fx.clamp(0.0, 1.0) * THUMB, y + 6.0 + (1.0 - fy.clamp(0.0, 1.0)) * THUMB);
+                    Some(view! { <circle class="map-marker" cx=mx cy=my r="3" /> })
+                });
+                let class = if on_path.contains(&i) { "node argmax" } else { "node" };
+                let (tx, ty) = (x + (NODE_W - THUMB) / 2.0, y + 6.0);
+                let (label_y, p_y) = (y + NODE_H - 20.0, y + NODE_H - 6.0);
+                let p_id = format!("p-left-{i}");
+                let p_text = format!("p(L) {p:.3}");
+                view! {
+                    <g class=class data-node=i on:click=move |_| state.selected.set(Some(i))>
+                        <rect x=x y=y width=NODE_W height=NODE_H rx="8" />
+                        {href.map(|h| view! { <image href=h x=tx y=ty width=THUMB height=THUMB preserveAspectRatio="none" style="image-rendering: pixelated" /> })}
+                        {marker}
+                        <text class="node-label" x=pt.x y=label_y>{format!("node {i}")}</text>
+                        <text class="node-p" id=p_id x=pt.x y=p_y>{p_text}</text>
+                    </g>
+                }
+            })
+            .collect_view();
+        let leaves = (0..tree.n_leaves())
+            .map(|l| {
+                let pt = layout.points[n + l];
+                let reward = tree.leaf_rewards()[l];
+                let fill = diverging(f64::from(reward - mid), f64::from(half)).hex();
+                let class = if l == eval.argmax_leaf {
+                    "leaf argmax"
+                } else {
+                    "leaf"
+                };
+                let (reward_y, p_y) = (pt.y + 5.0, pt.y + LEAF_R + 16.0);
+                let p_text = format!("P {:.3}", eval.path[l]);
+                view! {
+                    <g class=class data-leaf=l>
+                        <circle cx=pt.x cy=pt.y r=LEAF_R fill=fill />
+                        <text class="leaf-reward" x=pt.x y=reward_y>{format!("{reward:.2}")}</text>
+                        <text class="leaf-p" x=pt.x y=p_y>{p_text}</text>
+                    </g>
+                }
+            })
+            .collect_view();
+        let view_box = format!("0 0 {} {}", layout.width, layout.height);
+        Some(view! {
+            <svg id="tree-svg" viewBox=view_box preserveAspectRatio="xMidYMin meet">
+                {edges}{nodes}{leaves}
+            </svg>
+        })
+    };
+    let detail = move || {
+        let i = state.selected.get()?;
+        let url = urls.with(|u| u.get(i).cloned().flatten())?;
+        let legend = state
+            .thumbnails
+            .with(|t| t.get(i).map(|t| t.legend.clone()))?;
+        Some(view! {
+            <div class="detail" id="node-detail">
+                <div class="detail-head"><b>{format!("node {i}")}</b>
+                    <button on:click=move |_| state.selected.set(None)>"close"</button></div>
+                <img src=url width="280" height="280" style="image-rendering: pixelated" />
+                <div class="legend">{legend}</div>
+            </div>
+        })
+    };
+    view! { <div class="tree-view">{diagram}{detail}</div> }
+}

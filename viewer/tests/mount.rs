@@ -1,0 +1,55 @@
+//! The explorer mounts in a real browser (headless Chromium through wasm-bindgen-test).
+//! Run: `cargo test -p ddt-viewer --target wasm32-unknown-unknown`.
+#![cfg(target_arch = "wasm32")]
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use wasm_bindgen_test::{wasm_bindgen_test, wasm_bindgen_test_configure};
+
+wasm_bindgen_test_configure!(run_in_browser);
+
+fn document() -> web_sys::Document {
+    web_sys::window().unwrap().document().unwrap()
+}
+
+#[wasm_bindgen_test]
+fn app_mounts_with_its_controls() {
+    let handle = leptos::mount::mount_to_body(ddt_viewer::App);
+    let doc = document();
+    assert!(doc.query_selector("#ddt-app").unwrap().is_some());
+    assert!(doc.query_selector("#tree-file").unwrap().is_some());
+    let name = doc
+        .query_selector("#tree-name")
+        .unwrap()
+        .unwrap()
+        .text_content()
+        .unwrap();
+    assert_eq!(name, "no tree loaded");
+    std::mem::forget(handle); // keep the app mounted for the rest of the page
+}
+
+#[wasm_bindgen_test]
+fn loading_a_tree_shows_its_rewards_and_bad_text_shows_the_error() {
+    use leptos::prelude::*;
+    let owner = Owner::new();
+    owner.with(|| {
+        let state = ddt_viewer::state::AppState::new();
+        state.load_text(
+            "cartpole.json",
+            include_str!("../../shared/tests/fixtures/cartpole_depth2_crl.json"),
+        );
+        let soft = state
+            .evaluation
+            .get_untracked()
+            .unwrap()
+            .unwrap()
+            .soft_reward;
+        assert!((soft - 0.66136485).abs() < 2e-6);
+        state.load_text("x.json", "{\"format\": \"onnx\"}");
+        let err = state.error.get_untracked().unwrap();
+        assert_eq!(
+            err,
+            "x.json: at `format`: expected \"ddt-reward-tree\", found \"onnx\""
+        );
+        assert!(state.tree.get_untracked().is_some());
+    });
+}

@@ -1,0 +1,51 @@
+//! The explorer's state logic, natively: loading, error handling, live evaluation.
+#![cfg(not(target_arch = "wasm32"))]
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use ddt_viewer::state::AppState;
+use leptos::prelude::*;
+
+const CARTPOLE: &str = include_str!("../../shared/tests/fixtures/cartpole_depth2_crl.json");
+
+#[test]
+fn a_bad_file_keeps_the_current_tree_and_names_the_problem() {
+    let owner = Owner::new();
+    owner.with(|| {
+        let state = AppState::new();
+        state.load_text("cartpole.json", CARTPOLE);
+        assert_eq!(
+            state.tree.get_untracked().map(|t| t.name),
+            Some("cartpole.json".into())
+        );
+        // Golden: state (0, 0) -> soft 0.66136485 (shared/tests/common/golden_cases.rs).
+        let soft = state
+            .evaluation
+            .get_untracked()
+            .unwrap()
+            .unwrap()
+            .soft_reward;
+        assert!((soft - 0.66136485).abs() < 2e-6);
+
+        state.load_text(
+            "broken.json",
+            &CARTPOLE.replacen("\"depth\": 2", "\"depth\": 2, \"depth\": 3", 1),
+        );
+        let err = state.error.get_untracked().unwrap();
+        assert!(err.starts_with("broken.json: "), "{err}");
+        assert!(err.contains("duplicate field"), "{err}");
+        assert_eq!(
+            state.tree.get_untracked().map(|t| t.name),
+            Some("cartpole.json".into())
+        );
+
+        // Moving the pole angle to ln(3)/10 gives the golden 0.9173308 with the cart at 1.
+        state.input.set(vec![1.0, 0.10986123]);
+        let soft = state
+            .evaluation
+            .get_untracked()
+            .unwrap()
+            .unwrap()
+            .soft_reward;
+        assert!((soft - 0.9173308).abs() < 2e-6, "{soft}");
+    });
+}
