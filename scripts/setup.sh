@@ -8,7 +8,8 @@
 #   - the rustup link `debian-web` that rust-toolchain.toml selects;
 #   - trunk and wasm-bindgen-cli (the latter at exactly the version in Cargo.lock);
 #   - wasm-opt from npm's binaryen 132 and playwright-core (drives /usr/bin/chromium), in the
-#     tools directory ($DDT_TOOLS, default /opt/ddt-tools).
+#     tools directory ($DDT_TOOLS, default /opt/ddt-tools);
+#   - a Python venv ($DDT_TOOLS/venv) with numpy, for the dataset-format example.
 # A second run on a set-up machine changes nothing and takes a few seconds.
 # Source scripts/env.sh afterwards (the ./ddt script does) to put the tools on PATH.
 set -euo pipefail
@@ -140,7 +141,26 @@ npm_tool() { # package version
 npm_tool binaryen "$BINARYEN_VERSION"
 npm_tool playwright-core "$PLAYWRIGHT_VERSION"
 
-# --- 6. check the result --------------------------------------------------------------------------
+# --- 6. Python venv owned by the project (dataset-format example, Atari recorder) -------------
+NUMPY_VERSION="2.4.6"
+venv="$DDT_TOOLS/venv"
+if ! "$venv/bin/python" -c "import numpy, sys; sys.exit(numpy.__version__ != '$NUMPY_VERSION')" 2>/dev/null; then
+  mkdir -p "$DDT_TOOLS" 2>/dev/null || need_root "$DDT_TOOLS"
+  py="$(command -v python3 || true)"
+  if [ -z "$py" ] || ! "$py" -m venv --help >/dev/null 2>&1; then
+    need_root "python3-venv"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends python3-venv >&2 ||
+      die "apt-get install python3-venv failed. $registry_hint"
+    py=/usr/bin/python3
+  fi
+  say "creating $venv with numpy $NUMPY_VERSION"
+  rm -rf "$venv"
+  "$py" -m venv "$venv" >&2 || die "python3 -m venv $venv failed"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check "numpy==$NUMPY_VERSION" >&2 ||
+    die "pip install numpy==$NUMPY_VERSION failed. $registry_hint"
+fi
+
+# --- 7. check the result --------------------------------------------------------------------------
 [ "$(wasm-opt --version 2>/dev/null | awk '{print $3}')" = "${BINARYEN_VERSION%%.*}" ] ||
   die "wasm-opt on PATH is not binaryen ${BINARYEN_VERSION%%.*}: $(command -v wasm-opt || echo none)"
 [ -x /usr/bin/chromedriver ] || die "/usr/bin/chromedriver missing (package chromium-driver)"

@@ -1,0 +1,3 @@
+//! Where observations come from before any environment uses them: MNIST digits.
+
+pub mod mnist;
