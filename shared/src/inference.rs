@@ -16,7 +16,7 @@ use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, Ix2};
 
 use crate::error::InputError;
 use crate::format::NodeSpec;
-use crate::math::{dot, leaky_relu, log_sigmoid, sigmoid};
+use crate::math::{dot, leaky_relu, sigmoid_and_logs};
 use crate::tree::{ConvGeometry, RewardTree};
 
 /// Scratch and output space for [`RewardTree::forward_state`], sized for one tree.
@@ -289,10 +289,11 @@ impl RewardTree {
         b.log_reach[0] = 0.0;
         for i in 0..n {
             let z = self.node_logit(i, x, &mut b.conv);
-            b.routing[i] = sigmoid(z);
+            let (p, log_left, log_right) = sigmoid_and_logs(z);
+            b.routing[i] = p;
             let reach = b.log_reach[i];
-            b.log_reach[2 * i + 1] = reach + log_sigmoid(z);
-            b.log_reach[2 * i + 2] = reach + log_sigmoid(-z);
+            b.log_reach[2 * i + 1] = reach + log_left;
+            b.log_reach[2 * i + 2] = reach + log_right;
         }
         let leaves = &b.log_reach[n..];
         let mut soft = 0.0f32;

@@ -4,13 +4,72 @@
 //! single-state and batched calls give bit-identical numbers.
 
 /// Lanes of the dot product's accumulator. A fixed, wide accumulator lets LLVM vectorise the
-/// loop without reassociating floats (which it may not do on its own), and fixes the summation
-/// order so every caller gets the same bits.
-const LANES: usize = 16;
+/// loop without reassociating floats (which it may not do on its own), fixes the summation
+/// order, and keeps enough independent sums in flight to hide the add/FMA latency.
+const LANES: usize = 64;
 
 /// sum_k a[k] * b[k] over the shorter of the two slices, in a fixed order.
+///
+/// On x86-64 CPUs with AVX and FMA (detected at run time) the lanes use fused multiply-adds;
+/// elsewhere (and in wasm32) separate multiplies and adds. Every caller on one machine gets the
+/// same kernel, so single-state and batched inference stay bit-identical; across machines the
+/// results differ in the last bits only.
 #[inline]
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports the features `dot_avx_fma` is compiled for (checked
+            // just above); its loads stay inside both slices.
+            #[allow(unsafe_code)]
+            return unsafe { dot_avx_fma(a, b) };
+        }
+    }
+    dot_lanes::<false>(a, b)
+}
+
+/// The same lanes and summation order as `dot_lanes::<true>`, with explicit 256-bit FMAs (LLVM
+/// vectorises the portable loop to 128-bit registers only).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,fma")]
+#[allow(unsafe_code)]
+unsafe fn dot_avx_fma(a: &[f32], b: &[f32]) -> f32 {
+    use std::arch::x86_64::{
+        _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_setzero_ps, _mm256_storeu_ps,
+    };
+    let n = a.len().min(b.len());
+    let chunks = n / LANES;
+    let mut acc = [_mm256_setzero_ps(); LANES / 8];
+    for c in 0..chunks {
+        for (j, v) in acc.iter_mut().enumerate() {
+            let i = c * LANES + 8 * j;
+            // SAFETY: i + 8 <= chunks * LANES <= n, the length of both slices.
+            let (x, y) = unsafe {
+                (
+                    _mm256_loadu_ps(a.as_ptr().add(i)),
+                    _mm256_loadu_ps(b.as_ptr().add(i)),
+                )
+            };
+            *v = _mm256_fmadd_ps(x, y, *v);
+        }
+    }
+    let mut lanes = [0.0f32; LANES];
+    for (j, v) in acc.iter().enumerate() {
+        // SAFETY: lanes has LANES = 8 * acc.len() floats.
+        unsafe { _mm256_storeu_ps(lanes.as_mut_ptr().add(8 * j), *v) };
+    }
+    for (k, (x, y)) in a[chunks * LANES..n]
+        .iter()
+        .zip(&b[chunks * LANES..n])
+        .enumerate()
+    {
+        lanes[k] = x.mul_add(*y, lanes[k]);
+    }
+    reduce(lanes)
+}
+
+#[inline(always)]
+fn dot_lanes<const FMA: bool>(a: &[f32], b: &[f32]) -> f32 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0f32; LANES];
@@ -18,13 +77,26 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut cb = b.chunks_exact(LANES);
     for (xa, xb) in (&mut ca).zip(&mut cb) {
         for k in 0..LANES {
-            acc[k] += xa[k] * xb[k];
+            acc[k] = if FMA {
+                xa[k].mul_add(xb[k], acc[k])
+            } else {
+                acc[k] + xa[k] * xb[k]
+            };
         }
     }
     for (k, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
-        acc[k] += x * y;
+        acc[k] = if FMA {
+            x.mul_add(*y, acc[k])
+        } else {
+            acc[k] + x * y
+        };
     }
-    // Pairwise reduction: 16 -> 8 -> 4 -> 2 -> 1.
+    reduce(acc)
+}
+
+/// Pairwise reduction of the lanes: 64 -> 32 -> ... -> 1.
+#[inline(always)]
+fn reduce(mut acc: [f32; LANES]) -> f32 {
     let mut width = LANES / 2;
     while width > 0 {
         for k in 0..width {
@@ -46,11 +118,27 @@ pub fn sigmoid(z: f32) -> f32 {
     }
 }
 
-/// log(sigmoid(z)) = -softplus(-z), accurate for large |z| (no log of 0).
+/// log(sigmoid(z)) = -softplus(-z), finite for large |z| (no log of 0). ln(1 + e) rather than
+/// ln_1p(e): its absolute error (at most 6e-8) is a relative error of the path probability, and
+/// glibc's logf is markedly faster than log1pf on the hot path.
 #[inline]
 pub fn log_sigmoid(z: f32) -> f32 {
     // -softplus(-z) = -(max(-z, 0) + ln(1 + e^-|z|))
-    -((-z).max(0.0) + (-z.abs()).exp().ln_1p())
+    -((-z).max(0.0) + (1.0 + (-z.abs()).exp()).ln())
+}
+
+/// (sigmoid(z), log sigmoid(z), log sigmoid(-z)) from one exp and one ln_1p; the same bits
+/// as [`sigmoid`] and [`log_sigmoid`] computed separately.
+#[inline]
+pub fn sigmoid_and_logs(z: f32) -> (f32, f32, f32) {
+    let e = (-z.abs()).exp();
+    let softplus = (1.0 + e).ln();
+    let p = if z >= 0.0 {
+        1.0 / (1.0 + e)
+    } else {
+        e / (1.0 + e)
+    };
+    (p, -((-z).max(0.0) + softplus), -(z.max(0.0) + softplus))
 }
 
 /// LeakyReLU with the given negative slope.
@@ -96,6 +184,35 @@ mod tests {
     }
 
     #[test]
+    fn the_vector_kernel_matches_the_portable_lanes_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") && std::is_x86_feature_detected!("fma") {
+            for n in [0, 1, 31, 32, 33, 784, 1000] {
+                let a: Vec<f32> = (0..n)
+                    .map(|i| ((i * 7919) % 1000) as f32 / 997.0 - 0.5)
+                    .collect();
+                let b: Vec<f32> = (0..n)
+                    .map(|i| ((i * 104_729) % 1000) as f32 / 991.0 - 0.5)
+                    .collect();
+                #[allow(unsafe_code)]
+                // SAFETY: the features were detected above.
+                let fast = unsafe { dot_avx_fma(&a, &b) };
+                assert_eq!(
+                    fast.to_bits(),
+                    dot_lanes::<true>(&a, &b).to_bits(),
+                    "n = {n}"
+                );
+                let naive: f64 = a
+                    .iter()
+                    .zip(&b)
+                    .map(|(x, y)| f64::from(*x) * f64::from(*y))
+                    .sum();
+                assert!((f64::from(fast) - naive).abs() < 1e-4, "n = {n}");
+            }
+        }
+    }
+
+    #[test]
     fn sigmoid_and_log_sigmoid_known_values() {
         assert_eq!(sigmoid(0.0), 0.5);
         // sigmoid(ln 3) = 3 / (3 + 1) = 0.75
@@ -108,6 +225,18 @@ mod tests {
         // For very negative z, log sigmoid(z) ~ z (finite, unlike ln(sigmoid(z)) = ln 0).
         assert!((log_sigmoid(-200.0) + 200.0).abs() < 1e-3);
         assert_eq!(log_sigmoid(200.0), 0.0);
+        for z in [-90.0f32, -3.3, -0.0, 0.0, 0.7, 5.0, 88.0] {
+            let (p, l, r) = sigmoid_and_logs(z);
+            assert_eq!(
+                (p.to_bits(), l.to_bits(), r.to_bits()),
+                (
+                    sigmoid(z).to_bits(),
+                    log_sigmoid(z).to_bits(),
+                    log_sigmoid(-z).to_bits()
+                ),
+                "{z}"
+            );
+        }
     }
 
     #[test]
