@@ -13,11 +13,16 @@
 //! Every stage takes a seeded [`rng::Rng`]: the same seed gives the same dataset bit for bit.
 //! Trees are exported in `ddt-core`'s format (`shared/FORMAT.md`).
 
+pub mod bench;
 pub mod env;
 pub mod error;
+pub mod figures;
+pub mod model;
 pub mod prefs;
+pub mod progress;
 pub mod recipes;
 pub mod rng;
 pub mod sources;
+pub mod train;
 
 pub use error::DataError;

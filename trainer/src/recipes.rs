@@ -244,8 +244,10 @@ pub struct GridworldDataConfig {
 }
 
 impl GridworldDataConfig {
-    /// The paper's scale: 5x5 (10x10 for 0-9), 5 (10) states per trajectory, 5000 training and
-    /// 25,000 validation pairs (the reference code's 500 batches of 50).
+    /// The paper's scale: 5x5 (10x10 for 0-9), 5 (10) states per trajectory, 30,000 training
+    /// and 25,000 validation pairs (the reference code's 500 batches of 50; it resampled 150,000
+    /// training pairs every epoch). Measured on 0-9 (depth 4, IL): 30,000 fixed pairs give 89.3%
+    /// soft / 84.1% argmax validation accuracy, 5,000 give 87.2% / 80.4% (early stopping).
     pub fn paper(task: MnistTask) -> Self {
         let (grid_size, trajectory_len) = if task == MnistTask::ZeroNine {
             (10, 10)
@@ -256,7 +258,7 @@ impl GridworldDataConfig {
             task,
             grid_size,
             trajectory_len,
-            train_pairs: 5000,
+            train_pairs: 30_000,
             validation_pairs: 25_000,
             split_seed: 0,
             labeler: SyntheticLabeler::default(),

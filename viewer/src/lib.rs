@@ -7,15 +7,13 @@
 //! rewards change.
 //!
 //! Layout: [`state`] holds the signals; [`tree_view`] draws the SVG tree; [`input_panel`] edits
-//! the input; pure logic ([`layout`], [`color`], [`brush`], [`evaluation`], [`images`]) is tested
-//! natively. `main.rs` only mounts [`App`].
+//! the input; pure logic ([`brush`], [`evaluation`]; the colour scales, thumbnails and tree layout
+//! live in `ddt_core::explain`, shared with the CLI's figures) is tested natively. `main.rs` only mounts [`App`].
 
 pub mod brush;
-pub mod color;
 pub mod evaluation;
 pub mod images;
 pub mod input_panel;
-pub mod layout;
 pub mod loading;
 pub mod state;
 pub mod tree_view;
@@ -26,6 +24,14 @@ use crate::state::AppState;
 
 /// The tree bundled with the page and loaded when no `?tree=` is given.
 pub const DEFAULT_TREE_URL: &str = "trees/default.json";
+
+/// The example trees bundled under `www/trees/` (trained by `scripts/bundle-trees.sh`).
+pub const BUNDLED_TREES: [(&str, &str); 4] = [
+    ("MNIST 0-3 (depth 2, IL)", "trees/mnist-0-3.json"),
+    ("MNIST 0-9 (depth 4, IL)", "trees/mnist-0-9.json"),
+    ("MNIST 0/1 (depth 1, IL)", "trees/mnist-0-1.json"),
+    ("CartPole (depth 2, CRL)", "trees/cartpole.json"),
+];
 
 /// The whole explorer.
 #[component]
@@ -57,6 +63,13 @@ pub fn App() -> impl IntoView {
             <header>
                 <h1>"ddt explorer"</h1>
                 <span class="tree-name" id="tree-name">{move || state.tree.get().map(|t| t.name.clone()).unwrap_or_else(|| "no tree loaded".into())}</span>
+                <select id="bundled-trees" on:change=move |ev| {
+                    let url = event_target_value(&ev);
+                    if !url.is_empty() { loading::load_url(state, url); }
+                }>
+                    <option value="">"example trees…"</option>
+                    {BUNDLED_TREES.iter().map(|(name, url)| view! { <option value=*url>{*name}</option> }).collect_view()}
+                </select>
                 <label class="button">"open tree file…"
                     <input type="file" id="tree-file" accept=".json,application/json"
                         on:change=move |ev| loading::load_picked(state, &ev) />

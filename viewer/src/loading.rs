@@ -45,7 +45,14 @@ pub fn tree_param() -> Option<String> {
 
 /// Loads `?tree=URL`, or the bundled default tree.
 pub fn load_initial_tree(state: AppState) {
-    let url = tree_param().unwrap_or_else(|| DEFAULT_TREE_URL.to_string());
+    load_url(
+        state,
+        tree_param().unwrap_or_else(|| DEFAULT_TREE_URL.to_string()),
+    );
+}
+
+/// Fetches and loads a tree; a failure shows the message and keeps the current tree.
+pub fn load_url(state: AppState, url: String) {
     spawn_local(async move {
         match fetch_text(&url).await {
             Ok(text) => state.load_text(&url, &text),

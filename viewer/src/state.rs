@@ -6,7 +6,7 @@ use ddt_core::RewardTree;
 use leptos::prelude::*;
 
 use crate::evaluation::{evaluate, initial_state, Evaluation};
-use crate::images::{thumbnails, Thumbnail};
+use ddt_core::explain::picture::{thumbnails, Thumbnail};
 
 /// A tree and the name it was loaded under.
 #[derive(Debug, Clone)]

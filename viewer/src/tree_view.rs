@@ -3,9 +3,11 @@
 
 use leptos::prelude::*;
 
-use crate::color::diverging;
-use crate::images::{data_url, routing_map_spec};
-use crate::layout::TreeLayout;
+use ddt_core::explain::color::diverging;
+use ddt_core::explain::layout::TreeLayout;
+use ddt_core::explain::picture::routing_map_spec;
+
+use crate::images::data_url;
 use crate::state::AppState;
 
 const NODE_W: f64 = 92.0;

@@ -1,7 +1,11 @@
 //! The paper's explanations, computed once here so the CLI and the browser agree:
-//! pixel heatmaps, 2-D routing maps, synthetic traces, leaf usage and a text rendering.
+//! pixel heatmaps, 2-D routing maps, synthetic traces, leaf usage and a text rendering, plus
+//! the pictures made of them (colour scales, RGBA thumbnails, the tree's layout).
 
+pub mod color;
 mod heatmap;
+pub mod layout;
+pub mod picture;
 mod render;
 mod routing_map;
 mod trace;

@@ -1,0 +1,127 @@
+//! `ddt-train bench`: training throughput of reward trees, measured here, on one thread.
+//!
+//! Each case times full optimiser steps (forward, Bradley-Terry loss, backward, Adam) on
+//! batches of the paper's MNIST shapes with random pixels and labels (the speed does not
+//! depend on the values). As an in-run reference it also times ddt-core's inference over the
+//! same batch's states: the ratio says how much of a step is the autodiff machinery.
+
+use std::time::{Duration, Instant};
+
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Tensor, TensorData};
+use ddt_core::format::InputSpec;
+
+use crate::model::{LeafConfig, NodeConfig, RewardDdtConfig};
+use crate::rng::Rng;
+use crate::train::{bradley_terry_loss, cpu_device};
+
+/// One measured case.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchResult {
+    /// What was measured.
+    pub name: String,
+    /// Optimiser steps timed.
+    pub steps: usize,
+    /// Preference pairs per second through full training steps.
+    pub train_pairs_per_second: f64,
+    /// States per second through ddt-core inference of the exported tree (the same states).
+    pub inference_states_per_second: f64,
+}
+
+/// Times `depth`-deep IL trees on batches of `batch` pairs of two `snippet`-image snippets.
+pub fn bench_case(
+    name: &str,
+    depth: usize,
+    batch: usize,
+    snippet: usize,
+    r_max: f32,
+    min_time: Duration,
+) -> BenchResult {
+    let device = cpu_device().autodiff();
+    let mut rng = Rng::new(1);
+    let config = RewardDdtConfig {
+        input: InputSpec::Image {
+            channels: 1,
+            height: 28,
+            width: 28,
+            value_range: [0.0, 1.0],
+            normalization: None,
+        },
+        depth,
+        beta: 1.0,
+        train_beta: false,
+        node: NodeConfig::Simple,
+        leaves: LeafConfig::Interpolation { r_min: 0.0, r_max },
+    };
+    let mut model = config
+        .init(&device, &mut rng)
+        .unwrap_or_else(|e| panic!("bench config: {e}"));
+    let mut optim = AdamConfig::new().init();
+    let m = batch * 2 * snippet;
+    let pixels: Vec<f32> = (0..m * 784).map(|_| rng.uniform() as f32).collect();
+    let sel: Vec<f32> = (0..m)
+        .flat_map(|r| (0..2 * batch).map(move |c| if r / snippet == c { 1.0 } else { 0.0 }))
+        .collect();
+    let labels: Vec<f32> = (0..batch)
+        .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
+        .collect();
+    let step = |model: crate::model::RewardDdt, optim: &mut burn::optim::ModuleOptimizer| {
+        // Tensors are rebuilt every step, as training does from the dataset.
+        let x = Tensor::<2>::from_data(TensorData::new(pixels.clone(), [m, 784]), &device);
+        let s = Tensor::<2>::from_data(TensorData::new(sel.clone(), [m, 2 * batch]), &device);
+        let y = Tensor::<1>::from_data(TensorData::new(labels.clone(), [batch]), &device);
+        let loss = bradley_terry_loss(model.forward(x).soft_reward, s, y);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        optim.step(1e-3, model, grads)
+    };
+    for _ in 0..10 {
+        model = step(model, &mut optim);
+    }
+    let (t0, mut steps) = (Instant::now(), 0);
+    while t0.elapsed() < min_time {
+        model = step(model, &mut optim);
+        steps += 1;
+    }
+    let train = (steps * batch) as f64 / t0.elapsed().as_secs_f64();
+    let tree = model
+        .export(Default::default())
+        .unwrap_or_else(|e| panic!("export: {e}"));
+    let states =
+        ndarray::Array2::from_shape_vec((m, 784), pixels.clone()).unwrap_or_else(|e| panic!("{e}"));
+    let (t1, mut calls) = (Instant::now(), 0);
+    while t1.elapsed() < min_time / 4 {
+        std::hint::black_box(
+            tree.forward_batch(states.view())
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
+        calls += 1;
+    }
+    BenchResult {
+        name: name.into(),
+        steps,
+        train_pairs_per_second: train,
+        inference_states_per_second: (calls * m) as f64 / t1.elapsed().as_secs_f64(),
+    }
+}
+
+/// The two cases: MNIST 0-3 (depth 2, 5 images) and 0-9 (depth 4, 10 images), batch 32.
+pub fn run(min_time: Duration) -> Vec<BenchResult> {
+    vec![
+        bench_case(
+            "mnist-0-3 depth-2 IL, batch 32 pairs x 2 x 5 images",
+            2,
+            32,
+            5,
+            3.0,
+            min_time,
+        ),
+        bench_case(
+            "mnist-0-9 depth-4 IL, batch 32 pairs x 2 x 10 images",
+            4,
+            32,
+            10,
+            9.0,
+            min_time,
+        ),
+    ]
+}

@@ -1,0 +1,353 @@
+//! `ddt-train explain`: the figures a person looks at to judge a reward tree.
+//!
+//! - `tree.svg`: the tree, root at the top, each internal node with its explanation picture
+//!   (pixel heatmap or 2-D routing map, `ddt_core::explain::picture`), each leaf with its reward;
+//! - `node-<i>.png`: each picture, enlarged;
+//! - `tree.txt`: the text rendering;
+//! - with a dataset: `leaf-usage.txt` (dead leaves flagged) and `trace-node-<i>.png` strips of
+//!   synthetic traces for image inputs (states nearest p = 1, .75, .5, .25, 0);
+//! - for two-feature inputs, `routing-variation.txt`: how much each node's routing changes along
+//!   each feature inside a region (CartPole: inside the track and the angle limit).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use ddt_core::explain::color::diverging;
+use ddt_core::explain::layout::TreeLayout;
+use ddt_core::explain::picture::{routing_map_spec, thumbnails, Thumbnail};
+use ddt_core::explain::{RoutingMapSpec, TRACE_TARGETS};
+use ddt_core::format::InputSpec;
+use ddt_core::RewardTree;
+
+use crate::error::DataError;
+use crate::prefs::dataset::PreferenceDataset;
+use crate::train::model_features;
+
+/// Encodes RGBA pixels as PNG bytes.
+pub fn png_bytes(width: usize, height: usize, rgba: &[u8]) -> Result<Vec<u8>, DataError> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        let err = |e: png::EncodingError| DataError::parameter("png", "an encodable image", e);
+        let mut w = enc.write_header().map_err(err)?;
+        w.write_image_data(rgba).map_err(err)?;
+    }
+    Ok(out)
+}
+
+/// Nearest-neighbour enlargement by `k`.
+pub fn enlarge(t: &Thumbnail, k: usize) -> Thumbnail {
+    let (w, h) = (t.width * k, t.height * k);
+    let mut rgba = vec![0; w * h * 4];
+    for y in 0..h {
+        for x in 0..w {
+            let s = ((y / k) * t.width + x / k) * 4;
+            rgba[(y * w + x) * 4..][..4].copy_from_slice(&t.rgba[s..s + 4]);
+        }
+    }
+    Thumbnail {
+        width: w,
+        height: h,
+        rgba,
+        legend: t.legend.clone(),
+    }
+}
+
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let n = (u32::from(c[0]) << 16)
+            | (u32::from(*c.get(1).unwrap_or(&0)) << 8)
+            | u32::from(*c.get(2).unwrap_or(&0));
+        for k in 0..4 {
+            if k <= c.len() {
+                s.push(A[((n >> (18 - 6 * k)) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+/// The tree as a standalone SVG with embedded pictures.
+pub fn tree_svg(
+    tree: &RewardTree,
+    pictures: &[Thumbnail],
+    title: &str,
+) -> Result<String, DataError> {
+    let (node_w, node_h, thumb, leaf_r) = (120.0, 150.0, 104.0, 34.0);
+    let layout = TreeLayout::new(tree.depth(), 140.0, 200.0, 90.0);
+    let n = tree.n_nodes();
+    let (lo, hi) = tree.reward_bounds();
+    let (mid, half) = ((lo + hi) / 2.0, ((hi - lo) / 2.0).max(1e-6));
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {w} {h}" width="{w}" height="{h}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="12" y="24" font-size="16">{title}</text>"#,
+        w = layout.width,
+        h = layout.height + 40.0
+    );
+    for c in 1..layout.points.len() {
+        let p = TreeLayout::parent(c).unwrap_or(0);
+        let (a, b) = (layout.points[p], layout.points[c]);
+        let side = if c % 2 == 1 { "L" } else { "R" };
+        let y2 = b.y - if c >= n { leaf_r } else { node_h / 2.0 };
+        let _ = write!(
+            s,
+            r##"<line x1="{}" y1="{}" x2="{}" y2="{y2}" stroke="#9aa4ae" stroke-width="2"/><text x="{}" y="{}" font-size="12" fill="#6a737d">{side}</text>"##,
+            a.x,
+            a.y + node_h / 2.0,
+            b.x,
+            (a.x + b.x) / 2.0 + 6.0,
+            (a.y + node_h / 2.0 + y2) / 2.0
+        );
+    }
+    for i in 0..n {
+        let pt = layout.points[i];
+        let (x, y) = (pt.x - node_w / 2.0, pt.y - node_h / 2.0);
+        let _ = write!(
+            s,
+            r##"<rect x="{x}" y="{y}" width="{node_w}" height="{node_h}" rx="8" fill="white" stroke="#d8dde3" stroke-width="1.5"/>"##
+        );
+        if let Some(t) = pictures.get(i) {
+            let png = png_bytes(t.width, t.height, &t.rgba)?;
+            let _ = write!(
+                s,
+                r#"<image x="{}" y="{}" width="{thumb}" height="{thumb}" preserveAspectRatio="none" style="image-rendering:pixelated" href="data:image/png;base64,{}"/>"#,
+                x + (node_w - thumb) / 2.0,
+                y + 8.0,
+                base64(&png)
+            );
+        }
+        let _ = write!(
+            s,
+            r#"<text x="{}" y="{}" font-size="13" text-anchor="middle">node {i}</text>"#,
+            pt.x,
+            y + node_h - 14.0
+        );
+    }
+    for l in 0..tree.n_leaves() {
+        let pt = layout.points[n + l];
+        let r = tree.leaf_rewards()[l];
+        let fill = diverging(f64::from(r - mid), f64::from(half)).hex();
+        let _ = write!(
+            s,
+            r##"<circle cx="{}" cy="{}" r="{leaf_r}" fill="{fill}" stroke="#d8dde3"/><text x="{}" y="{}" font-size="15" font-weight="bold" text-anchor="middle">{r:.2}</text><text x="{}" y="{}" font-size="11" text-anchor="middle" fill="#6a737d">leaf {l}</text>"##,
+            pt.x,
+            pt.y,
+            pt.x,
+            pt.y + 5.0,
+            pt.x,
+            pt.y + leaf_r + 16.0
+        );
+    }
+    if let Some(t) = pictures.first() {
+        let _ = write!(
+            s,
+            r##"<text x="12" y="{}" font-size="12" fill="#6a737d">{}</text>"##,
+            layout.height + 28.0,
+            t.legend
+        );
+    }
+    s.push_str("</svg>");
+    Ok(s)
+}
+
+/// How much node i's p(left) changes along each axis of a routing map: the mean over rows of
+/// (max - min along x) and the mean over columns of (max - min along y).
+pub fn routing_variation(
+    tree: &RewardTree,
+    spec: &RoutingMapSpec,
+) -> Result<Vec<(f32, f32)>, DataError> {
+    let maps = tree
+        .routing_maps(spec)
+        .map_err(|e| DataError::parameter("routing map", "a valid grid", e))?;
+    Ok(maps
+        .iter()
+        .map(|m| {
+            let v = &m.values;
+            let range = |it: &mut dyn Iterator<Item = f32>| {
+                let (lo, hi) = it.fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x), b.max(x))
+                });
+                hi - lo
+            };
+            let along_x = (0..spec.ny)
+                .map(|iy| range(&mut (0..spec.nx).map(|ix| v[[iy, ix]])))
+                .sum::<f32>()
+                / spec.ny as f32;
+            let along_y = (0..spec.nx)
+                .map(|ix| range(&mut (0..spec.ny).map(|iy| v[[iy, ix]])))
+                .sum::<f32>()
+                / spec.nx as f32;
+            (along_x, along_y)
+        })
+        .collect())
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
+    ddt_core::io::write_atomic(path, bytes).map_err(DataError::io(path))
+}
+
+/// Writes every figure of `tree` into `out_dir`; returns the files written.
+pub fn explain(
+    tree: &RewardTree,
+    dataset: Option<&PreferenceDataset>,
+    out_dir: &Path,
+    title: &str,
+) -> Result<Vec<PathBuf>, DataError> {
+    std::fs::create_dir_all(out_dir).map_err(DataError::io(out_dir))?;
+    let mut files = Vec::new();
+    let put = |name: &str, bytes: &[u8], files: &mut Vec<PathBuf>| -> Result<(), DataError> {
+        let p = out_dir.join(name);
+        write(&p, bytes)?;
+        files.push(p);
+        Ok(())
+    };
+    put("tree.txt", tree.render_text().as_bytes(), &mut files)?;
+    let pictures = thumbnails(tree);
+    put(
+        "tree.svg",
+        tree_svg(tree, &pictures, title)?.as_bytes(),
+        &mut files,
+    )?;
+    for (i, t) in pictures.iter().enumerate() {
+        let k = (280 / t.width.max(1)).max(1);
+        let big = enlarge(t, k);
+        put(
+            &format!("node-{i}.png"),
+            &png_bytes(big.width, big.height, &big.rgba)?,
+            &mut files,
+        )?;
+    }
+    if let Some(spec) = routing_map_spec(tree) {
+        // Inside the region where the true CartPole reward is 1 when the features are
+        // (cart position, pole angle); the display ranges otherwise.
+        let cartpole = matches!(tree.input(), InputSpec::Features { names, .. } if names == &["cart_position", "pole_angle"]);
+        let region = if cartpole {
+            RoutingMapSpec {
+                x_range: [-2.4, 2.4],
+                y_range: [-0.2094, 0.2094],
+                ..spec.clone()
+            }
+        } else {
+            spec.clone()
+        };
+        let mut text = format!(
+            "Mean change of p(left) across the grid, along each feature ({} in [{}, {}], {} in [{}, {}]):\n",
+            tree.feature_name(0), region.x_range[0], region.x_range[1], tree.feature_name(1), region.y_range[0], region.y_range[1]
+        );
+        for (i, (ax, ay)) in routing_variation(tree, &region)?.iter().enumerate() {
+            let _ = writeln!(
+                text,
+                "node {i}: along {} {ax:.3}, along {} {ay:.3}",
+                tree.feature_name(0),
+                tree.feature_name(1)
+            );
+        }
+        put("routing-variation.txt", text.as_bytes(), &mut files)?;
+    }
+    if let Some(d) = dataset {
+        let features = model_features(d);
+        let n = d.observations.len().min(20_000);
+        let mut flat = Vec::with_capacity(n * features.len());
+        let mut buf = vec![0.0; d.observations.row_len()];
+        for r in 0..n {
+            d.observations.row_into(r, &mut buf);
+            flat.extend(features.iter().map(|&j| buf[j]));
+        }
+        let states = ndarray::Array2::from_shape_vec((n, features.len()), flat)
+            .map_err(|e| DataError::parameter("states", "a matrix", e))?;
+        let err = |e: ddt_core::InputError| {
+            DataError::parameter("dataset observations", "the tree's input", e)
+        };
+        let usage = tree.leaf_usage(states.view()).map_err(err)?;
+        let mut text = format!(
+            "Leaf usage over {} observations of the dataset:\n",
+            usage.states
+        );
+        for l in 0..tree.n_leaves() {
+            let _ = writeln!(
+                text,
+                "leaf {l}: argmax for {:.1}% of states, mean path probability {:.3}{}",
+                100.0 * usage.argmax_fraction(l),
+                usage.mean_path_probability[l],
+                if usage.argmax_count[l] == 0 {
+                    "  DEAD (never the argmax leaf)"
+                } else {
+                    ""
+                }
+            );
+        }
+        put("leaf-usage.txt", text.as_bytes(), &mut files)?;
+        if let InputSpec::Image {
+            channels: 1,
+            height,
+            width,
+            ..
+        } = *tree.input()
+        {
+            let traces = tree.synthetic_traces(states.view()).map_err(err)?;
+            for t in &traces {
+                let picks: Vec<_> = t.nearest(&TRACE_TARGETS).into_iter().flatten().collect();
+                if picks.is_empty() {
+                    continue;
+                }
+                let (k, gap) = (4usize, 6usize);
+                let (w, h) = (picks.len() * (width * k + gap), height * k);
+                let mut rgba = vec![255u8; w * h * 4];
+                for (slot, e) in picks.iter().enumerate() {
+                    for y in 0..h {
+                        for x in 0..width * k {
+                            let v = states[[e.state, (y / k) * width + x / k]];
+                            let g = (255.0 * (1.0 - v.clamp(0.0, 1.0))) as u8;
+                            rgba[(y * w + slot * (width * k + gap) + x) * 4..][..3]
+                                .copy_from_slice(&[g, g, g]);
+                        }
+                    }
+                }
+                put(
+                    &format!("trace-node-{}.png", t.node),
+                    &png_bytes(w, h, &rgba)?,
+                    &mut files,
+                )?;
+                let probs: Vec<String> = picks.iter().map(|e| format!("{:.3}", e.p_left)).collect();
+                put(&format!("trace-node-{}.txt", t.node), format!("states nearest p(left) = 1, .75, .5, .25, 0 (of {} reaching node {}): p = {}\n", t.entries.len(), t.node, probs.join(", ")).as_bytes(), &mut files)?;
+            }
+        }
+    }
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_known_values() {
+        assert_eq!(base64(b""), "");
+        assert_eq!(base64(b"f"), "Zg==");
+        assert_eq!(base64(b"fo"), "Zm8=");
+        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+    }
+
+    #[test]
+    fn enlarge_repeats_pixels() {
+        let t = Thumbnail {
+            width: 2,
+            height: 1,
+            rgba: vec![1, 2, 3, 4, 5, 6, 7, 8],
+            legend: String::new(),
+        };
+        let b = enlarge(&t, 2);
+        assert_eq!((b.width, b.height), (4, 2));
+        assert_eq!(
+            &b.rgba[..16],
+            &[1, 2, 3, 4, 1, 2, 3, 4, 5, 6, 7, 8, 5, 6, 7, 8]
+        );
+    }
+}
