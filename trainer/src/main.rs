@@ -585,6 +585,28 @@ fn run_train(a: TrainArgs) -> Result<()> {
         penalty_lambda: a.penalty.or(file.penalty).unwrap_or(0.0),
         seed: a.seed.or(file.seed).unwrap_or(0),
     };
+    // Checked before the run directory is made, so a bad request leaves nothing behind.
+    let resampler = match a.resample_train_pairs {
+        None => None,
+        Some(n) => {
+            let mut recipe: GridworldDataConfig = dataset
+                .meta
+                .extra
+                .get("config")
+                .and_then(|c| serde_json::from_value(c.clone()).ok())
+                .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", a.data.display()))?;
+            recipe.train_pairs = n;
+            recipe.validation_pairs = 0;
+            let images = match &a.mnist_dir {
+                Some(dir) => mnist::load_idx_dir(dir)?,
+                None => mnist::load_default(&cache_dir(None).join("npm"))?,
+            };
+            let seed = dataset.meta.seed.unwrap_or(0);
+            Some(move |epoch: usize| {
+                recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
+            })
+        }
+    };
     let leaf_name = match model.leaves {
         LeafConfig::Classes { .. } => "crl",
         LeafConfig::Interpolation { .. } => "il",
@@ -626,34 +648,16 @@ fn run_train(a: TrainArgs) -> Result<()> {
         );
     }
     let t0 = Instant::now();
-    let outcome = match a.resample_train_pairs {
+    let outcome = match &resampler {
         None => train_ddt(&dataset, &model, &train, metadata, &mut Reporter::new(mode))?,
-        Some(n) => {
-            let mut recipe: GridworldDataConfig = dataset
-                .meta
-                .extra
-                .get("config")
-                .and_then(|c| serde_json::from_value(c.clone()).ok())
-                .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", a.data.display()))?;
-            recipe.train_pairs = n;
-            recipe.validation_pairs = 0;
-            let images = match &a.mnist_dir {
-                Some(dir) => mnist::load_idx_dir(dir)?,
-                None => mnist::load_default(&cache_dir(None).join("npm"))?,
-            };
-            let seed = dataset.meta.seed.unwrap_or(0);
-            let resample = move |epoch: usize| {
-                recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
-            };
-            train_ddt_resampled(
-                &dataset,
-                &model,
-                &train,
-                metadata,
-                &mut Reporter::new(mode),
-                Some(&resample),
-            )?
-        }
+        Some(resample) => train_ddt_resampled(
+            &dataset,
+            &model,
+            &train,
+            metadata,
+            &mut Reporter::new(mode),
+            Some(resample),
+        )?,
     };
     let mut tree = outcome.best_tree;
     let best = &outcome.history[outcome.best_epoch - 1];

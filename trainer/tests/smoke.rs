@@ -126,6 +126,7 @@ fn mnist_gridworld_image_tree_with_traces() {
         ],
         &dir,
     );
+    // Fresh training pairs every epoch, drawn from the dataset's recipe (the reference's way).
     ddt_train(
         &[
             "train",
@@ -137,6 +138,8 @@ fn mnist_gridworld_image_tree_with_traces() {
             "none",
             "--out",
             "tree.json",
+            "--resample-train-pairs",
+            "300",
         ],
         &dir,
     );
