@@ -87,9 +87,9 @@ pub fn tree_svg(
     let mut s = String::new();
     let _ = write!(
         s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {w} {h}" width="{w}" height="{h}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="12" y="24" font-size="16">{title}</text>"#,
-        w = layout.width,
-        h = layout.height + 40.0
+        r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {w} {h}" width="{w}" height="{h}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="12" y="24" font-size="16">{title}</text><g transform="translate(0, 30)">"#,
+        w = layout.width.max(640.0),
+        h = layout.height + 70.0
     );
     for c in 1..layout.points.len() {
         let p = TreeLayout::parent(c).unwrap_or(0);
@@ -153,7 +153,7 @@ pub fn tree_svg(
             t.legend
         );
     }
-    s.push_str("</svg>");
+    s.push_str("</g></svg>");
     Ok(s)
 }
 
