@@ -1,5 +1,5 @@
-//! Cross-crate tests of ddt (see `tests/tests/`): dataset pipeline and files, and, as the
-//! trainer grows, parity between burn's forward and ddt-core's inference.
+//! Cross-crate tests of ddt (see `tests/tests/`): the dataset pipeline and files, and parity
+//! between burn's forward and ddt-core's inference on exported trees.
 //!
 //! This library holds the helpers the test files share.
 

@@ -61,6 +61,18 @@ impl CartPoleDataConfig {
     }
 }
 
+/// Fails once `draws` exceeds the budget for `n` pairs (a labeler that only ever sees ties).
+fn draw_budget(n: usize, made: usize, draws: usize) -> Result<(), DataError> {
+    if draws > n.max(1) * MAX_DRAWS_PER_PAIR {
+        return Err(DataError::parameter(
+            "pair labelling",
+            format!("{n} pairs that are not ties"),
+            format!("only {made} after {} draws", draws - 1),
+        ));
+    }
+    Ok(())
+}
+
 /// Labels `n` snippet pairs drawn by `draw`, dropping ties as the labeler says.
 fn labelled_pairs(
     n: usize,
@@ -75,13 +87,7 @@ fn labelled_pairs(
     let mut draws = 0;
     while made < n {
         draws += 1;
-        if draws > n.max(1) * MAX_DRAWS_PER_PAIR {
-            return Err(DataError::parameter(
-                "pair labelling",
-                format!("{n} pairs that are not ties"),
-                format!("only {made} after {} draws", draws - 1),
-            ));
-        }
+        draw_budget(n, made, draws)?;
         let (a, b) = draw(rng)?;
         let Some(label) = labeler.label(a.true_return, b.true_return, rng) else {
             continue;
@@ -357,13 +363,7 @@ pub fn gridworld_pairs(
     let (mut made, mut draws) = (0, 0);
     while made < n {
         draws += 1;
-        if draws > n.max(1) * MAX_DRAWS_PER_PAIR {
-            return Err(DataError::parameter(
-                "pair labelling",
-                format!("{n} pairs that are not ties"),
-                format!("only {made} after {} draws", draws - 1),
-            ));
-        }
+        draw_budget(n, made, draws)?;
         let grid = Grid::random(config.grid_size, &digits, pool, rng)?;
         let start = rng.below(grid.n_states());
         let walks = [

@@ -2,7 +2,7 @@
 //!
 //! Models have no backend type parameter (burn 0.22): a [`burn::tensor::Device`] picks the
 //! backend: `Device::ndarray()` (default, CPU) or a GPU device when burn is built with one
-//! (see the trainer's README); `.autodiff()` for training.
+//! (see the README's Training section); `.autodiff()` for training.
 
 pub mod ddt;
 pub mod mlp;
