@@ -450,3 +450,28 @@ pub fn gridworld(
         meta,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_labeler_that_only_sees_ties_fails_clearly() {
+        // Snippets of one state of a fresh random-policy episode all start inside the track:
+        // every return is 1, every pair a tie, and ties are dropped.
+        let config = CartPoleDataConfig {
+            episodes: 3,
+            horizon: 1,
+            snippet_len: 1,
+            train_pairs: 2,
+            validation_pairs: 1,
+            validation_episodes: 1,
+            labeler: SyntheticLabeler::default(),
+        };
+        let e = cartpole(&config, 0).unwrap_err().to_string();
+        assert!(
+            e.contains("2 pairs that are not ties") && e.contains("only 0 after 2000 draws"),
+            "{e}"
+        );
+    }
+}

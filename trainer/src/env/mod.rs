@@ -66,3 +66,29 @@ impl<E: Environment> VecEnv<E> {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::cartpole::{CartPole, StartDistribution};
+    use super::*;
+
+    #[test]
+    fn vec_env_steps_each_environment_with_its_action() {
+        // Two carts at rest; pushing one right and one left mirrors them (x_dot = +-0.19512195
+        // after one step; env/cartpole.rs works the number out by hand).
+        let mut v = VecEnv::new(vec![CartPole::new(StartDistribution::InDistribution); 2]);
+        let mut rngs = vec![Rng::new(1), Rng::new(2)];
+        v.reset(&mut rngs);
+        for e in &mut v.envs {
+            e.set_state([0.0; 4]);
+        }
+        let rewards = v.step(&[1, 0], &mut rngs);
+        assert_eq!(rewards, vec![1.0, 1.0]);
+        let obs = v.observations();
+        assert_eq!(obs.len(), 8);
+        assert!(
+            (obs[1] - 0.195_121_95).abs() < 1e-6 && (obs[5] + 0.195_121_95).abs() < 1e-6,
+            "{obs:?}"
+        );
+    }
+}
