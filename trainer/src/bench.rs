@@ -2,8 +2,9 @@
 //!
 //! Each case times full optimiser steps (forward, Bradley-Terry loss, backward, Adam) on
 //! batches of the paper's MNIST shapes with random pixels and labels (the speed does not
-//! depend on the values). As an in-run reference it also times ddt-core's inference over the
-//! same batch's states: the ratio says how much of a step is the autodiff machinery.
+//! depend on the values), twice in the same run: on the hand-derived gradient that training
+//! uses for simple-node trees, and on burn's autodiff (the baseline). As a further in-run
+//! reference it times ddt-core's inference over the same batch's states.
 
 use std::time::{Duration, Instant};
 
@@ -11,7 +12,10 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Tensor, TensorData};
 use ddt_core::format::InputSpec;
 
-use crate::model::{LeafConfig, NodeConfig, RewardDdtConfig};
+use crate::evaluate::PairStates;
+use crate::model::simple_tree::PairBatch;
+use crate::model::{LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
+use crate::optim::{Adam, AdamSettings};
 use crate::rng::Rng;
 use crate::train::{bradley_terry_loss, cpu_device};
 
@@ -22,7 +26,11 @@ pub struct BenchResult {
     pub name: String,
     /// Optimiser steps timed.
     pub steps: usize,
-    /// Preference pairs per second through full training steps.
+    /// Hand-derived steps timed.
+    pub native_steps: usize,
+    /// Preference pairs per second through full training steps, hand-derived gradient.
+    pub native_pairs_per_second: f64,
+    /// Preference pairs per second through full training steps, burn autodiff.
     pub train_pairs_per_second: f64,
     /// States per second through ddt-core inference of the exported tree (the same states).
     pub inference_states_per_second: f64,
@@ -86,6 +94,42 @@ pub fn bench_case(
     let tree = model
         .export(Default::default())
         .unwrap_or_else(|e| panic!("export: {e}"));
+    // The hand-derived path: the batch's states are copied into a fresh array every step, as
+    // the burn path rebuilds its tensors.
+    let mut simple = SimpleTree::from_tree(&tree, false).unwrap_or_else(|e| panic!("{e}"));
+    let mut adam = Adam::new(AdamSettings::new(1e-3, 0.0), &simple.slot_lengths());
+    let ranges: Vec<_> = (0..batch)
+        .map(|k| {
+            let a = 2 * k * snippet;
+            (a..a + snippet, a + snippet..a + 2 * snippet)
+        })
+        .collect();
+    let native_step = |simple: &mut SimpleTree, adam: &mut Adam| {
+        let ps = PairStates {
+            states: ndarray::Array2::from_shape_vec((m, 784), pixels.clone())
+                .unwrap_or_else(|e| panic!("{e}")),
+            ranges: ranges.clone(),
+            labels: labels.clone(),
+        };
+        let (_, grads) = simple.loss_and_grads(
+            &PairBatch {
+                states: ps.states.view(),
+                ranges: &ps.ranges,
+                labels: &ps.labels,
+            },
+            0.0,
+        );
+        simple.apply(adam, &grads);
+    };
+    for _ in 0..10 {
+        native_step(&mut simple, &mut adam);
+    }
+    let (t2, mut native_steps) = (Instant::now(), 0);
+    while t2.elapsed() < min_time {
+        native_step(&mut simple, &mut adam);
+        native_steps += 1;
+    }
+    let native = (native_steps * batch) as f64 / t2.elapsed().as_secs_f64();
     let states =
         ndarray::Array2::from_shape_vec((m, 784), pixels.clone()).unwrap_or_else(|e| panic!("{e}"));
     let (t1, mut calls) = (Instant::now(), 0);
@@ -99,6 +143,8 @@ pub fn bench_case(
     BenchResult {
         name: name.into(),
         steps,
+        native_steps,
+        native_pairs_per_second: native,
         train_pairs_per_second: train,
         inference_states_per_second: (calls * m) as f64 / t1.elapsed().as_secs_f64(),
     }

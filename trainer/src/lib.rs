@@ -8,16 +8,22 @@
 //!   fixed horizon; MNIST gridworlds with their transition model);
 //! - [`prefs`]: the preference pipeline: trajectories -> snippets -> labels -> dataset, and the
 //!   dataset file (safetensors, `trainer/DATASETS.md`);
-//! - [`recipes`]: the paper's datasets, end to end.
+//! - [`recipes`]: the paper's datasets, end to end;
+//! - [`model`], [`optim`], [`train`], [`evaluate`], [`checkpoint`]: reward models, Adam, the
+//!   training loop with checkpoints, preference accuracy, and what a run saves;
+//! - [`figures`], [`bench`]: explanations of trees as images, and throughput measurements.
 //!
 //! Every stage takes a seeded [`rng::Rng`]: the same seed gives the same dataset bit for bit.
 //! Trees are exported in `ddt-core`'s format (`shared/FORMAT.md`).
 
 pub mod bench;
+pub mod checkpoint;
 pub mod env;
 pub mod error;
+pub mod evaluate;
 pub mod figures;
 pub mod model;
+pub mod optim;
 pub mod prefs;
 pub mod progress;
 pub mod recipes;

@@ -8,16 +8,18 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use ddt_core::format::InputSpec;
-use ddt_train::model::{LeafConfig, NodeConfig, RewardDdtConfig};
+use ddt_train::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
+use ddt_train::evaluate::{evaluate_rewards, StateRewards};
+use ddt_train::model::{
+    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
+};
 use ddt_train::prefs::dataset::{PreferenceDataset, Split};
 use ddt_train::prefs::file::{read_dataset, write_dataset};
 use ddt_train::prefs::gatherer::{SyntheticLabeler, TiePolicy};
 use ddt_train::progress::{ProgressMode, Reporter};
 use ddt_train::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use ddt_train::sources::mnist;
-use ddt_train::train::{
-    evaluate_pairs, model_features, train_ddt, train_ddt_resampled, TrainConfig,
-};
+use ddt_train::train::{model_features, train, GradientEngine, TrainConfig, TrainRequest};
 
 /// Learn interpretable reward trees from pairwise preferences.
 #[derive(Parser)]
@@ -28,15 +30,16 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once
 enum Command {
     /// Create, inspect and validate preference datasets.
     #[command(subcommand)]
     Data(DataCommand),
     /// Train a reward tree on a dataset; writes a run directory with the exported tree.
     Train(TrainArgs),
-    /// Preference accuracy of a tree on a dataset's pairs.
+    /// Preference accuracy of a tree or a trained baseline on a dataset's pairs.
     Eval {
-        /// The tree file (.json).
+        /// A tree file (.json), a baseline's model.json, or a run directory.
         tree: PathBuf,
         /// The dataset file (.safetensors).
         #[arg(long)]
@@ -109,6 +112,10 @@ enum LeavesArg {
 #[derive(Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TrainFile {
+    model: Option<ModelArg>,
+    node: Option<NodeArg>,
+    hidden: Option<Vec<usize>>,
+    cnn: Option<CnnArg>,
     depth: Option<usize>,
     leaves: Option<LeavesArg>,
     r_min: Option<f32>,
@@ -125,11 +132,87 @@ struct TrainFile {
     seed: Option<u64>,
 }
 
+#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum ModelArg {
+    /// A reward decision tree.
+    Ddt,
+    /// An MLP reward (the paper's CartPole baseline, --hidden 16,16).
+    Mlp,
+    /// A CNN reward (the paper's MNIST baseline or T-REX's Atari network, --cnn).
+    Cnn,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum NodeArg {
+    /// p = sigmoid(beta (w . x + b)).
+    Simple,
+    /// A convolution (--conv-channels, --conv-kernel, --conv-stride), LeakyReLU, then linear.
+    Sophisticated,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum CnnArg {
+    /// conv 1->5 k7, conv 5->1 k5, FC 324-10-1 (28x28 digits).
+    Mnist,
+    /// 4 convs of 16 filters k 7/5/3/3 strides 3/2/1/1, FC 784-64-1 (84x84x4 stacks).
+    Trex,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum DeviceArg {
+    /// burn's ndarray backend on the CPU.
+    Cpu,
+    /// burn's wgpu backend on the default GPU (needs `--features wgpu`).
+    Wgpu,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum GradientArg {
+    /// Hand-derived gradients for simple-node trees, burn's autodiff for the rest.
+    Auto,
+    /// burn's autodiff for everything.
+    Autodiff,
+}
+
 #[derive(Args)]
 struct TrainArgs {
     /// The dataset (.safetensors, from `ddt-train data create` or your own).
-    #[arg(long)]
-    data: PathBuf,
+    #[arg(long, required_unless_present = "resume")]
+    data: Option<PathBuf>,
+    /// Continue an interrupted run from its directory's checkpoint (its dataset, model and
+    /// settings are the run's; only --epochs and --progress may be given).
+    #[arg(long, conflicts_with_all = ["data", "config", "model", "depth", "seed", "learning_rate"])]
+    resume: Option<PathBuf>,
+    /// Which model.
+    #[arg(long, value_enum)]
+    model: Option<ModelArg>,
+    /// Tree node kind.
+    #[arg(long, value_enum)]
+    node: Option<NodeArg>,
+    /// Sophisticated nodes: convolution output channels.
+    #[arg(long, default_value_t = 4)]
+    conv_channels: usize,
+    /// Sophisticated nodes: convolution kernel size.
+    #[arg(long, default_value_t = 7)]
+    conv_kernel: usize,
+    /// Sophisticated nodes: convolution stride.
+    #[arg(long, default_value_t = 2)]
+    conv_stride: usize,
+    /// MLP: hidden widths, comma separated.
+    #[arg(long, value_delimiter = ',')]
+    hidden: Option<Vec<usize>>,
+    /// CNN architecture (default: by the input shape).
+    #[arg(long, value_enum)]
+    cnn: Option<CnnArg>,
+    /// Where burn models run.
+    #[arg(long, value_enum, default_value = "cpu")]
+    device: DeviceArg,
+    /// How gradients are computed.
+    #[arg(long, value_enum, default_value = "auto")]
+    gradient: GradientArg,
     /// Hyperparameter preset: `paper` follows the paper / reference code for the dataset's
     /// environment, `fast` is a seconds-scale smoke run.
     #[arg(long, value_enum, default_value = "paper")]
@@ -367,8 +450,8 @@ struct PresetValues {
     patience: usize,
 }
 
-fn preset_values(environment: &str, preset: Preset) -> PresetValues {
-    let paper = match environment {
+fn preset_values(environment: &str, preset: Preset, model: ModelArg) -> PresetValues {
+    let mut paper = match environment {
         // The reference code: depth 2, CRL R = (0, 1), Adam 1e-3, no decay, <= 50 epochs,
         // patience 10, one pair per step.
         "cartpole" => PresetValues {
@@ -432,6 +515,11 @@ fn preset_values(environment: &str, preset: Preset) -> PresetValues {
             patience: 5,
         },
     };
+    // The reference code's baselines on MNIST: Adam lr 1e-4, weight decay 1e-3 (the CNN).
+    if model == ModelArg::Cnn && environment.starts_with("mnist") {
+        paper.learning_rate = 1e-4;
+        paper.weight_decay = 1e-3;
+    }
     match preset {
         Preset::Paper => paper,
         Preset::Fast => PresetValues {
@@ -519,18 +607,20 @@ fn utc_stamp() -> String {
     )
 }
 
-fn run_train(a: TrainArgs) -> Result<()> {
-    let dataset = read_dataset(&a.data)?;
-    let file: TrainFile = match &a.config {
-        Some(p) => toml::from_str(
-            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-        )
-        .with_context(|| format!("{}: not a valid training config", p.display()))?,
-        None => TrainFile::default(),
-    };
-    let p = preset_values(&dataset.meta.environment, a.preset);
-    let leaves_kind = a.leaves.or(file.leaves);
-    let leaves = match leaves_kind {
+/// What `config.json` in a run directory holds: enough to resume the run.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RunConfig {
+    dataset: PathBuf,
+    model: ModelConfig,
+    train: TrainConfig,
+    #[serde(default)]
+    resample_train_pairs: Option<usize>,
+    #[serde(default)]
+    mnist_dir: Option<PathBuf>,
+}
+
+fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &PresetValues) -> LeafConfig {
+    match a.leaves.or(file.leaves) {
         None => p.leaves.clone(),
         Some(LeavesArg::Il) => {
             let (lo, hi) = match &p.leaves {
@@ -561,14 +651,77 @@ fn run_train(a: TrainArgs) -> Result<()> {
                     .unwrap_or(default),
             }
         }
+    }
+}
+
+/// The model and training settings of a new run, from the preset, the TOML file and the flags.
+fn new_run_config(
+    a: &TrainArgs,
+    data: &std::path::Path,
+    dataset: &PreferenceDataset,
+) -> Result<RunConfig> {
+    let file: TrainFile = match &a.config {
+        Some(p) => toml::from_str(
+            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        )
+        .with_context(|| format!("{}: not a valid training config", p.display()))?,
+        None => TrainFile::default(),
     };
-    let model = RewardDdtConfig {
-        input: input_spec(&dataset),
-        depth: a.depth.or(file.depth).unwrap_or(p.depth),
-        beta: a.beta.or(file.beta).unwrap_or(1.0),
-        train_beta: a.train_beta || file.train_beta.unwrap_or(false),
-        node: NodeConfig::Simple,
-        leaves,
+    let which = a.model.or(file.model).unwrap_or(ModelArg::Ddt);
+    let p = preset_values(&dataset.meta.environment, a.preset, which);
+    let input = input_spec(dataset);
+    let model = match which {
+        ModelArg::Ddt => ModelConfig::Ddt(RewardDdtConfig {
+            input,
+            depth: a.depth.or(file.depth).unwrap_or(p.depth),
+            beta: a.beta.or(file.beta).unwrap_or(1.0),
+            train_beta: a.train_beta || file.train_beta.unwrap_or(false),
+            node: match a.node.or(file.node).unwrap_or(NodeArg::Simple) {
+                NodeArg::Simple => NodeConfig::Simple,
+                NodeArg::Sophisticated => NodeConfig::Sophisticated {
+                    out_channels: a.conv_channels,
+                    kernel: a.conv_kernel,
+                    stride: a.conv_stride,
+                    padding: 0,
+                    leaky_relu_slope: 0.01,
+                },
+            },
+            leaves: leaves_from_args(a, &file, &p),
+        }),
+        ModelArg::Mlp => ModelConfig::Mlp(MlpRewardConfig {
+            input: model_features(dataset).len(),
+            hidden: a
+                .hidden
+                .clone()
+                .or(file.hidden.clone())
+                .unwrap_or_else(|| vec![16, 16]),
+        }),
+        ModelArg::Cnn => {
+            let InputSpec::Image {
+                channels,
+                height,
+                width,
+                ..
+            } = input
+            else {
+                anyhow::bail!(
+                    "{}: --model cnn needs image observations, found features",
+                    data.display()
+                );
+            };
+            let arch = a.cnn.or(file.cnn).unwrap_or(if channels == 4 {
+                CnnArg::Trex
+            } else {
+                CnnArg::Mnist
+            });
+            let mut c = match arch {
+                CnnArg::Mnist => CnnRewardConfig::mnist(),
+                CnnArg::Trex => CnnRewardConfig::trex(),
+            };
+            (c.channels, c.height, c.width) = (channels, height, width);
+            c.shapes()?;
+            ModelConfig::Cnn(c)
+        }
     };
     let train = TrainConfig {
         epochs: a.epochs.or(file.epochs).unwrap_or(p.epochs),
@@ -584,9 +737,70 @@ fn run_train(a: TrainArgs) -> Result<()> {
         patience: a.patience.or(file.patience).unwrap_or(p.patience),
         penalty_lambda: a.penalty.or(file.penalty).unwrap_or(0.0),
         seed: a.seed.or(file.seed).unwrap_or(0),
+        gradient: match a.gradient {
+            GradientArg::Auto => GradientEngine::Auto,
+            GradientArg::Autodiff => GradientEngine::Autodiff,
+        },
     };
+    Ok(RunConfig {
+        dataset: data.to_path_buf(),
+        model,
+        train,
+        resample_train_pairs: a.resample_train_pairs,
+        mnist_dir: a.mnist_dir.clone(),
+    })
+}
+
+#[allow(deprecated)] // burn's wgpu constructor is current; only the feature gate matters here
+fn device(arg: DeviceArg) -> Result<burn::tensor::Device> {
+    match arg {
+        DeviceArg::Cpu => Ok(ddt_train::train::cpu_device()),
+        #[cfg(feature = "wgpu")]
+        DeviceArg::Wgpu => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+        #[cfg(not(feature = "wgpu"))]
+        DeviceArg::Wgpu => anyhow::bail!(
+            "--device wgpu: this ddt-train was built without the GPU backend; rebuild with `cargo build --release -p ddt-train --features wgpu`"
+        ),
+    }
+}
+
+fn run_train(a: TrainArgs) -> Result<()> {
+    // A new run: settings from the flags, a fresh directory. A resumed one: the run's own.
+    let (cfg, run, resume) = match &a.resume {
+        Some(dir) => {
+            let path = dir.join("config.json");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let mut cfg: RunConfig = serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{}: not a run config written by `ddt-train train`",
+                    path.display()
+                )
+            })?;
+            let checkpoint = Checkpoint::read(&dir.join("checkpoint.json"))?;
+            if let Some(e) = a.epochs {
+                cfg.train.epochs = e;
+            }
+            (cfg, dir.clone(), Some(checkpoint))
+        }
+        None => {
+            let data = a.data.clone().context("--data is required")?;
+            let dataset = read_dataset(&data)?;
+            let cfg = new_run_config(&a, &data, &dataset)?;
+            let run = a.runs.join(format!(
+                "{}__{}__{}__{}",
+                dataset.meta.environment,
+                cfg.model.short_name(),
+                cfg.train.seed,
+                utc_stamp()
+            ));
+            (cfg, run, None)
+        }
+    };
+    let dataset = read_dataset(&cfg.dataset)?;
+    let device = device(a.device)?;
     // Checked before the run directory is made, so a bad request leaves nothing behind.
-    let resampler = match a.resample_train_pairs {
+    let resampler = match cfg.resample_train_pairs {
         None => None,
         Some(n) => {
             let mut recipe: GridworldDataConfig = dataset
@@ -594,10 +808,10 @@ fn run_train(a: TrainArgs) -> Result<()> {
                 .extra
                 .get("config")
                 .and_then(|c| serde_json::from_value(c.clone()).ok())
-                .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", a.data.display()))?;
+                .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", cfg.dataset.display()))?;
             recipe.train_pairs = n;
             recipe.validation_pairs = 0;
-            let images = match &a.mnist_dir {
+            let images = match &cfg.mnist_dir {
                 Some(dir) => mnist::load_idx_dir(dir)?,
                 None => mnist::load_default(&cache_dir(None).join("npm"))?,
             };
@@ -607,72 +821,66 @@ fn run_train(a: TrainArgs) -> Result<()> {
             })
         }
     };
-    let leaf_name = match model.leaves {
-        LeafConfig::Classes { .. } => "crl",
-        LeafConfig::Interpolation { .. } => "il",
-    };
-    let run = a.runs.join(format!(
-        "{}__ddt-{leaf_name}-d{}__{}__{}",
-        dataset.meta.environment,
-        model.depth,
-        train.seed,
-        utc_stamp()
-    ));
     std::fs::create_dir_all(&run).with_context(|| format!("creating {}", run.display()))?;
-    let config_json = serde_json::json!({ "dataset": a.data, "model": model, "train": train });
-    ddt_core::io::write_atomic(
-        &run.join("config.json"),
-        serde_json::to_string_pretty(&config_json)?.as_bytes(),
-    )?;
+    if resume.is_none() {
+        ddt_core::io::write_atomic(
+            &run.join("config.json"),
+            serde_json::to_string_pretty(&cfg)?.as_bytes(),
+        )?;
+    }
     let mut metadata = serde_json::Map::new();
     metadata.insert(
         "environment".into(),
         dataset.meta.environment.clone().into(),
     );
-    metadata.insert("dataset".into(), serde_json::json!({ "file": a.data, "source": dataset.meta.source, "seed": dataset.meta.seed }));
-    metadata.insert("training".into(), serde_json::to_value(&train)?);
+    metadata.insert("dataset".into(), serde_json::json!({ "file": cfg.dataset, "source": dataset.meta.source, "seed": dataset.meta.seed }));
+    metadata.insert("training".into(), serde_json::to_value(&cfg.train)?);
     metadata.insert("created".into(), utc_stamp().into());
     let mode = match a.progress {
         ProgressArg::Bar => ProgressMode::Bar,
         ProgressArg::Json => ProgressMode::Json,
         ProgressArg::None => ProgressMode::Silent,
     };
+    let name = cfg.model.short_name();
     if mode == ProgressMode::Bar {
         eprintln!(
-            "training a depth-{} {leaf_name} tree on {} ({} train / {} validation pairs) -> {}",
-            model.depth,
-            a.data.display(),
+            "{} {name} on {} ({} train / {} validation pairs) -> {}",
+            if resume.is_some() {
+                "resuming"
+            } else {
+                "training"
+            },
+            cfg.dataset.display(),
             dataset.pair_indices(Split::Train).len(),
             dataset.pair_indices(Split::Validation).len(),
             run.display()
         );
     }
     let t0 = Instant::now();
-    let outcome = match &resampler {
-        None => train_ddt(&dataset, &model, &train, metadata, &mut Reporter::new(mode))?,
-        Some(resample) => train_ddt_resampled(
-            &dataset,
-            &model,
-            &train,
-            metadata,
-            &mut Reporter::new(mode),
-            Some(resample),
-        )?,
-    };
-    let mut tree = outcome.best_tree;
+    let checkpoint_path = run.join("checkpoint.json");
+    let mut request = TrainRequest::new(&dataset, &cfg.model, &cfg.train);
+    request.metadata = metadata.clone();
+    request.checkpoint = Some(checkpoint_path.clone());
+    request.resume = resume;
+    request.device = device;
+    let resample_fn;
+    if let Some(r) = &resampler {
+        resample_fn = r;
+        request.resample = Some(resample_fn);
+    }
+    let outcome = train(request, &mut Reporter::new(mode))
+        .with_context(|| format!("training {name} (run directory {})", run.display()))?;
     let best = &outcome.history[outcome.best_epoch - 1];
-    tree.metadata_mut().insert(
-        "metrics".into(),
-        serde_json::json!({
-            "best_epoch": outcome.best_epoch,
-            "validation_accuracy_soft": best.accuracy_soft,
-            "validation_accuracy_argmax": best.accuracy_argmax,
-            "validation_loss": best.validation_loss,
-            "train_seconds": t0.elapsed().as_secs_f64(),
-        }),
-    );
+    let metrics = serde_json::json!({
+        "best_epoch": outcome.best_epoch,
+        "validation_accuracy_soft": best.accuracy_soft,
+        "validation_accuracy_argmax": best.accuracy_argmax,
+        "validation_loss": best.validation_loss,
+        "train_seconds": t0.elapsed().as_secs_f64(),
+    });
     let mut jsonl = String::new();
     let mut csv = String::from("epoch,train_loss,validation_loss,accuracy_soft,accuracy_argmax,tie_rate_soft,tie_rate_argmax,seconds\n");
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     for m in &outcome.history {
         jsonl.push_str(&serde_json::to_string(m)?);
         jsonl.push('\n');
@@ -682,59 +890,113 @@ fn run_train(a: TrainArgs) -> Result<()> {
             m.train_loss,
             m.validation_loss,
             m.accuracy_soft,
-            m.accuracy_argmax,
+            opt(m.accuracy_argmax),
             m.tie_rate_soft,
-            m.tie_rate_argmax,
+            opt(m.tie_rate_argmax),
             m.seconds
         ));
     }
     ddt_core::io::write_atomic(&run.join("metrics.jsonl"), jsonl.as_bytes())?;
     ddt_core::io::write_atomic(&run.join("metrics.csv"), csv.as_bytes())?;
-    ddt_core::io::write_tree_file(&run.join("tree.json"), &tree)?;
-    if let Some(out) = &a.out {
-        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
+    let argmax = best
+        .accuracy_argmax
+        .map_or(String::new(), |a| format!(", {:.1}% argmax", 100.0 * a));
+    match outcome.best_tree {
+        Some(mut tree) => {
+            tree.metadata_mut().insert("metrics".into(), metrics);
+            ddt_core::io::write_tree_file(&run.join("tree.json"), &tree)?;
+            if let Some(out) = &a.out {
+                if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)?;
+                }
+                ddt_core::io::write_tree_file(out, &tree)?;
+            }
+            let title = format!(
+                "{} {name}: validation accuracy {:.1}% soft{argmax}",
+                dataset.meta.environment,
+                100.0 * best.accuracy_soft,
+            );
+            ddt_train::figures::explain(&tree, Some(&dataset), &run.join("explain"), &title)?;
         }
-        ddt_core::io::write_tree_file(out, &tree)?;
+        None => {
+            metadata.insert("metrics".into(), metrics);
+            let file = ModelFile {
+                format: MODEL_FORMAT.into(),
+                version: 1,
+                model: outcome.best,
+                metadata,
+            };
+            file.write(&run.join("model.json"))?;
+            if let Some(out) = &a.out {
+                file.write(out)?;
+            }
+        }
     }
-    let title = format!(
-        "{} depth-{} {leaf_name} tree: validation accuracy {:.1}% soft, {:.1}% argmax",
-        dataset.meta.environment,
-        model.depth,
-        100.0 * best.accuracy_soft,
-        100.0 * best.accuracy_argmax
-    );
-    ddt_train::figures::explain(&tree, Some(&dataset), &run.join("explain"), &title)?;
     println!(
-        "best epoch {} of {}: validation accuracy soft {:.2}%, argmax {:.2}% (argmax ties {:.1}%); {:.1} s; run {}",
+        "best epoch {} of {}: validation accuracy soft {:.2}%{}{}; {:.1} s; run {}",
         outcome.best_epoch,
         outcome.history.len(),
         100.0 * best.accuracy_soft,
-        100.0 * best.accuracy_argmax,
-        100.0 * best.tie_rate_argmax,
+        best.accuracy_argmax
+            .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a)),
+        best.tie_rate_argmax.map_or(String::new(), |t| format!(
+            " (argmax ties {:.1}%)",
+            100.0 * t
+        )),
         t0.elapsed().as_secs_f64(),
         run.display()
     );
     Ok(())
 }
 
+/// A tree file, a baseline's model file, or a run directory holding either, as a scorer.
+fn load_scorer(path: &std::path::Path) -> Result<Box<dyn StateRewards>> {
+    let path = if path.is_dir() {
+        let tree = path.join("tree.json");
+        if tree.exists() {
+            tree
+        } else {
+            path.join("model.json")
+        }
+    } else {
+        path.to_path_buf()
+    };
+    // A model file names its format in its first bytes; anything else is read as a tree.
+    let mut head = [0u8; 256];
+    let n = std::fs::File::open(&path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .with_context(|| format!("reading {}", path.display()))?;
+    if String::from_utf8_lossy(&head[..n]).contains(MODEL_FORMAT) {
+        Ok(ModelFile::read(&path)?.model.scorer()?)
+    } else {
+        Ok(Box::new(ddt_core::io::read_tree_file(&path)?))
+    }
+}
+
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Train(a) => run_train(a),
         Command::Eval { tree, data, split } => {
-            let tree = ddt_core::io::read_tree_file(&tree)?;
+            let model = load_scorer(&tree)?;
             let dataset = read_dataset(&data)?;
             let split = match split {
                 SplitArg::Train => Split::Train,
                 SplitArg::Validation => Split::Validation,
             };
-            let (soft, argmax) = evaluate_pairs(
-                &tree,
+            let e = evaluate_rewards(
+                model.as_ref(),
                 &dataset,
                 &dataset.pair_indices(split),
                 &model_features(&dataset),
             )?;
-            println!("{} pairs: soft reward accuracy {:.2}% (ties {:.1}%, Bradley-Terry loss {:.4}); argmax reward accuracy {:.2}% (ties {:.1}%)", soft.pairs, 100.0 * soft.accuracy, 100.0 * soft.tie_rate, soft.loss, 100.0 * argmax.accuracy, 100.0 * argmax.tie_rate);
+            let argmax = e.argmax.map_or(String::new(), |a| {
+                format!(
+                    "; argmax reward accuracy {:.2}% (ties {:.1}%)",
+                    100.0 * a.accuracy,
+                    100.0 * a.tie_rate
+                )
+            });
+            println!("{} pairs: soft reward accuracy {:.2}% (ties {:.1}%, Bradley-Terry loss {:.4}){argmax}", e.soft.pairs, 100.0 * e.soft.accuracy, 100.0 * e.soft.tie_rate, e.soft.loss);
             Ok(())
         }
         Command::Explain {
@@ -782,11 +1044,17 @@ fn main() -> Result<()> {
                 seconds.is_finite() && seconds > 0.0,
                 "--seconds: expected a positive number, found {seconds}"
             );
-            println!("training throughput, one thread, burn 0.22.1 ndarray backend (full steps: forward, loss, backward, Adam):");
+            println!("training throughput, one thread (full steps: forward, loss, backward, Adam), {seconds} s per engine:");
             for r in ddt_train::bench::run(std::time::Duration::from_secs_f64(seconds)) {
                 println!(
-                    "  {}: {:.0} pairs/s over {} steps; ddt-core inference of the same states: {:.0} states/s",
-                    r.name, r.train_pairs_per_second, r.steps, r.inference_states_per_second
+                    "  {}:\n    hand-derived gradient: {:.0} pairs/s over {} steps\n    burn 0.22.1 autodiff (ndarray): {:.0} pairs/s over {} steps  -> {:.2}x\n    ddt-core inference of the same states: {:.0} states/s",
+                    r.name,
+                    r.native_pairs_per_second,
+                    r.native_steps,
+                    r.train_pairs_per_second,
+                    r.steps,
+                    r.native_pairs_per_second / r.train_pairs_per_second,
+                    r.inference_states_per_second
                 );
             }
             Ok(())

@@ -57,14 +57,18 @@ impl Progress for Reporter {
                 if let Some(b) = self.bar.take() {
                     b.finish_and_clear();
                 }
+                let argmax = match (m.accuracy_argmax, m.tie_rate_argmax) {
+                    (Some(a), Some(t)) => {
+                        format!("  argmax {:.2}% (ties {:.1}%)", 100.0 * a, 100.0 * t)
+                    }
+                    _ => String::new(),
+                };
                 eprintln!(
-                    "epoch {:>3}  train loss {:.4}  val loss {:.4}  val acc soft {:.2}%  argmax {:.2}% (ties {:.1}%)  {:.1}s",
+                    "epoch {:>3}  train loss {:.4}  val loss {:.4}  val acc soft {:.2}%{argmax}  {:.1}s",
                     m.epoch,
                     m.train_loss,
                     m.validation_loss,
                     100.0 * m.accuracy_soft,
-                    100.0 * m.accuracy_argmax,
-                    100.0 * m.tie_rate_argmax,
                     m.seconds
                 );
             }

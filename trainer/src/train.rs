@@ -2,23 +2,41 @@
 //! rewards, the optional routing penalty, Adam with weight decay, validation every epoch and
 //! early stopping on the validation loss.
 //!
-//! Validation runs on the exported tree through ddt-core (the code the browser runs), so the
-//! accuracy reported is the accuracy of the file that is written.
+//! Trees are validated on the exported tree through ddt-core (the code the browser runs), so the
+//! accuracy reported is the accuracy of the file that is written. Simple-node trees train on the
+//! hand-derived gradient ([`crate::model::simple_tree`]); everything else on burn's autodiff.
+//! After every epoch a checkpoint is written atomically; [`TrainRequest::resume`] continues
+//! from one and reaches the same result as an uninterrupted run (per-epoch randomness is
+//! derived from the seed and the epoch number alone).
 
+use std::path::PathBuf;
 use std::time::Instant;
 
-use burn::optim::decay::WeightDecayConfig;
-use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::activation::log_softmax;
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use ddt_core::RewardTree;
-use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::{BestModel, Checkpoint, DatasetFingerprint, Snapshot, CHECKPOINT_FORMAT};
 use crate::error::DataError;
-use crate::model::ddt::{values, RewardDdt, RewardDdtConfig};
+use crate::evaluate::{evaluate_rewards, PairStates};
+use crate::model::ddt::{values, NodeConfig, RewardDdtConfig};
+use crate::model::simple_tree::PairBatch;
+use crate::model::{params, ModelConfig, RewardModel, SimpleTree};
+use crate::optim::{Adam, AdamSettings};
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::rng::Rng;
+
+/// How gradients are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientEngine {
+    /// The hand-derived gradient for simple-node trees, burn's autodiff otherwise.
+    #[default]
+    Auto,
+    /// burn's autodiff for every model (slower on small trees; the reference for tests).
+    Autodiff,
+}
 
 /// Optimisation settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -37,6 +55,9 @@ pub struct TrainConfig {
     pub penalty_lambda: f32,
     /// Seed of initialisation and shuffling.
     pub seed: u64,
+    /// How gradients are computed.
+    #[serde(default)]
+    pub gradient: GradientEngine,
 }
 
 /// The features a model reads from a dataset's observations (all, unless the dataset says).
@@ -59,164 +80,14 @@ pub struct EpochMetrics {
     pub validation_loss: f64,
     /// Validation preference accuracy with the soft reward (ties count half).
     pub accuracy_soft: f64,
-    /// ... with the argmax reward.
-    pub accuracy_argmax: f64,
+    /// ... with the argmax reward (trees only).
+    pub accuracy_argmax: Option<f64>,
     /// Fraction of validation pairs the soft reward scores equal.
     pub tie_rate_soft: f64,
-    /// ... the argmax reward scores equal (common: few distinct leaf values).
-    pub tie_rate_argmax: f64,
+    /// ... the argmax reward scores equal (common: few distinct leaf values; trees only).
+    pub tie_rate_argmax: Option<f64>,
     /// Wall time of the epoch.
     pub seconds: f64,
-}
-
-/// Accuracy and loss of per-state rewards on a set of pairs.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct PairScores {
-    /// Bradley-Terry loss (mean; `NaN` for argmax rewards, which are not probabilities).
-    pub loss: f64,
-    /// Fraction of decided pairs (label 0 or 1) ranked correctly; ties count half.
-    pub accuracy: f64,
-    /// Fraction of decided pairs ranked as ties.
-    pub tie_rate: f64,
-    /// Pairs counted.
-    pub pairs: usize,
-}
-
-/// The states of a set of pairs, gathered once: the features, and which rows make each snippet.
-pub struct PairStates {
-    /// [M, features].
-    pub states: Array2<f32>,
-    /// Per pair: (rows of a, rows of b) as ranges of `states`.
-    pub ranges: Vec<(std::ops::Range<usize>, std::ops::Range<usize>)>,
-    /// Per pair: the label.
-    pub labels: Vec<f32>,
-}
-
-impl PairStates {
-    /// Gathers pairs `indices` of `dataset`, keeping `features` of each observation.
-    pub fn gather(dataset: &PreferenceDataset, indices: &[usize], features: &[usize]) -> Self {
-        let row = dataset.observations.row_len();
-        let total: usize = indices
-            .iter()
-            .map(|&i| {
-                dataset.snippets[dataset.pairs[i].a].len + dataset.snippets[dataset.pairs[i].b].len
-            })
-            .sum();
-        let mut flat = Vec::with_capacity(total * features.len());
-        let mut buf = vec![0.0; row];
-        let mut ranges = Vec::with_capacity(indices.len());
-        let mut at = 0;
-        for &i in indices {
-            let p = dataset.pairs[i];
-            let mut span = |s: usize| {
-                let start = at;
-                for &r in dataset.snippet_steps(s) {
-                    dataset.observations.row_into(r, &mut buf);
-                    flat.extend(features.iter().map(|&j| buf[j]));
-                    at += 1;
-                }
-                start..at
-            };
-            let a = span(p.a);
-            let b = span(p.b);
-            ranges.push((a, b));
-        }
-        let states = Array2::from_shape_vec((at, features.len()), flat)
-            .unwrap_or_else(|_| Array2::zeros((0, features.len())));
-        Self {
-            states,
-            ranges,
-            labels: indices.iter().map(|&i| dataset.pairs[i].label).collect(),
-        }
-    }
-
-    /// Scores per-state rewards `r` ([M]) on these pairs.
-    pub fn score(&self, r: &[f32], with_loss: bool) -> PairScores {
-        let (mut correct, mut ties, mut decided, mut loss) = (0.0f64, 0usize, 0usize, 0.0f64);
-        for ((a, b), &label) in self.ranges.iter().zip(&self.labels) {
-            let ra: f64 = r[a.clone()].iter().map(|&v| f64::from(v)).sum();
-            let rb: f64 = r[b.clone()].iter().map(|&v| f64::from(v)).sum();
-            if with_loss {
-                // -[y log sigma(rb - ra) + (1 - y) log sigma(ra - rb)], stably.
-                let d = rb - ra;
-                let log_sig = |x: f64| -((-x).max(0.0) + (-x.abs()).exp().ln_1p());
-                loss -= f64::from(label) * log_sig(d) + (1.0 - f64::from(label)) * log_sig(-d);
-            }
-            if label == 0.0 || label == 1.0 {
-                decided += 1;
-                if ra == rb {
-                    ties += 1;
-                    correct += 0.5;
-                } else if (rb > ra) == (label == 1.0) {
-                    correct += 1.0;
-                }
-            }
-        }
-        let n = self.labels.len().max(1) as f64;
-        PairScores {
-            loss: if with_loss { loss / n } else { f64::NAN },
-            accuracy: correct / decided.max(1) as f64,
-            tie_rate: ties as f64 / decided.max(1) as f64,
-            pairs: self.labels.len(),
-        }
-    }
-
-    /// Soft- and argmax-reward scores of an exported tree on these pairs (ddt-core inference).
-    pub fn evaluate_tree(&self, tree: &RewardTree) -> Result<(PairScores, PairScores), DataError> {
-        let out = tree
-            .forward_batch(self.states.view())
-            .map_err(|e| DataError::parameter("states", "states matching the tree's input", e))?;
-        let soft = out.soft_reward.to_vec();
-        let argmax = out.argmax_reward.to_vec();
-        Ok((self.score(&soft, true), self.score(&argmax, false)))
-    }
-}
-
-/// Pairs scored per chunk by [`evaluate_pairs`]: bounds the memory of the gathered states
-/// (1024 pairs of two 10-image snippets are 64 MB of f32).
-const EVAL_CHUNK_PAIRS: usize = 1024;
-
-/// Soft- and argmax-reward scores of `tree` on pairs `indices`, gathered chunk by chunk so
-/// memory stays bounded however many validation pairs there are.
-pub fn evaluate_pairs(
-    tree: &RewardTree,
-    dataset: &PreferenceDataset,
-    indices: &[usize],
-    features: &[usize],
-) -> Result<(PairScores, PairScores), DataError> {
-    let (mut soft, mut argmax) = (PairScores::default(), PairScores::default());
-    let add = |total: &mut PairScores, part: PairScores, decided: f64| {
-        // Weighted by pair counts (loss) and decided-pair counts (accuracy, ties).
-        let n = total.pairs as f64;
-        let m = part.pairs as f64;
-        total.loss = if n + m > 0.0 {
-            (total.loss * n + part.loss * m) / (n + m)
-        } else {
-            0.0
-        };
-        total.accuracy += part.accuracy * decided;
-        total.tie_rate += part.tie_rate * decided;
-        total.pairs += part.pairs;
-    };
-    let mut decided_total = 0.0;
-    for chunk in indices.chunks(EVAL_CHUNK_PAIRS) {
-        let states = PairStates::gather(dataset, chunk, features);
-        let decided = states
-            .labels
-            .iter()
-            .filter(|&&l| l == 0.0 || l == 1.0)
-            .count() as f64;
-        let (s, a) = states.evaluate_tree(tree)?;
-        add(&mut soft, s, decided);
-        add(&mut argmax, a, decided);
-        decided_total += decided;
-    }
-    for t in [&mut soft, &mut argmax] {
-        t.accuracy /= decided_total.max(1.0);
-        t.tie_rate /= decided_total.max(1.0);
-    }
-    argmax.loss = f64::NAN;
-    Ok((soft, argmax))
 }
 
 /// Where training reports progress.
@@ -233,16 +104,6 @@ pub struct Silent;
 impl Progress for Silent {
     fn batch(&mut self, _: usize, _: usize, _: usize, _: f64) {}
     fn epoch(&mut self, _: &EpochMetrics) {}
-}
-
-/// The result of a training run.
-pub struct TrainOutcome {
-    /// The tree with the best validation loss, exported.
-    pub best_tree: RewardTree,
-    /// Every epoch's metrics.
-    pub history: Vec<EpochMetrics>,
-    /// The epoch of the best tree.
-    pub best_epoch: usize,
 }
 
 /// Mean Bradley-Terry loss of a batch from per-state rewards.
@@ -265,34 +126,6 @@ pub fn bradley_terry_loss(
     per_pair.mean()
 }
 
-/// A batch as tensors: states [M, F], selection [M, 2B], labels [B].
-pub fn batch_tensors(
-    dataset: &PreferenceDataset,
-    indices: &[usize],
-    features: &[usize],
-    device: &Device,
-) -> (Tensor<2>, Tensor<2>, Tensor<1>) {
-    let ps = PairStates::gather(dataset, indices, features);
-    let (m, f) = ps.states.dim();
-    let b = indices.len();
-    let mut sel = vec![0.0f32; m * 2 * b];
-    for (k, (ra, rb)) in ps.ranges.iter().enumerate() {
-        for r in ra.clone() {
-            sel[r * 2 * b + 2 * k] = 1.0;
-        }
-        for r in rb.clone() {
-            sel[r * 2 * b + 2 * k + 1] = 1.0;
-        }
-    }
-    let states = Tensor::from_data(
-        TensorData::new(ps.states.into_raw_vec_and_offset().0, [m, f]),
-        device,
-    );
-    let selection = Tensor::from_data(TensorData::new(sel, [m, 2 * b]), device);
-    let labels = Tensor::from_data(TensorData::new(ps.labels, [b]), device);
-    (states, selection, labels)
-}
-
 /// The default CPU device: burn's ndarray backend (deprecated in burn 0.22 in favour of flex,
 /// but the one this project pins and measures).
 #[allow(deprecated)]
@@ -304,27 +137,170 @@ pub fn cpu_device() -> Device {
 /// called with the epoch number, returns a dataset whose training pairs replace the stored ones.
 pub type Resampler<'a> = &'a dyn Fn(usize) -> Result<PreferenceDataset, DataError>;
 
-/// Trains a reward DDT; returns the best tree by validation loss.
-pub fn train_ddt(
-    dataset: &PreferenceDataset,
-    model_config: &RewardDdtConfig,
-    config: &TrainConfig,
-    metadata: serde_json::Map<String, serde_json::Value>,
-    progress: &mut dyn Progress,
-) -> Result<TrainOutcome, DataError> {
-    train_ddt_resampled(dataset, model_config, config, metadata, progress, None)
+/// The result of a training run.
+pub struct TrainOutcome {
+    /// The model with the best validation loss.
+    pub best: Snapshot,
+    /// It, exported, for tree models.
+    pub best_tree: Option<RewardTree>,
+    /// Every epoch's metrics.
+    pub history: Vec<EpochMetrics>,
+    /// The epoch of the best model.
+    pub best_epoch: usize,
 }
 
-/// [`train_ddt`], optionally drawing fresh training pairs every epoch from `resample`
-/// (validation always uses `dataset`'s validation pairs).
-pub fn train_ddt_resampled(
-    dataset: &PreferenceDataset,
-    model_config: &RewardDdtConfig,
-    config: &TrainConfig,
-    metadata: serde_json::Map<String, serde_json::Value>,
+/// What to train, on what, and where to keep checkpoints.
+pub struct TrainRequest<'a> {
+    /// The dataset (validation always uses its validation pairs).
+    pub dataset: &'a PreferenceDataset,
+    /// The model.
+    pub model: &'a ModelConfig,
+    /// Optimisation.
+    pub config: &'a TrainConfig,
+    /// Metadata written into exported trees.
+    pub metadata: serde_json::Map<String, serde_json::Value>,
+    /// Fresh training pairs per epoch, if any.
+    pub resample: Option<Resampler<'a>>,
+    /// Where to write the checkpoint after every epoch.
+    pub checkpoint: Option<PathBuf>,
+    /// A checkpoint to continue from.
+    pub resume: Option<Checkpoint>,
+    /// The device of burn models (not autodiff; training adds it). CPU by default.
+    pub device: Device,
+}
+
+impl<'a> TrainRequest<'a> {
+    /// A request with no checkpointing, resampling or resume, on the CPU.
+    pub fn new(
+        dataset: &'a PreferenceDataset,
+        model: &'a ModelConfig,
+        config: &'a TrainConfig,
+    ) -> Self {
+        Self {
+            dataset,
+            model,
+            config,
+            metadata: Default::default(),
+            resample: None,
+            checkpoint: None,
+            resume: None,
+            device: cpu_device(),
+        }
+    }
+}
+
+/// The model being trained (one per run: variant sizes do not matter).
+#[allow(clippy::large_enum_variant)]
+enum Learner {
+    Simple(SimpleTree),
+    Burn(RewardModel),
+}
+
+impl Learner {
+    fn new(
+        model: &ModelConfig,
+        config: &TrainConfig,
+        device: &Device,
+        rng: &mut Rng,
+    ) -> Result<Self, DataError> {
+        let module = model.init(device, rng)?;
+        match (module, model, config.gradient) {
+            (RewardModel::Ddt(m), ModelConfig::Ddt(c), GradientEngine::Auto)
+                if c.node == NodeConfig::Simple =>
+            {
+                // Initialised exactly as the burn module (the same draws), then exported.
+                let tree = m
+                    .export(Default::default())
+                    .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
+                Ok(Self::Simple(SimpleTree::from_tree(&tree, c.train_beta)?))
+            }
+            (m, _, _) => Ok(Self::Burn(m)),
+        }
+    }
+
+    fn from_snapshot(s: &Snapshot, device: &Device) -> Result<Self, DataError> {
+        Ok(match s {
+            Snapshot::SimpleTree(t) => Self::Simple(t.clone()),
+            Snapshot::Burn { .. } => Self::Burn(s.module(device)?),
+        })
+    }
+
+    fn snapshot(&self, model: &ModelConfig) -> Snapshot {
+        match self {
+            Self::Simple(t) => Snapshot::SimpleTree(t.clone()),
+            Self::Burn(m) => Snapshot::Burn {
+                config: model.clone(),
+                params: params::flatten(m),
+            },
+        }
+    }
+
+    fn slot_lengths(&self) -> Vec<usize> {
+        match self {
+            Self::Simple(t) => t.slot_lengths(),
+            Self::Burn(m) => params::slot_lengths(m),
+        }
+    }
+
+    /// One optimiser step on a batch; returns the loss before the step (no step if it is not
+    /// finite).
+    fn step(
+        self,
+        batch: &PairStates,
+        adam: &mut Adam,
+        lambda: f32,
+        device: &Device,
+    ) -> (Self, f64) {
+        match self {
+            Self::Simple(mut t) => {
+                let (loss, grads) = t.loss_and_grads(
+                    &PairBatch {
+                        states: batch.states.view(),
+                        ranges: &batch.ranges,
+                        labels: &batch.labels,
+                    },
+                    lambda,
+                );
+                let total = loss.total();
+                if total.is_finite() {
+                    t.apply(adam, &grads);
+                }
+                (Self::Simple(t), total)
+            }
+            Self::Burn(m) => {
+                let (x, sel, y) = batch.tensors(device);
+                let (rewards, tree) = m.forward(x);
+                let mut loss = bradley_terry_loss(rewards, sel, y);
+                if let (Some(out), RewardModel::Ddt(d)) = (&tree, &m) {
+                    if lambda > 0.0 {
+                        loss = loss + d.routing_penalty(out, lambda);
+                    }
+                }
+                let value = f64::from(values(loss.clone())[0]);
+                if !value.is_finite() {
+                    return (Self::Burn(m), value);
+                }
+                (Self::Burn(params::adam_step(m, adam, loss)), value)
+            }
+        }
+    }
+}
+
+/// Trains a model; returns the best by validation loss.
+pub fn train(
+    request: TrainRequest<'_>,
     progress: &mut dyn Progress,
-    resample: Option<Resampler<'_>>,
 ) -> Result<TrainOutcome, DataError> {
+    let TrainRequest {
+        dataset,
+        model,
+        config,
+        metadata,
+        resample,
+        checkpoint,
+        resume,
+        device,
+    } = request;
     if config.batch_pairs == 0 || config.epochs == 0 {
         return Err(DataError::parameter(
             "batch pairs and epochs",
@@ -332,16 +308,23 @@ pub fn train_ddt_resampled(
             format!("{} and {}", config.batch_pairs, config.epochs),
         ));
     }
+    if !(config.learning_rate.is_finite() && config.learning_rate > 0.0) {
+        return Err(DataError::parameter(
+            "learning rate",
+            "a finite number > 0",
+            config.learning_rate,
+        ));
+    }
     let features = model_features(dataset);
-    let device = cpu_device().autodiff();
-    let root = Rng::new(config.seed);
-    let mut model: RewardDdt = model_config.init(&device, &mut root.fork(0))?;
-    let mut optim = AdamConfig::new()
-        .with_epsilon(1e-8)
-        .with_weight_decay(
-            (config.weight_decay > 0.0).then(|| WeightDecayConfig::new(config.weight_decay)),
-        )
-        .init();
+    if model.input_len() != Some(features.len()) {
+        return Err(DataError::parameter(
+            "model input",
+            format!("{} values per state (the dataset's)", features.len()),
+            model
+                .input_len()
+                .map_or("an invalid size".to_string(), |n| n.to_string()),
+        ));
+    }
     let train = dataset.pair_indices(Split::Train);
     let val = dataset.pair_indices(Split::Validation);
     if train.is_empty() || val.is_empty() {
@@ -351,9 +334,59 @@ pub fn train_ddt_resampled(
             format!("{} train, {} validation", train.len(), val.len()),
         ));
     }
-    let mut history = Vec::new();
-    let mut best: Option<(f64, usize, RewardTree)> = None;
-    for epoch in 1..=config.epochs {
+    let ad = device.autodiff();
+    let root = Rng::new(config.seed);
+    let fingerprint = DatasetFingerprint::of(dataset);
+    let (mut learner, mut adam, mut history, mut best, first_epoch, mut stopped) = match resume {
+        Some(c) => {
+            if c.dataset != fingerprint {
+                return Err(DataError::parameter(
+                    "resume: dataset",
+                    format!("the checkpoint's ({:?})", c.dataset),
+                    format!("{fingerprint:?}"),
+                ));
+            }
+            let same_settings = TrainConfig {
+                epochs: config.epochs,
+                ..c.train.clone()
+            } == *config;
+            if &c.model.config() != model || !same_settings {
+                return Err(DataError::parameter(
+                    "resume: model and training settings",
+                    "the checkpoint's (only the number of epochs may change)",
+                    "different ones",
+                ));
+            }
+            let learner = Learner::from_snapshot(&c.model, &ad)?;
+            if c.adam.slot_lengths() != learner.slot_lengths() {
+                return Err(DataError::parameter(
+                    "resume: optimiser state",
+                    "one slot per parameter",
+                    "a mismatch",
+                ));
+            }
+            (
+                learner,
+                c.adam,
+                c.history,
+                c.best,
+                c.epochs_done + 1,
+                c.stopped,
+            )
+        }
+        None => {
+            let learner = Learner::new(model, config, &ad, &mut root.fork(0))?;
+            let adam = Adam::new(
+                AdamSettings::new(config.learning_rate as f32, config.weight_decay),
+                &learner.slot_lengths(),
+            );
+            (learner, adam, Vec::new(), None, 1, false)
+        }
+    };
+    for epoch in first_epoch..=config.epochs {
+        if stopped {
+            break;
+        }
         let t0 = Instant::now();
         let mut rng = root.fork(epoch as u64);
         let fresh = resample.map(|r| r(epoch)).transpose()?;
@@ -364,56 +397,108 @@ pub fn train_ddt_resampled(
         let batches = PreferenceDataset::batches(&train, config.batch_pairs, Some(&mut rng));
         let mut total = 0.0;
         for (k, batch) in batches.iter().enumerate() {
-            let (x, sel, y) = batch_tensors(source, batch, &features, &device);
-            let out = model.forward(x);
-            let mut loss = bradley_terry_loss(out.soft_reward.clone(), sel, y);
-            if config.penalty_lambda > 0.0 {
-                loss = loss + model.routing_penalty(&out, config.penalty_lambda);
-            }
-            let value = f64::from(values(loss.clone())[0]);
+            let states = PairStates::gather(source, batch, &features);
+            let (next, value) = learner.step(&states, &mut adam, config.penalty_lambda, &ad);
+            learner = next;
             if !value.is_finite() {
+                let kept = match (&checkpoint, epoch > 1) {
+                    (Some(p), true) => format!(
+                        "; the checkpoint of epoch {} is kept at {}",
+                        epoch - 1,
+                        p.display()
+                    ),
+                    _ => String::new(),
+                };
                 return Err(DataError::parameter(
                     format!("training loss at epoch {epoch}, batch {}", k + 1),
-                    "a finite number (lower the learning rate?)",
+                    format!("a finite number (lower the learning rate?){kept}"),
                     value,
                 ));
             }
             total += value;
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(config.learning_rate, model, grads);
             progress.batch(epoch, k + 1, batches.len(), total / (k + 1) as f64);
         }
-        let tree = model
-            .export(metadata.clone())
-            .map_err(|e| DataError::parameter("exported tree", "a valid tree", e))?;
-        let (soft, argmax) = evaluate_pairs(&tree, dataset, &val, &features)?;
+        let current = learner.snapshot(model);
+        let eval = evaluate_rewards(current.scorer()?.as_ref(), dataset, &val, &features)?;
         let m = EpochMetrics {
             epoch,
-            train_loss: total / batches.len() as f64,
-            validation_loss: soft.loss,
-            accuracy_soft: soft.accuracy,
-            accuracy_argmax: argmax.accuracy,
-            tie_rate_soft: soft.tie_rate,
-            tie_rate_argmax: argmax.tie_rate,
+            train_loss: total / batches.len().max(1) as f64,
+            validation_loss: eval.soft.loss,
+            accuracy_soft: eval.soft.accuracy,
+            accuracy_argmax: eval.argmax.map(|a| a.accuracy),
+            tie_rate_soft: eval.soft.tie_rate,
+            tie_rate_argmax: eval.argmax.map(|a| a.tie_rate),
             seconds: t0.elapsed().as_secs_f64(),
         };
         progress.epoch(&m);
-        let improved = best.as_ref().is_none_or(|(l, _, _)| m.validation_loss < *l);
-        history.push(m);
-        if improved {
-            best = Some((history[history.len() - 1].validation_loss, epoch, tree));
+        if best
+            .as_ref()
+            .is_none_or(|b: &BestModel| m.validation_loss < b.validation_loss)
+        {
+            best = Some(BestModel {
+                epoch,
+                validation_loss: m.validation_loss,
+                model: current.clone(),
+            });
         } else if best
             .as_ref()
-            .is_some_and(|(_, e, _)| epoch - e >= config.patience)
+            .is_some_and(|b| epoch - b.epoch >= config.patience)
         {
-            break;
+            stopped = true;
+        }
+        history.push(m);
+        if let Some(path) = &checkpoint {
+            Checkpoint {
+                format: CHECKPOINT_FORMAT.into(),
+                version: 1,
+                train: config.clone(),
+                dataset: fingerprint.clone(),
+                epochs_done: epoch,
+                model: current,
+                adam: adam.clone(),
+                history: history.clone(),
+                best: best.clone(),
+                stopped,
+            }
+            .write(path)?;
         }
     }
-    let (_, best_epoch, best_tree) =
-        best.ok_or_else(|| DataError::parameter("epochs", ">= 1", 0))?;
+    let best = best.ok_or_else(|| DataError::parameter("epochs", ">= 1 finished", 0))?;
     Ok(TrainOutcome {
-        best_tree,
+        best_tree: best.model.tree(metadata)?,
+        best: best.model,
         history,
-        best_epoch,
+        best_epoch: best.epoch,
+    })
+}
+
+/// The result of training a tree.
+pub struct TreeOutcome {
+    /// The tree with the best validation loss, exported.
+    pub best_tree: RewardTree,
+    /// Every epoch's metrics.
+    pub history: Vec<EpochMetrics>,
+    /// The epoch of the best tree.
+    pub best_epoch: usize,
+}
+
+/// Trains a reward DDT with no checkpoints; returns the best tree by validation loss.
+pub fn train_ddt(
+    dataset: &PreferenceDataset,
+    model_config: &RewardDdtConfig,
+    config: &TrainConfig,
+    metadata: serde_json::Map<String, serde_json::Value>,
+    progress: &mut dyn Progress,
+) -> Result<TreeOutcome, DataError> {
+    let model = ModelConfig::Ddt(model_config.clone());
+    let mut request = TrainRequest::new(dataset, &model, config);
+    request.metadata = metadata;
+    let out = train(request, progress)?;
+    Ok(TreeOutcome {
+        best_tree: out
+            .best_tree
+            .ok_or_else(|| DataError::parameter("model", "a tree", "a network"))?,
+        history: out.history,
+        best_epoch: out.best_epoch,
     })
 }

@@ -172,3 +172,204 @@ fn bad_input_is_a_clear_error() {
     );
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn baselines_train_and_evaluate_from_the_cli() {
+    let dir = fresh("baselines");
+    ddt_train(
+        &[
+            "data",
+            "create",
+            "cartpole",
+            "--preset",
+            "fast",
+            "--out",
+            "cp.safetensors",
+        ],
+        &dir,
+    );
+    let out = ddt_train(
+        &[
+            "train",
+            "--data",
+            "cp.safetensors",
+            "--preset",
+            "fast",
+            "--model",
+            "mlp",
+            "--progress",
+            "none",
+            "--runs",
+            "mlp-runs",
+        ],
+        &dir,
+    );
+    assert!(
+        out.contains("validation accuracy soft") && !out.contains("argmax"),
+        "{out}"
+    );
+    let run = run_dir(&dir.join("mlp-runs"));
+    assert!(run
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .starts_with("cartpole__mlp__0__"));
+    assert!(run.join("model.json").is_file() && !run.join("tree.json").exists());
+    let eval = ddt_train(
+        &["eval", run.to_str().unwrap(), "--data", "cp.safetensors"],
+        &dir,
+    );
+    assert!(
+        eval.contains("100 pairs: soft reward accuracy") && !eval.contains("argmax"),
+        "{eval}"
+    );
+
+    let cache = std::env::var("DDT_CACHE")
+        .unwrap_or_else(|_| format!("{}/../target/ddt-cache", env!("CARGO_MANIFEST_DIR")));
+    ddt_train(
+        &[
+            "data",
+            "create",
+            "mnist03",
+            "--preset",
+            "fast",
+            "--cache",
+            &cache,
+            "--out",
+            "m.safetensors",
+            "--train-pairs",
+            "200",
+            "--validation-pairs",
+            "100",
+        ],
+        &dir,
+    );
+    for (model, extra, prefix) in [
+        ("cnn", None, "mnist-0-3__cnn__0__"),
+        (
+            "ddt",
+            Some("sophisticated"),
+            "mnist-0-3__ddt-il-d2-conv__0__",
+        ),
+    ] {
+        let runs = format!("{model}-runs");
+        let mut args = vec![
+            "train",
+            "--data",
+            "m.safetensors",
+            "--preset",
+            "fast",
+            "--model",
+            model,
+            "--progress",
+            "none",
+            "--runs",
+            &runs,
+            "--epochs",
+            "1",
+        ];
+        if let Some(node) = extra {
+            args.extend(["--node", node, "--conv-channels", "2", "--conv-stride", "3"]);
+        }
+        ddt_train(&args, &dir);
+        let run = run_dir(&dir.join(&runs));
+        assert!(
+            run.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with(prefix),
+            "{}",
+            run.display()
+        );
+        let eval = ddt_train(
+            &["eval", run.to_str().unwrap(), "--data", "m.safetensors"],
+            &dir,
+        );
+        assert!(eval.contains("100 pairs: soft reward accuracy"), "{eval}");
+    }
+}
+
+#[test]
+fn an_interrupted_run_resumes_from_its_checkpoint() {
+    let dir = fresh("resume");
+    ddt_train(
+        &[
+            "data",
+            "create",
+            "cartpole",
+            "--preset",
+            "fast",
+            "--out",
+            "cp.safetensors",
+        ],
+        &dir,
+    );
+    let train = |runs: &str, epochs: &str| {
+        ddt_train(
+            &[
+                "train",
+                "--data",
+                "cp.safetensors",
+                "--preset",
+                "fast",
+                "--batch-pairs",
+                "16",
+                "--epochs",
+                epochs,
+                "--patience",
+                "50",
+                "--progress",
+                "none",
+                "--runs",
+                runs,
+            ],
+            &dir,
+        )
+    };
+    train("whole", "4");
+    train("cut", "2");
+    let cut = run_dir(&dir.join("cut"));
+    let out = ddt_train(
+        &[
+            "train",
+            "--resume",
+            cut.to_str().unwrap(),
+            "--epochs",
+            "4",
+            "--progress",
+            "none",
+        ],
+        &dir,
+    );
+    assert!(out.contains("of 4"), "{out}");
+    let whole = run_dir(&dir.join("whole"));
+    let weights = |run: &Path| {
+        let t = ddt_core::io::read_tree_file(&run.join("tree.json")).unwrap();
+        serde_json::to_string(&t.spec().nodes).unwrap()
+    };
+    assert_eq!(
+        weights(&whole),
+        weights(&cut),
+        "resumed and uninterrupted trees are identical"
+    );
+    let lines = |run: &Path| {
+        std::fs::read_to_string(run.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string()) // all but the wall time
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(lines(&whole), lines(&cut));
+    // Resuming needs a checkpoint; without one the error names the file.
+    std::fs::remove_file(cut.join("checkpoint.json")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
+        .args(["train", "--resume", cut.to_str().unwrap()])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("checkpoint.json"),
+        "{err}"
+    );
+}

@@ -1,10 +1,13 @@
 //! The paper's CartPole neural baseline: an MLP reward 2-16-16-1 (LeakyReLU).
 
 use burn::module::Module;
-use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::leaky_relu;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
+
+use crate::error::DataError;
+use crate::model::cnn::{uniform_param, DenseLayer};
+use crate::rng::Rng;
 
 /// An MLP reward: input -> hidden... -> 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -19,21 +22,31 @@ pub struct MlpRewardConfig {
 #[derive(Module, Debug)]
 pub struct MlpReward {
     /// The layers, the last with one output.
-    pub layers: Vec<Linear>,
+    pub layers: Vec<DenseLayer>,
 }
 
 impl MlpRewardConfig {
-    /// Builds the layers (burn's default initialisation).
-    pub fn init(&self, device: &Device) -> MlpReward {
+    /// The layers, weights uniform in +-1/sqrt(fan_in) from `rng` (PyTorch's Linear default).
+    pub fn init(&self, device: &Device, rng: &mut Rng) -> Result<MlpReward, DataError> {
+        if self.input == 0 || self.hidden.contains(&0) {
+            return Err(DataError::parameter(
+                "mlp widths",
+                "input and hidden widths >= 1",
+                format!("input {}, hidden {:?}", self.input, self.hidden),
+            ));
+        }
         let mut dims = vec![self.input];
         dims.extend(&self.hidden);
         dims.push(1);
-        MlpReward {
+        Ok(MlpReward {
             layers: dims
                 .windows(2)
-                .map(|w| LinearConfig::new(w[0], w[1]).init(device))
+                .map(|w| DenseLayer {
+                    weight: uniform_param([w[0], w[1]], w[0], device, rng),
+                    bias: uniform_param([w[1]], w[0], device, rng),
+                })
                 .collect(),
-        }
+        })
     }
 }
 
@@ -47,7 +60,7 @@ impl MlpReward {
         let last = self.layers.len().saturating_sub(1);
         let mut h = x;
         for (i, layer) in self.layers.iter().enumerate() {
-            h = layer.forward(h);
+            h = h.matmul(layer.weight.val()) + layer.bias.val().unsqueeze::<2>();
             if i < last {
                 h = leaky_relu(h, 0.01);
             }

@@ -1,11 +1,19 @@
-//! Reward models in burn: the reward DDT and the paper's neural baselines.
+//! Reward models: the reward DDT (burn, and the simple-node fast path with a hand-derived
+//! gradient) and the paper's neural baselines (MLP, MNIST CNN, T-REX CNN).
 //!
 //! Models have no backend type parameter (burn 0.22): a [`burn::tensor::Device`] picks the
-//! backend: `Device::ndarray()` (default, CPU) or a GPU device when burn is built with one
-//! (see the README's Training section); `.autodiff()` for training.
+//! backend: `Device::ndarray()` (default, CPU) or a GPU device when ddt-train is built with the
+//! `wgpu` feature (see the README's Training section); `.autodiff()` for training.
 
+pub mod cnn;
 pub mod ddt;
 pub mod mlp;
+pub mod params;
+pub mod reward_model;
+pub mod simple_tree;
 
+pub use cnn::{CnnReward, CnnRewardConfig};
 pub use ddt::{LeafConfig, NodeConfig, RewardDdt, RewardDdtConfig};
 pub use mlp::{MlpReward, MlpRewardConfig};
+pub use reward_model::{ModelConfig, RewardModel};
+pub use simple_tree::SimpleTree;

@@ -1,0 +1,221 @@
+//! Preference accuracy: gathering the states of pairs once, scoring per-state rewards on them
+//! (ties count half; the tie rate is reported), chunked so memory stays bounded.
+
+use burn::tensor::{Device, Tensor, TensorData};
+use ddt_core::RewardTree;
+use ndarray::{Array2, ArrayView2};
+use serde::{Deserialize, Serialize};
+
+use crate::error::DataError;
+use crate::prefs::dataset::PreferenceDataset;
+
+/// Accuracy and loss of per-state rewards on a set of pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PairScores {
+    /// Bradley-Terry loss (mean; `NaN` for argmax rewards, which are not probabilities).
+    pub loss: f64,
+    /// Fraction of decided pairs (label 0 or 1) ranked correctly; ties count half.
+    pub accuracy: f64,
+    /// Fraction of decided pairs ranked as ties.
+    pub tie_rate: f64,
+    /// Pairs counted.
+    pub pairs: usize,
+}
+
+/// The states of a set of pairs, gathered once: the features, and which rows make each snippet.
+pub struct PairStates {
+    /// [M, features].
+    pub states: Array2<f32>,
+    /// Per pair: (rows of a, rows of b) as ranges of `states`.
+    pub ranges: Vec<(std::ops::Range<usize>, std::ops::Range<usize>)>,
+    /// Per pair: the label.
+    pub labels: Vec<f32>,
+}
+
+impl PairStates {
+    /// Gathers pairs `indices` of `dataset`, keeping `features` of each observation.
+    pub fn gather(dataset: &PreferenceDataset, indices: &[usize], features: &[usize]) -> Self {
+        let row = dataset.observations.row_len();
+        let total: usize = indices
+            .iter()
+            .map(|&i| {
+                dataset.snippets[dataset.pairs[i].a].len + dataset.snippets[dataset.pairs[i].b].len
+            })
+            .sum();
+        let mut flat = Vec::with_capacity(total * features.len());
+        let mut buf = vec![0.0; row];
+        let mut ranges = Vec::with_capacity(indices.len());
+        let mut at = 0;
+        for &i in indices {
+            let p = dataset.pairs[i];
+            let mut span = |s: usize| {
+                let start = at;
+                for &r in dataset.snippet_steps(s) {
+                    dataset.observations.row_into(r, &mut buf);
+                    flat.extend(features.iter().map(|&j| buf[j]));
+                    at += 1;
+                }
+                start..at
+            };
+            let a = span(p.a);
+            let b = span(p.b);
+            ranges.push((a, b));
+        }
+        let states = Array2::from_shape_vec((at, features.len()), flat)
+            .unwrap_or_else(|_| Array2::zeros((0, features.len())));
+        Self {
+            states,
+            ranges,
+            labels: indices.iter().map(|&i| dataset.pairs[i].label).collect(),
+        }
+    }
+
+    /// Scores per-state rewards `r` ([M]) on these pairs.
+    pub fn score(&self, r: &[f32], with_loss: bool) -> PairScores {
+        let (mut correct, mut ties, mut decided, mut loss) = (0.0f64, 0usize, 0usize, 0.0f64);
+        for ((a, b), &label) in self.ranges.iter().zip(&self.labels) {
+            let ra: f64 = r[a.clone()].iter().map(|&v| f64::from(v)).sum();
+            let rb: f64 = r[b.clone()].iter().map(|&v| f64::from(v)).sum();
+            if with_loss {
+                // -[y log sigma(rb - ra) + (1 - y) log sigma(ra - rb)], stably.
+                let d = rb - ra;
+                let log_sig = |x: f64| -((-x).max(0.0) + (-x.abs()).exp().ln_1p());
+                loss -= f64::from(label) * log_sig(d) + (1.0 - f64::from(label)) * log_sig(-d);
+            }
+            if label == 0.0 || label == 1.0 {
+                decided += 1;
+                if ra == rb {
+                    ties += 1;
+                    correct += 0.5;
+                } else if (rb > ra) == (label == 1.0) {
+                    correct += 1.0;
+                }
+            }
+        }
+        let n = self.labels.len().max(1) as f64;
+        PairScores {
+            loss: if with_loss { loss / n } else { f64::NAN },
+            accuracy: correct / decided.max(1) as f64,
+            tie_rate: ties as f64 / decided.max(1) as f64,
+            pairs: self.labels.len(),
+        }
+    }
+
+    /// The pairs as tensors: states [M, F], selection [M, 2B] (1 where row m belongs to pair
+    /// k's snippet a (column 2k) or b (2k + 1)), labels [B].
+    pub fn tensors(&self, device: &Device) -> (Tensor<2>, Tensor<2>, Tensor<1>) {
+        let (m, f) = self.states.dim();
+        let b = self.labels.len();
+        let mut sel = vec![0.0f32; m * 2 * b];
+        for (k, (ra, rb)) in self.ranges.iter().enumerate() {
+            for r in ra.clone() {
+                sel[r * 2 * b + 2 * k] = 1.0;
+            }
+            for r in rb.clone() {
+                sel[r * 2 * b + 2 * k + 1] = 1.0;
+            }
+        }
+        let states = Tensor::from_data(
+            TensorData::new(self.states.iter().copied().collect::<Vec<f32>>(), [m, f]),
+            device,
+        );
+        let selection = Tensor::from_data(TensorData::new(sel, [m, 2 * b]), device);
+        let labels = Tensor::from_data(TensorData::new(self.labels.clone(), [b]), device);
+        (states, selection, labels)
+    }
+}
+
+/// Pairs scored per chunk by [`evaluate_rewards`]: bounds the memory of the gathered states
+/// (1024 pairs of two 10-image snippets are 64 MB of f32).
+const EVAL_CHUNK_PAIRS: usize = 1024;
+
+/// Per-state rewards of a model: the soft reward and, for trees, the argmax reward.
+pub trait StateRewards {
+    /// Rewards of each row of `states` ([M, input_len]): (soft [M], argmax [M] for trees).
+    fn rewards(
+        &self,
+        states: ArrayView2<'_, f32>,
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError>;
+}
+
+impl StateRewards for RewardTree {
+    fn rewards(
+        &self,
+        states: ArrayView2<'_, f32>,
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError> {
+        let out = self
+            .forward_batch(states)
+            .map_err(|e| DataError::parameter("states", "states matching the tree's input", e))?;
+        Ok((out.soft_reward.to_vec(), Some(out.argmax_reward.to_vec())))
+    }
+}
+
+/// Scores of a model on pairs `indices` of `dataset`: soft, and argmax for trees.
+pub struct Evaluation {
+    /// With the soft (or only) reward.
+    pub soft: PairScores,
+    /// With the argmax reward (trees only).
+    pub argmax: Option<PairScores>,
+}
+
+/// Scores of `model` on pairs `indices`, gathered chunk by chunk so memory stays bounded however
+/// many validation pairs there are.
+pub fn evaluate_rewards(
+    model: &dyn StateRewards,
+    dataset: &PreferenceDataset,
+    indices: &[usize],
+    features: &[usize],
+) -> Result<Evaluation, DataError> {
+    // Sums weighted by pair counts (loss) and decided-pair counts (accuracy, ties).
+    let (mut soft, mut argmax) = (PairScores::default(), None::<PairScores>);
+    let mut decided_total = 0.0;
+    let add = |total: &mut PairScores, part: PairScores, decided: f64| {
+        let n = total.pairs as f64;
+        let m = part.pairs as f64;
+        total.loss = if n + m > 0.0 {
+            (total.loss * n + part.loss * m) / (n + m)
+        } else {
+            0.0
+        };
+        total.accuracy += part.accuracy * decided;
+        total.tie_rate += part.tie_rate * decided;
+        total.pairs += part.pairs;
+    };
+    for chunk in indices.chunks(EVAL_CHUNK_PAIRS) {
+        let states = PairStates::gather(dataset, chunk, features);
+        let decided = states
+            .labels
+            .iter()
+            .filter(|&&l| l == 0.0 || l == 1.0)
+            .count() as f64;
+        let (s, a) = model.rewards(states.states.view())?;
+        add(&mut soft, states.score(&s, true), decided);
+        if let Some(a) = a {
+            add(
+                argmax.get_or_insert_with(PairScores::default),
+                states.score(&a, false),
+                decided,
+            );
+        }
+        decided_total += decided;
+    }
+    for t in std::iter::once(&mut soft).chain(argmax.as_mut()) {
+        t.accuracy /= decided_total.max(1.0);
+        t.tie_rate /= decided_total.max(1.0);
+    }
+    if let Some(a) = argmax.as_mut() {
+        a.loss = f64::NAN;
+    }
+    Ok(Evaluation { soft, argmax })
+}
+
+/// Soft- and argmax-reward scores of `tree` on pairs `indices` (ddt-core inference).
+pub fn evaluate_pairs(
+    tree: &RewardTree,
+    dataset: &PreferenceDataset,
+    indices: &[usize],
+    features: &[usize],
+) -> Result<(PairScores, PairScores), DataError> {
+    let e = evaluate_rewards(tree, dataset, indices, features)?;
+    Ok((e.soft, e.argmax.unwrap_or_default()))
+}

@@ -1,0 +1,221 @@
+//! The hand-derived gradient of simple-node trees against burn's autodiff, and the project's
+//! Adam against burn's, on the same parameters and batches.
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use burn::optim::decay::WeightDecayConfig;
+use burn::optim::{AdamConfig, GradientsParams};
+use ddt_core::format::InputSpec;
+use ddt_train::evaluate::PairStates;
+use ddt_train::model::ddt::values;
+use ddt_train::model::simple_tree::PairBatch;
+use ddt_train::model::{params, LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
+use ddt_train::optim::{Adam, AdamSettings};
+use ddt_train::rng::Rng;
+use ddt_train::train::{bradley_terry_loss, cpu_device};
+use ndarray::Array2;
+
+const FEATURES: usize = 7;
+
+fn config(depth: usize, leaves: LeafConfig, train_beta: bool) -> RewardDdtConfig {
+    RewardDdtConfig {
+        input: InputSpec::Features {
+            names: (0..FEATURES).map(|i| format!("f{i}")).collect(),
+            display_ranges: None,
+        },
+        depth,
+        beta: 1.7,
+        train_beta,
+        node: NodeConfig::Simple,
+        leaves,
+    }
+}
+
+/// `pairs` pairs of snippets of 2..=4 states, values ~ U(-2, 2), labels 0, 1 and 0.5.
+fn batch(pairs: usize, seed: u64) -> PairStates {
+    let mut rng = Rng::new(seed);
+    let mut ranges = Vec::new();
+    let mut at = 0;
+    for k in 0..pairs {
+        let (la, lb) = (2 + k % 3, 2 + (k + 1) % 3);
+        ranges.push((at..at + la, at + la..at + la + lb));
+        at += la + lb;
+    }
+    let states = Array2::from_shape_fn((at, FEATURES), |_| rng.range(-2.0, 2.0) as f32);
+    let labels = (0..pairs).map(|k| [0.0, 1.0, 0.5][k % 3]).collect();
+    PairStates {
+        states,
+        ranges,
+        labels,
+    }
+}
+
+fn close(name: &str, ours: &[f32], burn: &[f32]) {
+    assert_eq!(ours.len(), burn.len(), "{name}: lengths");
+    let scale = burn.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-3);
+    for (i, (a, b)) in ours.iter().zip(burn).enumerate() {
+        assert!(
+            (a - b).abs() <= 2e-4 * scale + 1e-6,
+            "{name}[{i}]: hand-derived {a}, autodiff {b} (scale {scale})"
+        );
+    }
+}
+
+fn check(depth: usize, leaves: LeafConfig, train_beta: bool, lambda: f32, seed: u64) {
+    let device = cpu_device().autodiff();
+    let cfg = config(depth, leaves, train_beta);
+    let mut model = cfg.init(&device, &mut Rng::new(seed)).unwrap();
+    // Spread the leaf logits so leaf values differ clearly (init draws them in +-0.1).
+    let logits: Vec<f32> = values(model.leaf_logits.val())
+        .iter()
+        .map(|v| v * 20.0)
+        .collect();
+    let shape = model.leaf_logits.val().dims();
+    model.leaf_logits = burn::module::Param::from_tensor(burn::tensor::Tensor::from_data(
+        burn::tensor::TensorData::new(logits, shape),
+        &device,
+    ));
+    let tree = model.export(Default::default()).unwrap();
+    let simple = SimpleTree::from_tree(&tree, train_beta).unwrap();
+    let b = batch(9, seed + 100);
+    let (ours, grads) = simple.loss_and_grads(
+        &PairBatch {
+            states: b.states.view(),
+            ranges: &b.ranges,
+            labels: &b.labels,
+        },
+        lambda,
+    );
+    let (x, sel, y) = b.tensors(&device);
+    let out = model.forward(x);
+    let bt = bradley_terry_loss(out.soft_reward.clone(), sel, y);
+    let mut loss = bt.clone();
+    if lambda > 0.0 {
+        loss = loss + model.routing_penalty(&out, lambda);
+    }
+    let burn_bt = f64::from(values(bt)[0]);
+    let burn_total = f64::from(values(loss.clone())[0]);
+    assert!(
+        (ours.preference - burn_bt).abs() < 1e-5,
+        "{ours:?} vs {burn_bt}"
+    );
+    assert!(
+        (ours.total() - burn_total).abs() < 1e-5,
+        "{ours:?} vs {burn_total}"
+    );
+    if lambda > 0.0 {
+        assert!(ours.penalty > 0.0, "the penalty is on: {ours:?}");
+    }
+    let g = loss.backward();
+    let grad = |t: burn::tensor::Tensor<1>| values(t.grad(&g).unwrap());
+    let grad2 = |t: burn::tensor::Tensor<2>| values(t.grad(&g).unwrap());
+    close(
+        "weights",
+        &grads.weights,
+        &grad2(model.node_weights.as_ref().unwrap().val()),
+    );
+    close(
+        "bias",
+        &grads.bias,
+        &grad(model.node_bias.as_ref().unwrap().val()),
+    );
+    close(
+        "leaf logits",
+        &grads.leaf_logits,
+        &grad2(model.leaf_logits.val()),
+    );
+    if train_beta {
+        close(
+            "log beta",
+            &[grads.log_beta],
+            &grad(model.log_beta.as_ref().unwrap().val()),
+        );
+    }
+}
+
+#[test]
+fn il_depth_2_matches_autodiff() {
+    check(
+        2,
+        LeafConfig::Interpolation {
+            r_min: 0.0,
+            r_max: 3.0,
+        },
+        false,
+        0.0,
+        1,
+    );
+}
+
+#[test]
+fn crl_depth_3_with_penalty_and_trained_beta_matches_autodiff() {
+    let leaves = LeafConfig::Classes {
+        rewards: vec![-1.0, 0.0, 2.5],
+    };
+    check(3, leaves, true, 0.3, 2);
+}
+
+#[test]
+fn il_depth_4_with_penalty_matches_autodiff() {
+    check(
+        4,
+        LeafConfig::Interpolation {
+            r_min: 0.0,
+            r_max: 9.0,
+        },
+        false,
+        0.05,
+        3,
+    );
+}
+
+#[test]
+fn depth_1_crl_matches_autodiff() {
+    let leaves = LeafConfig::Classes {
+        rewards: vec![0.0, 1.0],
+    };
+    check(1, leaves, true, 0.0, 4);
+}
+
+#[test]
+fn adam_steps_match_burns_optimiser() {
+    // Three steps with weight decay on the same model and batch: the parameters agree.
+    let device = cpu_device().autodiff();
+    let cfg = config(
+        2,
+        LeafConfig::Interpolation {
+            r_min: 0.0,
+            r_max: 1.0,
+        },
+        false,
+    );
+    let mut ours = cfg.init(&device, &mut Rng::new(9)).unwrap();
+    let mut theirs = cfg.init(&device, &mut Rng::new(9)).unwrap();
+    let b = batch(6, 11);
+    let mut adam = Adam::new(AdamSettings::new(0.05, 0.01), &params::slot_lengths(&ours));
+    let mut optim = AdamConfig::new()
+        .with_epsilon(1e-8)
+        .with_weight_decay(Some(WeightDecayConfig::new(0.01)))
+        .init();
+    let loss = |m: &ddt_train::model::RewardDdt| {
+        let (x, sel, y) = b.tensors(&device);
+        bradley_terry_loss(m.forward(x).soft_reward, sel, y)
+    };
+    for _ in 0..3 {
+        let l = loss(&ours);
+        ours = params::adam_step(ours, &mut adam, l);
+        let l = loss(&theirs);
+        let grads = GradientsParams::from_grads(l.backward(), &theirs);
+        theirs = optim.step(0.05, theirs, grads);
+    }
+    let (a, b) = (params::flatten(&ours), params::flatten(&theirs));
+    assert_eq!(a.len(), b.len());
+    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+        close(&format!("slot {k}"), x, y);
+    }
+    // And the parameters moved (the comparison is not of two untouched models).
+    let fresh = params::flatten(&cfg.init(&device, &mut Rng::new(9)).unwrap());
+    assert!(a[0]
+        .iter()
+        .zip(&fresh[0])
+        .any(|(x, y)| (x - y).abs() > 1e-3));
+}
