@@ -16,4 +16,6 @@ for env in cartpole mnist01 mnist03 mnist09; do
   "$bin" train --data "$work/$env.safetensors" --seed 0 --runs "$work/runs" --progress none --out "www/trees/$name.json"
 done
 cp www/trees/mnist-0-3.json www/trees/default.json
+# Held-out MNIST digits for the draw pad's sample buttons and the traces view.
+"$bin" data samples --out www/samples/mnist-digits.json --per-class 5
 echo "bundled: $(ls www/trees/*.json | tr '\n' ' ')"

@@ -33,6 +33,7 @@
 //! assert!((out.soft_reward - 0.5).abs() < 1e-6); // halfway at the decision boundary
 //! ```
 
+pub mod codec;
 pub mod error;
 pub mod explain;
 pub mod format;
@@ -40,6 +41,7 @@ pub mod inference;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod io;
 pub mod math;
+pub mod samples;
 pub mod tree;
 
 pub use error::{FormatError, InputError};

@@ -7,13 +7,20 @@
 // loads the golden CartPole tree, and checks that the app mounted, that the displayed soft and
 // argmax rewards are the hand-computed golden numbers, that moving a slider updates them, that
 // a corrupt upload shows ddt-core's error and keeps the tree, and that the console shows no
-// errors. Screenshots go to SCREENSHOT_DIR (default target/screenshots). Prints
+// errors; then, on the bundled depth-4 MNIST tree, paints a stroke with synthetic pointer events
+// and checks the displayed rewards and routing against the native ddt-train's output for the same
+// 28x28 image (read back from the URL hash, which holds it exactly), reloads the shared URL,
+// times 100 strokes (pointer event -> updated display, median), loads sample digits and checks
+// the traces and the disabled Atari panel. Screenshots go to SCREENSHOT_DIR (default
+// target/screenshots). Prints
 // "N passed, M failed" and exits non-zero on any failure.
 import { createServer } from "node:http";
 import { readFile, mkdir, writeFile } from "node:fs/promises";
 import { extname, join, resolve, normalize } from "node:path";
 import { tmpdir } from "node:os";
 import { createRequire } from "node:module";
+import { execFileSync } from "node:child_process";
+import { existsSync } from "node:fs";
 
 const require = createRequire(import.meta.url);
 const { chromium } = require("playwright-core");
@@ -22,6 +29,9 @@ const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
 const shots = resolve(process.argv[3] ?? join(repo, "target/screenshots"));
 const fixtures = join(repo, "shared/tests/fixtures");
+// The native ddt-train (ddt-core's inference on the command line) for the paint-and-compare test.
+const targetDir = process.env.CARGO_TARGET_DIR ?? join(repo, "target");
+const ddtTrain = process.env.DDT_TRAIN_BIN ?? join(targetDir, "debug/ddt-train");
 const types = { ".html": "text/html", ".js": "text/javascript", ".wasm": "application/wasm", ".css": "text/css", ".json": "application/json", ".png": "image/png" };
 
 const server = createServer(async (req, res) => {
@@ -101,6 +111,102 @@ try {
   await page.waitForSelector("#soft-reward", { timeout: 15000 });
   check("bundled default tree loads", true);
   await page.screenshot({ path: join(shots, "smoke-default.png"), fullPage: true });
+
+  check("first load under 2 s", loadMs < 2000, `${loadMs} ms`);
+
+  // --- MNIST: paint, compare with native ddt-core, share, time. ---
+  const mnist = "trees/mnist-0-9.json";
+  await page.goto(`${base}/?tree=${mnist}`);
+  await page.waitForSelector("#draw-pad", { timeout: 15000 });
+  await page.waitForSelector("#sample-3", { timeout: 15000 });
+  const blankSoft = (await page.textContent("#soft-reward")).trim();
+  await page.waitForFunction(() => location.hash.includes("x=u8:"), null, { timeout: 5000 }).catch(() => {});
+  const blankHash = await page.evaluate(() => location.hash);
+  // A synthetic stroke: pointerdown, moves along a "7", pointerup (pad coordinates in 0..1).
+  const stroke = async (points) => page.evaluate((pts) => {
+    const pad = document.querySelector("#draw-pad");
+    const r = pad.getBoundingClientRect();
+    const ev = (type, [x, y]) => new PointerEvent(type, { bubbles: true, pointerId: 1, pointerType: "pen", buttons: type === "pointerup" ? 0 : 1, clientX: r.left + x * r.width, clientY: r.top + y * r.height });
+    pad.dispatchEvent(ev("pointerdown", pts[0]));
+    for (const p of pts.slice(1)) pad.dispatchEvent(ev("pointermove", p));
+    pad.dispatchEvent(ev("pointerup", pts[pts.length - 1]));
+  }, points);
+  await stroke([[0.3, 0.25], [0.5, 0.25], [0.7, 0.25], [0.6, 0.45], [0.5, 0.65], [0.45, 0.8]]);
+  // The hash is written at most every 250 ms: wait for the painted image to reach it.
+  await page.waitForFunction((h) => location.hash !== h && location.hash.includes("x=u8:"), blankHash, { timeout: 5000 }).catch(() => {});
+  const hash = await page.evaluate(() => location.hash);
+  const x = new URLSearchParams(hash.slice(1)).get("x") ?? "";
+  const levels = Buffer.from(x.replace(/^u8:/, ""), "base64url");
+  check("the hash holds the painted 28x28 image", levels.length === 784 && levels.some((v) => v > 0), `${levels.length} bytes`);
+  const shown = await page.evaluate(() => ({
+    soft: Number(document.querySelector("#soft-reward").textContent),
+    argmax: Number(document.querySelector("#argmax-reward").textContent),
+    routing: [...document.querySelectorAll("[id^=p-left-]")].sort((a, b) => Number(a.id.slice(7)) - Number(b.id.slice(7))).map((e) => Number(e.textContent.replace("p(L) ", ""))),
+  }));
+  check("painting changes the reward", String(shown.soft.toFixed(4)) !== blankSoft, `${blankSoft} -> ${shown.soft}`);
+  if (existsSync(ddtTrain)) {
+    const stateFile = join(tmpdir(), "ddt-painted-state.json");
+    await writeFile(stateFile, JSON.stringify([...levels].map((v) => v / 255)));
+    const native = JSON.parse(execFileSync(ddtTrain, ["inspect", join(repo, "www", mnist), "--state", stateFile]).toString());
+    check("displayed soft reward equals native ddt-core", Math.abs(shown.soft - native.soft_reward) <= 5e-5, `${shown.soft} vs ${native.soft_reward}`);
+    check("displayed argmax reward equals native ddt-core", Math.abs(shown.argmax - native.argmax_reward) <= 5e-5, `${shown.argmax} vs ${native.argmax_reward}`);
+    const worst = Math.max(...native.routing.map((p, i) => Math.abs(p - shown.routing[i])));
+    check("displayed routing (15 nodes) equals native ddt-core", shown.routing.length === 15 && worst <= 5e-4, `worst ${worst}`);
+  } else {
+    check("native ddt-train available for the comparison", false, ddtTrain);
+  }
+  await page.screenshot({ path: join(shots, "smoke-mnist-paint.png"), fullPage: true });
+
+  // The shared URL restores the same view.
+  const shared = await page.evaluate(() => location.href);
+  const page2 = await browser.newPage({ viewport: { width: 1280, height: 900 } });
+  await page2.goto(shared);
+  await page2.waitForSelector("#soft-reward", { timeout: 15000 });
+  await page2.waitForFunction((v) => Number(document.querySelector("#soft-reward")?.textContent) === v, shown.soft, { timeout: 5000 }).catch(() => {});
+  const soft2 = Number(await page2.textContent("#soft-reward"));
+  check("a shared URL restores tree and drawing", soft2 === shown.soft && (await page2.textContent("#tree-name")).includes(mnist), `${soft2} vs ${shown.soft}`);
+  await page2.close();
+
+  // 100 strokes: from the pointer event to the updated display, median (performance.now).
+  const times = await page.evaluate(async () => {
+    const pad = document.querySelector("#draw-pad");
+    const soft = document.querySelector("#soft-reward");
+    const svg = document.querySelector("#tree-svg");
+    const r = pad.getBoundingClientRect();
+    const channel = new MessageChannel();
+    const yieldNow = () => new Promise((res) => { channel.port1.onmessage = () => res(); channel.port2.postMessage(0); });
+    const settle = async () => { for (let i = 0; i < 3; i++) await new Promise(requestAnimationFrame); };
+    const out = [];
+    let seed = 7;
+    const rand = () => { seed = (seed * 1103515245 + 12345) % 2147483648; return seed / 2147483648; };
+    for (let k = 0; k < 100; k++) {
+      document.querySelector("#clear-pad").click();
+      await settle();
+      const before = soft.textContent + svg.textContent;
+      const x = 0.3 + 0.4 * rand(), y = 0.3 + 0.4 * rand();
+      const t0 = performance.now();
+      pad.dispatchEvent(new PointerEvent("pointerdown", { bubbles: true, pointerId: 1, buttons: 1, clientX: r.left + x * r.width, clientY: r.top + y * r.height }));
+      while (soft.textContent + svg.textContent === before && performance.now() - t0 < 500) await yieldNow();
+      out.push(performance.now() - t0);
+      pad.dispatchEvent(new PointerEvent("pointerup", { bubbles: true, pointerId: 1, buttons: 0 }));
+    }
+    return out;
+  });
+  times.sort((a, b) => a - b);
+  const median = times[50];
+  console.log(`stroke -> display (depth-4 MNIST tree, 100 strokes): median ${median.toFixed(2)} ms, p90 ${times[90].toFixed(2)} ms, max ${times[99].toFixed(2)} ms`);
+  check("stroke updates the display within 16 ms (median)", median <= 16, `${median} ms`);
+
+  // Sample digits and traces; the Atari panel says why it is disabled.
+  const beforeSample = await page.textContent("#soft-reward");
+  await page.click("#sample-3");
+  await page.waitForFunction((b) => document.querySelector("#soft-reward").textContent !== b, beforeSample, { timeout: 5000 }).catch(() => {});
+  check("a sample digit loads", (await page.textContent("#soft-reward")) !== beforeSample);
+  const traceCells = await page.$$eval("#trace-node-0 img", (imgs) => imgs.length);
+  check("node 0's synthetic trace shows 5 samples", traceCells === 5, `${traceCells}`);
+  const atari = (await page.textContent("#atari-reason").catch(() => "")) ?? "";
+  check("the Atari panel is disabled with its reason", atari.includes("no Atari tree is bundled yet"), atari);
+  await page.screenshot({ path: join(shots, "smoke-mnist-traces.png"), fullPage: true });
 
   check("console shows no errors", consoleErrors.length === 0, consoleErrors.join(" | "));
 } catch (e) {

@@ -1,6 +1,7 @@
 //! Rasterising brush strokes into a 28x28 (or any size) grayscale image, MNIST-style: a soft
 //! round brush whose intensity falls off linearly over its last pixel, combined with `max` so a
-//! stroke never darkens what is already drawn (the eraser sets to 0 instead).
+//! stroke never darkens what is already drawn (the eraser sets to 0 instead). Values are u8
+//! levels k / 255.
 
 /// A brush: radius in pixels of the target image, and whether it erases.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,15 +34,17 @@ pub fn dab(image: &mut [f32], width: usize, height: usize, cx: f32, cy: f32, bru
         for x in x0..x1 {
             // Distance from the pixel's centre to the brush centre.
             let d = ((x as f32 + 0.5 - cx).powi(2) + (y as f32 + 0.5 - cy).powi(2)).sqrt();
-            let intensity = (r + 0.5 - d).clamp(0.0, 1.0);
-            if intensity <= 0.0 {
+            // In u8 levels (k / 255), as MNIST's pixels: the image is then exactly what the URL
+            // hash and a u8 file hold.
+            let level = ((r + 0.5 - d).clamp(0.0, 1.0) * 255.0).round();
+            if level <= 0.0 {
                 continue;
             }
             let px = &mut image[y * width + x];
             let new = if brush.erase {
-                (*px).min(1.0 - intensity)
+                (*px).min((255.0 - level) / 255.0)
             } else {
-                (*px).max(intensity)
+                (*px).max(level / 255.0)
             };
             if new != *px {
                 *px = new;
@@ -100,11 +103,13 @@ mod tests {
             }
         ));
         assert_eq!(img[12], 1.0);
+        // Edge neighbours: intensity 0.5 -> level round(127.5) = 128; diagonals 1.5 - sqrt 2 =
+        // 0.0858 -> level round(21.88) = 22.
         for n in [7, 11, 13, 17] {
-            assert_eq!(img[n], 0.5);
+            assert_eq!(img[n], 128.0 / 255.0);
         }
         for d in [6, 8, 16, 18] {
-            assert!((img[d] - (1.5 - 2f32.sqrt())).abs() < 1e-6);
+            assert_eq!(img[d], 22.0 / 255.0);
         }
         assert_eq!(img.iter().filter(|&&v| v > 0.0).count(), 9);
     }

@@ -20,3 +20,23 @@ pub fn data_url(t: &Thumbnail) -> Option<String> {
     ctx.put_image_data(&image, 0.0, 0.0).ok()?;
     canvas.to_data_url().ok()
 }
+
+/// Sample `i` of a sample set as a grayscale PNG data URL (its first channel).
+pub fn sample_url(samples: &ddt_core::samples::SampleSet, i: usize) -> Option<String> {
+    let values = samples.state(i, 0.0, 1.0)?;
+    let (w, h) = (samples.width, samples.height);
+    let rgba = values
+        .iter()
+        .take(w * h)
+        .flat_map(|v| {
+            let g = (v * 255.0).round().clamp(0.0, 255.0) as u8;
+            [g, g, g, 255]
+        })
+        .collect();
+    data_url(&Thumbnail {
+        width: w,
+        height: h,
+        rgba,
+        legend: String::new(),
+    })
+}

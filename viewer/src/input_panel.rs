@@ -150,6 +150,42 @@ pub fn DrawPad(
                 <label><input type="checkbox" prop:checked=move || erase.get() on:change=move |ev| erase.set(event_target_checked(&ev)) />" eraser"</label>
                 <button id="clear-pad" on:click=move |_| state.input.update(|img| img.iter_mut().for_each(|v| *v = 0.0))>"clear"</button>
             </div>
+            <SampleDigits width=width height=height />
         </div>
+    }
+}
+
+/// Buttons that load the bundled sample digits (each click on a digit takes its next sample).
+#[component]
+fn SampleDigits(width: usize, height: usize) -> impl IntoView {
+    let state = expect_context::<AppState>();
+    let next = StoredValue::new([0usize; 10]);
+    move || {
+        let samples = state.samples.get()?;
+        if (samples.channels, samples.height, samples.width) != (1, height, width) {
+            return None;
+        }
+        let buttons = (0..10)
+            .map(|d| {
+                let label = d.to_string();
+                let of_digit: Vec<usize> = samples
+                    .samples
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| s.label == label)
+                    .map(|(i, _)| i)
+                    .collect();
+                let count = of_digit.len();
+                view! {
+                    <button id=format!("sample-{d}") disabled=count == 0 title=format!("{count} held-out MNIST digits")
+                        on:click=move |_| {
+                            let k = next.with_value(|n| n[d]);
+                            if let Some(&i) = of_digit.get(k % count.max(1)) { state.load_sample(i); }
+                            next.update_value(|n| n[d] = k + 1);
+                        }>{label}</button>
+                }
+            })
+            .collect_view();
+        Some(view! { <div class="samples"><span>"sample digits"</span>{buttons}</div> })
     }
 }

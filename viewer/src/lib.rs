@@ -6,17 +6,22 @@
 //! watch every node's routing probability, the path, the chosen leaf and the soft and argmax
 //! rewards change.
 //!
-//! Layout: [`state`] holds the signals; [`tree_view`] draws the SVG tree; [`input_panel`] edits
-//! the input; pure logic ([`brush`], [`evaluation`]; the colour scales, thumbnails and tree layout
+//! Layout: [`state`] holds the signals; [`loading`] gets trees in and keeps the URL hash
+//! ([`url_state`]) in step; [`tree_view`] draws the SVG tree; [`input_panel`] and [`atari`] edit
+//! the input; [`traces`] shows each node's synthetic trace over the sample digits; pure logic
+//! ([`brush`], [`evaluation`], [`url_state`], [`traces::trace_strips`]; the colour scales, thumbnails and tree layout
 //! live in `ddt_core::explain`, shared with the CLI's figures) is tested natively. `main.rs` only mounts [`App`].
 
+pub mod atari;
 pub mod brush;
 pub mod evaluation;
 pub mod images;
 pub mod input_panel;
 pub mod loading;
 pub mod state;
+pub mod traces;
 pub mod tree_view;
+pub mod url_state;
 
 use leptos::prelude::*;
 
@@ -24,6 +29,9 @@ use crate::state::AppState;
 
 /// The tree bundled with the page and loaded when no `?tree=` is given.
 pub const DEFAULT_TREE_URL: &str = "trees/default.json";
+
+/// Sample MNIST digits bundled with the page (`ddt-train data samples`).
+pub const SAMPLES_URL: &str = "samples/mnist-digits.json";
 
 /// The example trees bundled under `www/trees/` (trained by `scripts/bundle-trees.sh`).
 pub const BUNDLED_TREES: [(&str, &str); 4] = [
@@ -78,9 +86,10 @@ pub fn App() -> impl IntoView {
             {move || state.error.get().map(|e| view! { <div class="error" id="load-error">{e}</div> })}
             <section class="summary">{rewards}</section>
             <div class="panels">
-                <section class="input"><input_panel::InputPanel /></section>
+                <section class="input"><input_panel::InputPanel /><atari::AtariPanel /></section>
                 <section class="tree"><tree_view::TreeView /></section>
             </div>
+            <traces::TracesView />
             <footer>{move || state.tree.get().map(|t| view! { <pre class="text-tree">{t.tree.render_text()}</pre> })}</footer>
         </main>
     }

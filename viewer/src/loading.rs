@@ -1,4 +1,6 @@
-//! Getting tree files into the page: a URL (`?tree=`, default bundled), the file picker, drops.
+//! Getting tree files into the page: the URL hash (`#tree=...`, a shared view), `?tree=`, the
+//! bundled default, the file picker and drops; the bundled sample digits; and keeping the hash
+//! in step with the view.
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
@@ -6,7 +8,8 @@ use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::JsFuture;
 
 use crate::state::AppState;
-use crate::DEFAULT_TREE_URL;
+use crate::url_state::ViewState;
+use crate::{DEFAULT_TREE_URL, SAMPLES_URL};
 
 fn js_error(e: wasm_bindgen::JsValue) -> String {
     e.as_string()
@@ -43,19 +46,79 @@ pub fn tree_param() -> Option<String> {
         .get("tree")
 }
 
-/// Loads `?tree=URL`, or the bundled default tree.
+/// Loads the view in the URL hash, else `?tree=URL`, else the bundled default tree; and the
+/// bundled sample digits.
 pub fn load_initial_tree(state: AppState) {
-    load_url(
-        state,
-        tree_param().unwrap_or_else(|| DEFAULT_TREE_URL.to_string()),
-    );
+    let hash = web_sys::window()
+        .and_then(|w| w.location().hash().ok())
+        .unwrap_or_default();
+    let view = ViewState::from_hash(&hash);
+    let url = view
+        .tree
+        .clone()
+        .or_else(tree_param)
+        .unwrap_or_else(|| DEFAULT_TREE_URL.to_string());
+    state.pending.set(Some(ViewState {
+        tree: Some(url.clone()),
+        ..view
+    }));
+    spawn_local(async move {
+        // Samples first, so a hash that names a sample-drawn input finds them; a missing file
+        // only hides the sample buttons and traces.
+        if let Ok(text) = fetch_text(SAMPLES_URL).await {
+            if let Ok(set) = ddt_core::samples::SampleSet::from_json(&text) {
+                state.samples.set(Some(std::sync::Arc::new(set)));
+            }
+        }
+        load_url(state, url);
+    });
+    keep_hash_in_step(state);
+}
+
+/// Writes the view into the URL hash (history.replaceState, at most every 250 ms: browsers
+/// throttle it, and a stroke changes the input on every pointer event).
+fn keep_hash_in_step(state: AppState) {
+    let scheduled = StoredValue::new(false);
+    Effect::new(move |_| {
+        // Track the view's signals.
+        state.tree.track();
+        state.input.track();
+        state.selected.track();
+        if scheduled.get_value() {
+            return;
+        }
+        scheduled.set_value(true);
+        set_timeout(
+            move || {
+                scheduled.set_value(false);
+                if state.tree.with_untracked(Option::is_none) {
+                    return;
+                }
+                let hash = format!("#{}", untrack(|| state.view_state()).to_hash());
+                let Some(window) = web_sys::window() else {
+                    return;
+                };
+                if window.location().hash().ok().as_deref() == Some(hash.as_str()) {
+                    return;
+                }
+                if let Ok(history) = window.history() {
+                    let _ = history.replace_state_with_url(
+                        &wasm_bindgen::JsValue::NULL,
+                        "",
+                        Some(&hash),
+                    );
+                }
+            },
+            std::time::Duration::from_millis(250),
+        );
+    });
 }
 
 /// Fetches and loads a tree; a failure shows the message and keeps the current tree.
 pub fn load_url(state: AppState, url: String) {
     spawn_local(async move {
         match fetch_text(&url).await {
-            Ok(text) => state.load_text(&url, &text),
+            Ok(text) => state.load_text(&url, Some(&url), &text),
             Err(e) => state.error.set(Some(format!("{url}: {e}"))),
         }
     });
@@ -65,7 +128,7 @@ fn load_file(state: AppState, file: web_sys::File) {
     let name = file.name();
     spawn_local(async move {
         match JsFuture::from(file.text()).await {
-            Ok(text) => state.load_text(&name, &text.as_string().unwrap_or_default()),
+            Ok(text) => state.load_text(&name, None, &text.as_string().unwrap_or_default()),
             Err(e) => state.error.set(Some(format!("{name}: {}", js_error(e)))),
         }
     });

@@ -6,13 +6,17 @@ use ddt_core::RewardTree;
 use leptos::prelude::*;
 
 use crate::evaluation::{evaluate, initial_state, Evaluation};
+use crate::url_state::{decode_input, encode_input, ViewState};
 use ddt_core::explain::picture::{thumbnails, Thumbnail};
+use ddt_core::samples::SampleSet;
 
 /// A tree and the name it was loaded under.
 #[derive(Debug, Clone)]
 pub struct LoadedTree {
     /// File name or URL.
     pub name: String,
+    /// The URL it was fetched from (files picked or dropped have none and are not shareable).
+    pub url: Option<String>,
     /// The validated tree.
     pub tree: Arc<RewardTree>,
 }
@@ -38,6 +42,10 @@ pub struct AppState {
     pub evaluation: Memo<Option<Result<Evaluation, String>>>,
     /// Explanation thumbnails: recomputed only when the tree changes.
     pub thumbnails: Memo<Vec<Thumbnail>>,
+    /// Bundled sample states (MNIST digits), for the draw pad and the traces.
+    pub samples: RwSignal<Option<Arc<SampleSet>>>,
+    /// A view from the URL hash, applied when its tree has loaded.
+    pub pending: RwSignal<Option<ViewState>>,
 }
 
 impl AppState {
@@ -58,18 +66,67 @@ impl AppState {
             selected: RwSignal::new(None),
             evaluation,
             thumbnails,
+            samples: RwSignal::new(None),
+            pending: RwSignal::new(None),
+        }
+    }
+
+    /// The current view as the URL hash holds it.
+    pub fn view_state(&self) -> ViewState {
+        self.tree.with(|t| match t {
+            Some(t) => ViewState {
+                tree: t.url.clone(),
+                node: self.selected.get(),
+                input: Some(self.input.with(|x| encode_input(t.tree.input(), x))),
+            },
+            None => ViewState::default(),
+        })
+    }
+
+    /// Puts sample `i` of the bundled samples into the input (image trees of the same shape).
+    pub fn load_sample(&self, i: usize) {
+        let Some(samples) = self.samples.get_untracked() else {
+            return;
+        };
+        let Some(t) = self.tree.get_untracked() else {
+            return;
+        };
+        if let ddt_core::format::InputSpec::Image { value_range, .. } = t.tree.input() {
+            if let Some(v) = samples.state(i, value_range[0], value_range[1]) {
+                if v.len() == t.tree.input_len() {
+                    self.input.set(v);
+                }
+            }
         }
     }
 
     /// Parses `text` as a tree; on success it replaces the current tree and resets the input,
     /// on failure the message names the source and the problem and the current tree stays.
-    pub fn load_text(&self, name: &str, text: &str) {
+    ///
+    /// A pending view from the URL hash whose tree is `url` is applied now (its input only if it
+    /// fits the tree).
+    pub fn load_text(&self, name: &str, url: Option<&str>, text: &str) {
         match RewardTree::from_json(text) {
             Ok(t) => {
-                self.input.set(initial_state(&t));
-                self.selected.set(None);
+                let mut input = initial_state(&t);
+                let mut selected = None;
+                let pending = self.pending.get_untracked();
+                if let Some(view) = pending.filter(|v| url.is_some() && v.tree.as_deref() == url) {
+                    if let Some(x) = view
+                        .input
+                        .as_deref()
+                        .and_then(|x| decode_input(t.input(), t.input_len(), x))
+                    {
+                        input = x;
+                    }
+                    selected = view.node.filter(|&n| n < t.n_nodes());
+                    self.pending.set(None);
+                }
+                self.input.set(input);
+                self.selected.set(selected);
                 self.tree.set(Some(LoadedTree {
                     name: name.to_string(),
+                    url: url.map(str::to_string),
                     tree: Arc::new(t),
                 }));
                 self.error.set(None);

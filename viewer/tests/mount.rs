@@ -35,6 +35,7 @@ fn loading_a_tree_shows_its_rewards_and_bad_text_shows_the_error() {
         let state = ddt_viewer::state::AppState::new();
         state.load_text(
             "cartpole.json",
+            None,
             include_str!("../../shared/tests/fixtures/cartpole_depth2_crl.json"),
         );
         let soft = state
@@ -44,7 +45,7 @@ fn loading_a_tree_shows_its_rewards_and_bad_text_shows_the_error() {
             .unwrap()
             .soft_reward;
         assert!((soft - 0.66136485).abs() < 2e-6);
-        state.load_text("x.json", "{\"format\": \"onnx\"}");
+        state.load_text("x.json", None, "{\"format\": \"onnx\"}");
         let err = state.error.get_untracked().unwrap();
         assert_eq!(
             err,

@@ -12,7 +12,7 @@ fn a_bad_file_keeps_the_current_tree_and_names_the_problem() {
     let owner = Owner::new();
     owner.with(|| {
         let state = AppState::new();
-        state.load_text("cartpole.json", CARTPOLE);
+        state.load_text("cartpole.json", None, CARTPOLE);
         assert_eq!(
             state.tree.get_untracked().map(|t| t.name),
             Some("cartpole.json".into())
@@ -28,6 +28,7 @@ fn a_bad_file_keeps_the_current_tree_and_names_the_problem() {
 
         state.load_text(
             "broken.json",
+            None,
             &CARTPOLE.replacen("\"depth\": 2", "\"depth\": 2, \"depth\": 3", 1),
         );
         let err = state.error.get_untracked().unwrap();

@@ -1,0 +1,66 @@
+//! Pure logic of the traces and Atari panels, against numbers worked out by hand.
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use ddt_core::samples::SampleSet;
+use ddt_core::RewardTree;
+use ddt_viewer::atari::{atari_status, parse_stack};
+use ddt_viewer::traces::trace_strips;
+
+const IMAGE_TREE: &str =
+    include_str!("../../shared/tests/fixtures/image_depth1_il_normalized.json");
+
+#[test]
+fn trace_strip_picks_the_samples_nearest_each_probability() {
+    // The golden depth-1 tree on 2x2 images: x' = 2x - 1, z = 2 (x'0 - x'1 + 0.5 x'2 + 0.25).
+    // Samples: black -> z = -0.5, p = 0.3775; pixel 0 white -> z = 3.5, p = 0.9707;
+    // pixel 1 white -> z = -4.5, p = 0.0110; pixel 2 white -> z = 1.5, p = 0.8176.
+    let tree = RewardTree::from_json(IMAGE_TREE).unwrap();
+    let images: Vec<[u8; 4]> = vec![[0, 0, 0, 0], [255, 0, 0, 0], [0, 255, 0, 0], [0, 0, 255, 0]];
+    let named: Vec<(String, &[u8])> = images
+        .iter()
+        .enumerate()
+        .map(|(i, px)| (i.to_string(), &px[..]))
+        .collect();
+    let samples = SampleSet::from_images((1, 2, 2), "hand-made", &named);
+    let strips = trace_strips(&tree, &samples).unwrap();
+    assert_eq!(strips.len(), 1);
+    assert_eq!(strips[0].reaching, 4);
+    let picked: Vec<usize> = strips[0].picks.iter().map(|p| p.unwrap().0).collect();
+    // Nearest 1 -> 0.9707, .75 -> 0.8176, .5 -> 0.3775, .25 -> 0.3775, 0 -> 0.0110.
+    assert_eq!(picked, vec![1, 3, 0, 0, 2]);
+    let p = |k: usize| strips[0].picks[k].unwrap().1;
+    let sigmoid = |z: f32| 1.0 / (1.0 + (-z).exp());
+    for (k, z) in [(0, 3.5), (1, 1.5), (2, -0.5), (4, -4.5)] {
+        assert!((p(k) - sigmoid(z)).abs() < 1e-6, "{k}: {}", p(k));
+    }
+    // Samples of another shape do not fit: no strips rather than wrong ones.
+    let other = SampleSet::from_images((1, 1, 4), "x", &named);
+    assert!(trace_strips(&tree, &other).is_none());
+}
+
+#[test]
+fn atari_panel_is_disabled_with_a_reason_until_a_stack_tree_is_loaded() {
+    let tree = RewardTree::from_json(IMAGE_TREE).unwrap();
+    let reason = atari_status(Some(tree.input())).unwrap_err();
+    assert!(
+        reason.contains("1x2x2") && reason.contains("no Atari tree is bundled yet"),
+        "{reason}"
+    );
+    let stack = ddt_core::format::InputSpec::Image {
+        channels: 4,
+        height: 84,
+        width: 84,
+        value_range: [0.0, 1.0],
+        normalization: None,
+    };
+    assert!(atari_status(Some(&stack)).is_ok());
+    assert_eq!(atari_status(None).unwrap_err(), "No tree is loaded.");
+    let values = vec![0.5f32; 4 * 84 * 84];
+    let text = serde_json::to_string(&values).unwrap();
+    assert_eq!(parse_stack("s.json", &text).unwrap(), values);
+    let err = parse_stack("s.json", "[1, 2]").unwrap_err();
+    assert!(
+        err.contains("s.json") && err.contains("expected 28224 values") && err.contains("found 2"),
+        "{err}"
+    );
+}
