@@ -27,6 +27,7 @@ pub mod optim;
 pub mod prefs;
 pub mod progress;
 pub mod recipes;
+pub mod rl;
 pub mod rng;
 pub mod sources;
 pub mod train;

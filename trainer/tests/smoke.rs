@@ -153,6 +153,25 @@ fn mnist_gridworld_image_tree_with_traces() {
     }
     let tree = ddt_core::io::read_tree_file(&dir.join("tree.json")).unwrap();
     assert_eq!((tree.depth(), tree.input_len()), (2, 784));
+    // RL with the learned reward: exact value iteration on a few grids.
+    let out = ddt_train(
+        &[
+            "rl",
+            "gridworld",
+            "tree.json",
+            "--env",
+            "mnist03",
+            "--grids",
+            "3",
+            "--cache",
+            &cache,
+        ],
+        &dir,
+    );
+    assert!(
+        out.contains("3 random 5x5 grids: % of optimal return: soft"),
+        "{out}"
+    );
 }
 
 #[test]
