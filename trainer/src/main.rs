@@ -90,6 +90,31 @@ enum Command {
 
 #[derive(Subcommand)]
 enum RlCommand {
+    /// PPO on CartPole with the true or a learned reward, each policy evaluated on the true
+    /// reward (deterministic actions): mean, std and IQM of the return over seeds x episodes.
+    Cartpole {
+        /// A tree, a baseline's model.json, or a run directory (not needed for --reward true).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// The training reward.
+        #[arg(long, value_enum, default_value = "soft")]
+        reward: RewardArg,
+        /// Start distribution (training and evaluation).
+        #[arg(long, value_enum, default_value = "in")]
+        start: StartArg,
+        /// RL seeds.
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        /// Evaluation episodes per seed.
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        /// Environment steps per seed (the paper: 500,000).
+        #[arg(long, default_value_t = 500_000)]
+        steps: usize,
+        /// Write the per-seed returns and training curves here (JSON).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// The paper's MNIST score: value iteration (gamma 0.9) on the learned per-cell reward of
     /// random grids of validation images, the greedy policy evaluated exactly under the true
     /// reward, as a fraction of optimal (soft, argmax and the uniformly random policy).
@@ -116,6 +141,24 @@ enum RlCommand {
         #[arg(long)]
         cache: Option<PathBuf>,
     },
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum RewardArg {
+    /// gymnasium's +1 per step.
+    True,
+    /// The model's soft (or only) reward on (x, theta).
+    Soft,
+    /// A tree's argmax reward on (x, theta).
+    Argmax,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum StartArg {
+    /// x, x_dot, theta, theta_dot uniform in [-0.05, 0.05].
+    In,
+    /// As `in`, but x uniform in [2.35, 2.45] (the edge of the track).
+    Out,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -1036,6 +1079,69 @@ fn load_scorer(path: &std::path::Path) -> Result<Box<dyn StateRewards>> {
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Train(a) => run_train(a),
+        Command::Rl(RlCommand::Cartpole {
+            model,
+            reward,
+            start,
+            seeds,
+            episodes,
+            steps,
+            out,
+        }) => {
+            use ddt_train::env::cartpole::StartDistribution;
+            use ddt_train::rl::ppo::{
+                evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource,
+            };
+            let scorer = match (&model, reward) {
+                (_, RewardArg::True) => None,
+                (Some(m), _) => Some(load_scorer(m)?),
+                (None, _) => anyhow::bail!(
+                    "--reward soft/argmax needs --model (a tree, a model.json or a run)"
+                ),
+            };
+            let source = match &scorer {
+                None => RewardSource::GroundTruth,
+                Some(s) => RewardSource::Learned {
+                    model: s.as_ref(),
+                    argmax: reward == RewardArg::Argmax,
+                },
+            };
+            let start = match start {
+                StartArg::In => StartDistribution::InDistribution,
+                StartArg::Out => StartDistribution::OutOfDistribution,
+            };
+            let mut all = Vec::new();
+            let mut runs = Vec::new();
+            for seed in 0..seeds {
+                let t0 = Instant::now();
+                let config = PpoConfig {
+                    seed,
+                    total_steps: steps,
+                    ..PpoConfig::default()
+                };
+                let policy = train_ppo(&config, start, &source)?;
+                let returns = evaluate_policy(&policy, start, episodes, 1_000 + seed);
+                let s = ReturnStats::of(&returns);
+                eprintln!(
+                    "seed {seed}: {steps} steps in {:.1} s; true return mean {:.1} (std {:.1})",
+                    t0.elapsed().as_secs_f64(),
+                    s.mean,
+                    s.std
+                );
+                all.extend(&returns);
+                runs.push(serde_json::json!({ "seed": seed, "returns": returns, "curve": policy.curve, "seconds": t0.elapsed().as_secs_f64() }));
+            }
+            let s = ReturnStats::of(&all);
+            println!("{seeds} seeds x {episodes} episodes: true return mean {:.1} (std {:.1}), IQM {:.1}", s.mean, s.std, s.iqm);
+            if let Some(out) = out {
+                ddt_core::io::write_atomic(
+                    &out,
+                    serde_json::to_string_pretty(&serde_json::json!({ "stats": s, "runs": runs }))?
+                        .as_bytes(),
+                )?;
+            }
+            Ok(())
+        }
         Command::Rl(RlCommand::Gridworld {
             model,
             env,

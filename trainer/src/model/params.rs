@@ -90,6 +90,7 @@ struct Step<'a> {
     step: AdamStep,
     grads: GradientsParams,
     next: usize,
+    scale: f32,
 }
 
 impl ModuleMapper for Step<'_> {
@@ -103,7 +104,10 @@ impl ModuleMapper for Step<'_> {
         let shape = tensor.dims();
         let device = tensor.device();
         let mut value = crate::model::ddt::values(tensor);
-        let grad = crate::model::ddt::values(grad);
+        let mut grad = crate::model::ddt::values(grad);
+        if self.scale != 1.0 {
+            grad.iter_mut().for_each(|g| *g *= self.scale);
+        }
         self.adam.step_slot(&self.step, slot, &mut value, &grad);
         let tensor = Parameter::set_require_grad(
             Tensor::from_data(TensorData::new(value, shape), &device),
@@ -115,12 +119,56 @@ impl ModuleMapper for Step<'_> {
 
 /// One Adam step of `module` with the gradients of `loss`.
 pub fn adam_step<M: Module>(module: M, adam: &mut Adam, loss: Tensor<1>) -> M {
+    adam_step_clipped(module, adam, loss, None)
+}
+
+struct GradNorm<'a> {
+    grads: &'a GradientsParams,
+    sum_squares: f64,
+}
+
+impl ModuleVisitor for GradNorm<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(g) = self.grads.get::<D>(param.id) {
+            self.sum_squares += crate::model::ddt::values(g)
+                .iter()
+                .map(|&v| f64::from(v) * f64::from(v))
+                .sum::<f64>();
+        }
+    }
+}
+
+/// [`adam_step`], first scaling the gradients so their global L2 norm is at most `max_norm`
+/// (PyTorch's `clip_grad_norm_`, as PPO uses).
+pub fn adam_step_clipped<M: Module>(
+    module: M,
+    adam: &mut Adam,
+    loss: Tensor<1>,
+    max_norm: Option<f32>,
+) -> M {
     let grads = GradientsParams::from_grads(loss.backward(), &module);
+    let scale = match max_norm {
+        Some(max) => {
+            let mut n = GradNorm {
+                grads: &grads,
+                sum_squares: 0.0,
+            };
+            module.visit(&mut n);
+            let norm = n.sum_squares.sqrt() as f32;
+            if norm > max {
+                max / (norm + 1e-6)
+            } else {
+                1.0
+            }
+        }
+        None => 1.0,
+    };
     let step = adam.begin_step();
     module.map(&mut Step {
         adam,
         step,
         grads,
         next: 0,
+        scale,
     })
 }

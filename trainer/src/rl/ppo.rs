@@ -1,0 +1,529 @@
+//! PPO on CartPole, in one module in the style of CleanRL: vectorised environments, GAE, the
+//! clipped surrogate objective, a value loss, an entropy bonus, minibatch epochs, gradient-norm
+//! clipping; separate 64x64 tanh actor and critic MLPs (burn) trained with Adam.
+//!
+//! The reward during training comes from a [`RewardSource`]: the ground truth, or a learned
+//! reward (a tree's soft or argmax reward, a baseline) computed on (x, theta) of each new state.
+//! Episodes follow gymnasium's CartPole: they end when the cart leaves the track or the pole
+//! passes 12 degrees, or after 200 steps (a time limit, bootstrapped with the critic's value).
+//! The true return is the number of steps taken (gymnasium's +1 per step), at most 200.
+//!
+//! Rollouts run the actor outside burn (plain f32 matrix code on the current weights): a policy
+//! call on 5 states is a few hundred flops, far below burn's per-op overhead.
+
+use burn::module::Module;
+use burn::tensor::activation::{log_softmax, tanh};
+use burn::tensor::{Device, Tensor, TensorData};
+use ndarray::Array2;
+use serde::{Deserialize, Serialize};
+
+use crate::env::cartpole::{CartPole, StartDistribution, HORIZON, REWARD_FEATURES};
+use crate::env::Environment;
+use crate::error::DataError;
+use crate::evaluate::StateRewards;
+use crate::model::cnn::{uniform_param, DenseLayer};
+use crate::model::ddt::values;
+use crate::model::params;
+use crate::optim::{Adam, AdamSettings};
+use crate::rng::Rng;
+
+/// PPO's hyperparameters (defaults: the paper's, via stable-baselines3 where it is silent).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PpoConfig {
+    /// Parallel environments (5).
+    pub n_envs: usize,
+    /// Steps per environment per rollout (2048).
+    pub n_steps: usize,
+    /// Minibatch size (1024).
+    pub batch_size: usize,
+    /// Passes over each rollout (20).
+    pub epochs: usize,
+    /// Adam learning rate (1e-3).
+    pub learning_rate: f32,
+    /// Discount (0.98).
+    pub gamma: f64,
+    /// GAE lambda (0.8).
+    pub gae_lambda: f64,
+    /// Ratio clip (0.2).
+    pub clip: f32,
+    /// Entropy bonus coefficient (0.0, SB3's default; the term is computed and logged).
+    pub entropy_coef: f32,
+    /// Value loss coefficient (0.5).
+    pub value_coef: f32,
+    /// Global gradient-norm clip (0.5).
+    pub max_grad_norm: f32,
+    /// Environment steps in all (500,000).
+    pub total_steps: usize,
+    /// Hidden width of actor and critic (64, two layers).
+    pub hidden: usize,
+    /// Seed of initialisation, environments and minibatches.
+    pub seed: u64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            n_envs: 5,
+            n_steps: 2048,
+            batch_size: 1024,
+            epochs: 20,
+            learning_rate: 1e-3,
+            gamma: 0.98,
+            gae_lambda: 0.8,
+            clip: 0.2,
+            entropy_coef: 0.0,
+            value_coef: 0.5,
+            max_grad_norm: 0.5,
+            total_steps: 500_000,
+            hidden: 64,
+            seed: 0,
+        }
+    }
+}
+
+/// Where the training reward comes from.
+pub enum RewardSource<'a> {
+    /// 1 per step (gymnasium's CartPole).
+    GroundTruth,
+    /// A learned reward on (x, theta): `argmax` picks a tree's argmax reward over its soft one.
+    Learned {
+        /// The model.
+        model: &'a dyn StateRewards,
+        /// Use the argmax reward (trees only).
+        argmax: bool,
+    },
+}
+
+/// Actor (2 logits) and critic (1 value), each obs -> hidden -> hidden -> out with tanh.
+#[derive(Module, Debug)]
+pub struct ActorCritic {
+    /// Policy layers.
+    pub actor: Vec<DenseLayer>,
+    /// Value layers.
+    pub critic: Vec<DenseLayer>,
+}
+
+fn mlp(dims: &[usize], device: &Device, rng: &mut Rng) -> Vec<DenseLayer> {
+    dims.windows(2)
+        .map(|w| DenseLayer {
+            weight: uniform_param([w[0], w[1]], w[0], device, rng),
+            bias: uniform_param([w[1]], w[0], device, rng),
+        })
+        .collect()
+}
+
+fn forward(layers: &[DenseLayer], x: Tensor<2>) -> Tensor<2> {
+    let last = layers.len() - 1;
+    let mut h = x;
+    for (i, l) in layers.iter().enumerate() {
+        h = h.matmul(l.weight.val()) + l.bias.val().unsqueeze::<2>();
+        if i < last {
+            h = tanh(h);
+        }
+    }
+    h
+}
+
+/// A plain-f32 copy of an MLP for rollouts and evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlainMlp {
+    /// Per layer: (weights [in, out] row-major, bias [out], in, out).
+    pub layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
+}
+
+impl PlainMlp {
+    fn of(layers: &[DenseLayer]) -> Self {
+        Self {
+            layers: layers
+                .iter()
+                .map(|l| {
+                    let [i, o] = l.weight.val().dims();
+                    (values(l.weight.val()), values(l.bias.val()), i, o)
+                })
+                .collect(),
+        }
+    }
+
+    /// Output of one input (tanh between layers).
+    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+        let mut h = x.to_vec();
+        let last = self.layers.len() - 1;
+        for (k, (w, b, i, o)) in self.layers.iter().enumerate() {
+            let mut out = b.clone();
+            for (r, &hv) in h.iter().enumerate().take(*i) {
+                for (c, ov) in out.iter_mut().enumerate() {
+                    *ov += hv * w[r * o + c];
+                }
+            }
+            if k < last {
+                out.iter_mut().for_each(|v| *v = v.tanh());
+            }
+            h = out;
+        }
+        h
+    }
+}
+
+/// A trained policy: its actor, and the training curve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainedPolicy {
+    /// The actor.
+    pub actor: PlainMlp,
+    /// Per rollout: (environment steps so far, mean true return of episodes finished in it).
+    pub curve: Vec<(usize, f64)>,
+}
+
+impl TrainedPolicy {
+    /// The deterministic action (the larger logit; ties go left).
+    pub fn act(&self, obs: &[f32]) -> usize {
+        let l = self.actor.forward(obs);
+        usize::from(l[1] > l[0])
+    }
+}
+
+fn sample_action(logits: &[f32], rng: &mut Rng) -> (usize, f32) {
+    let m = logits[0].max(logits[1]);
+    let (e0, e1) = ((logits[0] - m).exp(), (logits[1] - m).exp());
+    let p1 = e1 / (e0 + e1);
+    let a = usize::from(rng.uniform() < f64::from(p1));
+    let lp = if a == 1 { p1.ln() } else { (1.0 - p1).ln() };
+    (a, lp)
+}
+
+fn terminated(env: &CartPole) -> bool {
+    env.true_reward() == 0.0
+}
+
+/// Trains PPO on CartPole from `start` with `reward`.
+pub fn train_ppo(
+    config: &PpoConfig,
+    start: StartDistribution,
+    reward: &RewardSource<'_>,
+) -> Result<TrainedPolicy, DataError> {
+    if config.n_envs == 0 || config.n_steps == 0 || config.batch_size == 0 || config.epochs == 0 {
+        return Err(DataError::parameter(
+            "PPO sizes",
+            "n_envs, n_steps, batch_size and epochs >= 1",
+            format!(
+                "{} {} {} {}",
+                config.n_envs, config.n_steps, config.batch_size, config.epochs
+            ),
+        ));
+    }
+    let device = crate::train::cpu_device().autodiff();
+    let root = Rng::new(config.seed);
+    let mut init = root.fork(0);
+    let h = config.hidden;
+    let mut model = ActorCritic {
+        actor: mlp(&[4, h, h, 2], &device, &mut init),
+        critic: mlp(&[4, h, h, 1], &device, &mut init),
+    };
+    let mut adam = Adam::new(
+        AdamSettings {
+            epsilon: 1e-5, // PyTorch Adam as SB3 configures it
+            ..AdamSettings::new(config.learning_rate, 0.0)
+        },
+        &params::slot_lengths(&model),
+    );
+    let (n, t_max) = (config.n_envs, config.n_steps);
+    let mut env_rngs: Vec<Rng> = (0..n).map(|i| root.fork(100 + i as u64)).collect();
+    let mut act_rng = root.fork(1);
+    let mut batch_rng = root.fork(2);
+    let mut envs: Vec<CartPole> = (0..n).map(|_| CartPole::new(start)).collect();
+    for (e, r) in envs.iter_mut().zip(&mut env_rngs) {
+        e.reset(r);
+    }
+    let mut lengths = vec![0usize; n];
+    let rollouts = config.total_steps.div_ceil(n * t_max);
+    let mut curve = Vec::with_capacity(rollouts);
+    let m = n * t_max;
+    for rollout in 0..rollouts {
+        let actor = PlainMlp::of(&model.actor);
+        let critic = PlainMlp::of(&model.critic);
+        let mut obs = vec![0.0f32; m * 4];
+        let mut actions = vec![0usize; m];
+        let mut logps = vec![0.0f32; m];
+        let mut vals = vec![0.0f64; m];
+        let mut rewards = vec![0.0f64; m];
+        // done: the episode ended after this step; boot: the critic's value of the state a time
+        // limit cut off (0 when the episode terminated).
+        let mut done = vec![false; m];
+        let mut boot = vec![0.0f64; m];
+        let (mut finished, mut finished_sum) = (0usize, 0.0f64);
+        let mut next_xy = Array2::<f32>::zeros((n, 2));
+        for t in 0..t_max {
+            for (k, e) in envs.iter_mut().enumerate() {
+                let i = t * n + k;
+                obs[i * 4..i * 4 + 4].copy_from_slice(e.observation());
+                let (a, lp) = sample_action(&actor.forward(e.observation()), &mut act_rng);
+                actions[i] = a;
+                logps[i] = lp;
+                vals[i] = f64::from(critic.forward(e.observation())[0]);
+                e.step(a, &mut env_rngs[k]);
+                lengths[k] += 1;
+                for (j, &f) in REWARD_FEATURES.iter().enumerate() {
+                    next_xy[[k, j]] = e.observation()[f];
+                }
+            }
+            let learned = match reward {
+                RewardSource::GroundTruth => None,
+                RewardSource::Learned { model, argmax } => {
+                    let (soft, hard) = model.rewards(next_xy.view())?;
+                    Some(if *argmax {
+                        hard.ok_or_else(|| {
+                            DataError::parameter("reward", "a tree (for argmax)", "a network")
+                        })?
+                    } else {
+                        soft
+                    })
+                }
+            };
+            for (k, e) in envs.iter_mut().enumerate() {
+                let i = t * n + k;
+                rewards[i] = learned.as_ref().map_or(1.0, |r| f64::from(r[k]));
+                let term = terminated(e);
+                let trunc = !term && lengths[k] >= HORIZON;
+                if term || trunc {
+                    done[i] = true;
+                    if trunc {
+                        boot[i] = f64::from(critic.forward(e.observation())[0]);
+                    }
+                    finished += 1;
+                    finished_sum += lengths[k] as f64;
+                    lengths[k] = 0;
+                    e.reset(&mut env_rngs[k]);
+                }
+            }
+        }
+        // GAE over each environment's sequence, bootstrapping the rollout's last state.
+        let mut adv = vec![0.0f64; m];
+        for k in 0..n {
+            let mut last = 0.0;
+            let tail_value = f64::from(critic.forward(envs[k].observation())[0]);
+            for t in (0..t_max).rev() {
+                let i = t * n + k;
+                let next_value = if done[i] {
+                    boot[i]
+                } else if t + 1 < t_max {
+                    vals[(t + 1) * n + k]
+                } else {
+                    tail_value
+                };
+                let delta = rewards[i] + config.gamma * next_value - vals[i];
+                last = delta
+                    + if done[i] {
+                        0.0
+                    } else {
+                        config.gamma * config.gae_lambda * last
+                    };
+                adv[i] = last;
+            }
+        }
+        let returns: Vec<f64> = adv.iter().zip(&vals).map(|(a, v)| a + v).collect();
+        for _ in 0..config.epochs {
+            let mut idx: Vec<usize> = (0..m).collect();
+            batch_rng.shuffle(&mut idx);
+            for chunk in idx.chunks(config.batch_size) {
+                model = update(
+                    &model, &mut adam, config, chunk, &obs, &actions, &logps, &adv, &returns,
+                    &device,
+                );
+            }
+        }
+        let steps = (rollout + 1) * m;
+        curve.push((
+            steps,
+            if finished > 0 {
+                finished_sum / finished as f64
+            } else {
+                f64::NAN
+            },
+        ));
+    }
+    Ok(TrainedPolicy {
+        actor: PlainMlp::of(&model.actor),
+        curve,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn update(
+    model: &ActorCritic,
+    adam: &mut Adam,
+    config: &PpoConfig,
+    chunk: &[usize],
+    obs: &[f32],
+    actions: &[usize],
+    logps: &[f32],
+    adv: &[f64],
+    returns: &[f64],
+    device: &Device,
+) -> ActorCritic {
+    let b = chunk.len();
+    let x: Vec<f32> = chunk
+        .iter()
+        .flat_map(|&i| obs[i * 4..i * 4 + 4].to_vec())
+        .collect();
+    let onehot: Vec<f32> = chunk
+        .iter()
+        .flat_map(|&i| {
+            if actions[i] == 1 {
+                [0.0, 1.0]
+            } else {
+                [1.0, 0.0]
+            }
+        })
+        .collect();
+    // Advantages normalised per minibatch (SB3).
+    let a: Vec<f64> = chunk.iter().map(|&i| adv[i]).collect();
+    let mean = a.iter().sum::<f64>() / b as f64;
+    let std = (a.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (b.max(2) - 1) as f64).sqrt();
+    let a: Vec<f32> = a
+        .iter()
+        .map(|v| ((v - mean) / (std + 1e-8)) as f32)
+        .collect();
+    let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [b]), device);
+    let x = Tensor::<2>::from_data(TensorData::new(x, [b, 4]), device);
+    let onehot = Tensor::<2>::from_data(TensorData::new(onehot, [b, 2]), device);
+    let old = t1(chunk.iter().map(|&i| logps[i]).collect());
+    let adv = t1(a);
+    let ret = t1(chunk.iter().map(|&i| returns[i] as f32).collect());
+    let logp_all = log_softmax(forward(&model.actor, x.clone()), 1); // [B, 2]
+    let logp = (logp_all.clone() * onehot).sum_dim(1).reshape([b]); // [B]
+    let entropy = (logp_all.clone().exp() * logp_all).sum_dim(1).neg().mean(); // [1]
+    let ratio = (logp - old).exp();
+    let surrogate = (adv.clone() * ratio.clone())
+        .min_pair(adv * ratio.clamp(1.0 - config.clip, 1.0 + config.clip));
+    let policy_loss = surrogate.mean().neg();
+    let value = forward(&model.critic, x).reshape([b]);
+    let value_loss = (value - ret).powi_scalar(2).mean();
+    let loss = policy_loss + value_loss * config.value_coef - entropy * config.entropy_coef;
+    params::adam_step_clipped(model.clone(), adam, loss, Some(config.max_grad_norm))
+}
+
+/// Mean, standard deviation and interquartile mean of returns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReturnStats {
+    /// Mean.
+    pub mean: f64,
+    /// Population standard deviation.
+    pub std: f64,
+    /// Mean of the middle 50% (the 25% lowest and highest dropped).
+    pub iqm: f64,
+    /// Episodes.
+    pub episodes: usize,
+}
+
+impl ReturnStats {
+    /// Statistics of `returns`.
+    pub fn of(returns: &[f64]) -> Self {
+        let n = returns.len().max(1) as f64;
+        let mean = returns.iter().sum::<f64>() / n;
+        let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let mut sorted = returns.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let cut = sorted.len() / 4;
+        let middle = &sorted[cut..sorted.len() - cut];
+        let iqm = middle.iter().sum::<f64>() / middle.len().max(1) as f64;
+        Self {
+            mean,
+            std,
+            iqm,
+            episodes: returns.len(),
+        }
+    }
+}
+
+/// True returns of `episodes` deterministic episodes from `start`.
+pub fn evaluate_policy(
+    policy: &TrainedPolicy,
+    start: StartDistribution,
+    episodes: usize,
+    seed: u64,
+) -> Vec<f64> {
+    let mut rng = Rng::new(seed);
+    (0..episodes)
+        .map(|_| {
+            let mut env = CartPole::new(start);
+            env.reset(&mut rng);
+            let mut steps = 0;
+            while steps < HORIZON {
+                env.step(policy.act(env.observation()), &mut rng);
+                steps += 1;
+                if terminated(&env) {
+                    break;
+                }
+            }
+            steps as f64
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn return_stats_by_hand() {
+        // 8 returns: the IQM drops the two lowest and two highest.
+        let s = ReturnStats::of(&[0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 200.0]);
+        assert_eq!(s.mean, 51.25);
+        assert_eq!(s.iqm, 35.0);
+        // Squared deviations from 51.25 sum to 28087.5; / 8 = 3510.9375; sqrt = 59.2532.
+        assert!((s.std - 59.2532).abs() < 1e-3, "{}", s.std);
+    }
+
+    #[test]
+    fn plain_forward_matches_burn() {
+        let device = crate::train::cpu_device();
+        let layers = mlp(&[4, 8, 8, 2], &device, &mut Rng::new(3));
+        let x = [0.1f32, -0.2, 0.03, 0.5];
+        let burn = values(forward(
+            &layers,
+            Tensor::from_data(TensorData::new(x.to_vec(), [1, 4]), &device),
+        ));
+        let plain = PlainMlp::of(&layers).forward(&x);
+        for (a, b) in plain.iter().zip(&burn) {
+            assert!((a - b).abs() < 1e-6, "{plain:?} vs {burn:?}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod learning {
+    use super::*;
+
+    #[test]
+    fn ppo_learns_cartpole_on_the_true_reward() {
+        // A fixed, seeded budget: 100k steps in rollouts of 4 x 1024, minibatches of 512.
+        let config = PpoConfig {
+            n_envs: 4,
+            n_steps: 1024,
+            batch_size: 512,
+            epochs: 10,
+            total_steps: 100_000,
+            seed: 3,
+            ..PpoConfig::default()
+        };
+        let policy = train_ppo(
+            &config,
+            StartDistribution::InDistribution,
+            &RewardSource::GroundTruth,
+        )
+        .unwrap();
+        let s = ReturnStats::of(&evaluate_policy(
+            &policy,
+            StartDistribution::InDistribution,
+            100,
+            9,
+        ));
+        assert!(
+            s.mean >= 190.0,
+            "mean true return {} after {:?}",
+            s.mean,
+            policy.curve
+        );
+        // And it learned: the first rollout's episodes were short.
+        assert!(policy.curve[0].1 < 60.0, "{:?}", policy.curve[0]);
+    }
+}
