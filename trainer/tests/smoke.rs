@@ -392,3 +392,46 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
         "{err}"
     );
 }
+
+#[test]
+fn reproduce_smoke_writes_the_report_and_resumes() {
+    let dir = fresh("reproduce");
+    let cache = std::env::var("DDT_CACHE")
+        .unwrap_or_else(|_| format!("{}/../target/ddt-cache", env!("CARGO_MANIFEST_DIR")));
+    let args = [
+        "reproduce",
+        "--preset",
+        "smoke",
+        "--out",
+        "rep",
+        "--cache",
+        &cache,
+    ];
+    ddt_train(&args, &dir);
+    let report = std::fs::read_to_string(dir.join("rep/report.md")).unwrap();
+    for table in [
+        "## CartPole: RL return under the true reward",
+        "| In-distribution | mean (paper) |",
+        "| Out-of-distribution | mean (paper) |",
+        "## MNIST gridworlds: RL return as % of optimal",
+        "| mnist-0-9 |",
+        "## MNIST: validation preference accuracy (%)",
+    ] {
+        assert!(report.contains(table), "missing {table:?} in\n{report}");
+    }
+    for f in [
+        "curves/ppo.svg",
+        "curves/mnist-0-3__il.svg",
+        "figures/train__cartpole__crl/tree.svg",
+        "figures/train__mnist-0-3__il/tree.svg",
+    ] {
+        assert!(dir.join("rep").join(f).is_file(), "missing {f}");
+    }
+    // A second run recomputes nothing: every cell is loaded.
+    let again = ddt_train(&args, &dir);
+    assert!(!again.contains(": running"), "{again}");
+    assert!(
+        again.contains("ppo__crl__soft__in: done earlier"),
+        "{again}"
+    );
+}

@@ -3,7 +3,7 @@
 //! under the true reward (the digits); score = mean_s V^pi(s) / mean_s V*(s), averaged over grids.
 
 use ndarray::Array2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::env::gridworld::Grid;
 use crate::error::DataError;
@@ -32,7 +32,7 @@ pub struct GridworldRlConfig {
 }
 
 /// Mean scores (fractions of optimal) over the grids.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GridworldScores {
     /// Greedy policy of the soft (or only) learned reward.
     pub soft: f64,

@@ -169,7 +169,7 @@ impl PlainMlp {
 pub struct TrainedPolicy {
     /// The actor.
     pub actor: PlainMlp,
-    /// Per rollout: (environment steps so far, mean true return of episodes finished in it).
+    /// Per rollout in which episodes finished: (environment steps so far, their mean true return).
     pub curve: Vec<(usize, f64)>,
 }
 
@@ -402,7 +402,7 @@ fn update(
 }
 
 /// Mean, standard deviation and interquartile mean of returns.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ReturnStats {
     /// Mean.
     pub mean: f64,

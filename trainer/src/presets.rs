@@ -1,0 +1,180 @@
+//! Hyperparameter presets per environment (`--preset paper|fast`), and the input a model
+//! declares for a dataset. Shared by `ddt-train train` and `ddt-train reproduce`.
+
+use ddt_core::format::InputSpec;
+
+use crate::model::LeafConfig;
+use crate::prefs::dataset::PreferenceDataset;
+use crate::train::model_features;
+
+/// Which preset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    /// Seconds-scale sizes for smoke tests.
+    Fast,
+    /// The paper's settings.
+    Paper,
+}
+
+/// Which kind of model a preset is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelKind {
+    /// A reward tree.
+    Ddt,
+    /// The MLP baseline.
+    Mlp,
+    /// The CNN baseline.
+    Cnn,
+}
+
+/// The preset for an environment: depth, leaves, epochs, batch, learning rate, decay, patience.
+pub struct PresetValues {
+    /// See [`crate::train::TrainConfig`] / [`crate::model::RewardDdtConfig`].
+    pub depth: usize,
+    /// See [`crate::train::TrainConfig`] / [`crate::model::RewardDdtConfig`].
+    pub leaves: LeafConfig,
+    /// See [`crate::train::TrainConfig`] / [`crate::model::RewardDdtConfig`].
+    pub epochs: usize,
+    /// See [`crate::train::TrainConfig`] / [`crate::model::RewardDdtConfig`].
+    pub batch_pairs: usize,
+    /// See [`crate::train::TrainConfig`] / [`crate::model::RewardDdtConfig`].
+    pub learning_rate: f64,
+    /// See [`crate::train::TrainConfig`] / [`crate::model::RewardDdtConfig`].
+    pub weight_decay: f32,
+    /// See [`crate::train::TrainConfig`] / [`crate::model::RewardDdtConfig`].
+    pub patience: usize,
+}
+
+/// The preset of `environment` for `model`.
+pub fn preset_values(environment: &str, preset: Preset, model: ModelKind) -> PresetValues {
+    let mut paper = match environment {
+        // The reference code: depth 2, CRL R = (0, 1), Adam 1e-3, no decay, <= 50 epochs,
+        // patience 10, one pair per step.
+        "cartpole" => PresetValues {
+            depth: 2,
+            leaves: LeafConfig::Classes {
+                rewards: vec![0.0, 1.0],
+            },
+            epochs: 50,
+            batch_pairs: 1,
+            learning_rate: 1e-3,
+            weight_decay: 0.0,
+            patience: 10,
+        },
+        "mnist-0-1" => PresetValues {
+            depth: 1,
+            leaves: LeafConfig::Interpolation {
+                r_min: 0.0,
+                r_max: 1.0,
+            },
+            epochs: 20,
+            batch_pairs: 32,
+            learning_rate: 1e-3,
+            weight_decay: 1e-5,
+            patience: 5,
+        },
+        // The paper's text: Adam 1e-3; the reference's weight decay 1e-5 (0-3) and 1e-6 (0-9).
+        "mnist-0-3" => PresetValues {
+            depth: 2,
+            leaves: LeafConfig::Interpolation {
+                r_min: 0.0,
+                r_max: 3.0,
+            },
+            epochs: 30,
+            batch_pairs: 32,
+            learning_rate: 1e-3,
+            weight_decay: 1e-5,
+            patience: 5,
+        },
+        "mnist-0-9" => PresetValues {
+            depth: 4,
+            leaves: LeafConfig::Interpolation {
+                r_min: 0.0,
+                r_max: 9.0,
+            },
+            epochs: 30,
+            batch_pairs: 32,
+            learning_rate: 1e-3,
+            weight_decay: 1e-6,
+            patience: 5,
+        },
+        _ => PresetValues {
+            depth: 2,
+            leaves: LeafConfig::Interpolation {
+                r_min: 0.0,
+                r_max: 1.0,
+            },
+            epochs: 30,
+            batch_pairs: 32,
+            learning_rate: 1e-3,
+            weight_decay: 0.0,
+            patience: 5,
+        },
+    };
+    // The reference code's baselines on MNIST: Adam lr 1e-4, weight decay 1e-3 (the CNN).
+    if model == ModelKind::Cnn && environment.starts_with("mnist") {
+        paper.learning_rate = 1e-4;
+        paper.weight_decay = 1e-3;
+    }
+    match preset {
+        Preset::Paper => paper,
+        Preset::Fast => PresetValues {
+            epochs: 2,
+            batch_pairs: paper.batch_pairs.max(16),
+            patience: 2,
+            ..paper
+        },
+    }
+}
+
+/// The model's input as the exported tree declares it.
+pub fn input_spec(dataset: &PreferenceDataset) -> InputSpec {
+    let features = model_features(dataset);
+    let shape = &dataset.observations.shape;
+    if shape.len() == 3 && features.len() == dataset.observations.row_len() {
+        return InputSpec::Image {
+            channels: shape[0],
+            height: shape[1],
+            width: shape[2],
+            value_range: [0.0, 1.0],
+            normalization: None,
+        };
+    }
+    let names: Vec<String> = features
+        .iter()
+        .map(|&j| {
+            dataset
+                .meta
+                .feature_names
+                .get(j)
+                .cloned()
+                .unwrap_or_else(|| format!("feature_{j}"))
+        })
+        .collect();
+    // Display ranges: CartPole's track and angle with margin; otherwise the data's range.
+    let ranges = features
+        .iter()
+        .zip(&names)
+        .map(|(&j, name)| match name.as_str() {
+            "cart_position" => [-4.8, 4.8],
+            "pole_angle" => [-0.42, 0.42],
+            _ => {
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                for r in 0..dataset.observations.len() {
+                    let v = dataset.observations.row(r)[j];
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
+                if lo < hi {
+                    [lo, hi]
+                } else {
+                    [lo - 1.0, lo + 1.0]
+                }
+            }
+        })
+        .collect();
+    InputSpec::Features {
+        names,
+        display_ranges: Some(ranges),
+    }
+}

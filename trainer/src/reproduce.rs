@@ -1,0 +1,694 @@
+//! `ddt-train reproduce`: the paper's experiments at a chosen scale, written to a report
+//! directory: `report.md` with each of the paper's tables (the paper's number beside ours), the
+//! explain figures of every tree, and training curves (SVG).
+//!
+//! Every cell (a dataset, a trained model, an RL evaluation) stores its result under `cells/`
+//! when it finishes; a rerun loads finished cells instead of recomputing them, and training
+//! resumes from its per-epoch checkpoint, so an interrupted reproduction continues where it
+//! stopped.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+use crate::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
+use crate::env::cartpole::StartDistribution;
+use crate::error::DataError;
+use crate::evaluate::StateRewards;
+use crate::model::{
+    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
+};
+use crate::plot::{line_chart, Series};
+use crate::prefs::dataset::PreferenceDataset;
+use crate::prefs::file::{read_dataset, write_dataset};
+use crate::presets::{input_spec, preset_values, ModelKind, Preset};
+use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
+use crate::rl::gridworld_score::{gridworld_scores, GridworldRlConfig, GridworldScores};
+use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
+use crate::sources::mnist::DigitImages;
+use crate::train::{
+    model_features, train, EpochMetrics, Progress, Silent, TrainConfig, TrainRequest,
+};
+
+/// The scale of a reproduction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scale {
+    /// Toy sizes for the test command (a minute in a debug build).
+    Smoke,
+    /// Minutes: the `fast` data and training presets, PPO 100k steps x 2 seeds.
+    Fast,
+    /// The paper: its datasets and settings, PPO 500k steps x 10 seeds x 100 episodes.
+    Paper,
+}
+
+struct Sizes {
+    data_fast: bool,
+    train_preset: Preset,
+    epochs: Option<usize>,
+    pairs: Option<(usize, usize)>,
+    ppo_steps: usize,
+    ppo_seeds: u64,
+    episodes: usize,
+    grids: usize,
+}
+
+fn sizes(scale: Scale) -> Sizes {
+    match scale {
+        Scale::Smoke => Sizes {
+            data_fast: true,
+            train_preset: Preset::Fast,
+            epochs: Some(1),
+            pairs: Some((120, 60)),
+            ppo_steps: 4096,
+            ppo_seeds: 1,
+            episodes: 10,
+            grids: 5,
+        },
+        Scale::Fast => Sizes {
+            data_fast: true,
+            train_preset: Preset::Fast,
+            epochs: None,
+            pairs: None,
+            ppo_steps: 100_000,
+            ppo_seeds: 2,
+            episodes: 100,
+            grids: 100,
+        },
+        Scale::Paper => Sizes {
+            data_fast: false,
+            train_preset: Preset::Paper,
+            epochs: None,
+            pairs: None,
+            ppo_steps: 500_000,
+            ppo_seeds: 10,
+            episodes: 100,
+            grids: 100,
+        },
+    }
+}
+
+/// A finished training cell.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TrainedCell {
+    accuracy_soft: f64,
+    accuracy_argmax: Option<f64>,
+    history: Vec<EpochMetrics>,
+    model_file: PathBuf,
+    seconds: f64,
+}
+
+/// A finished PPO cell.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct PpoCell {
+    stats: ReturnStats,
+    curves: Vec<Vec<(usize, f64)>>,
+    seconds: f64,
+}
+
+struct Run<'a> {
+    out: PathBuf,
+    /// Cells already reported in this invocation (loaded again silently).
+    seen: std::collections::HashSet<String>,
+    images: &'a DigitImages,
+    sizes: Sizes,
+    log: &'a mut dyn FnMut(&str),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
+    move |source| DataError::Io {
+        file: path.to_path_buf(),
+        source,
+    }
+}
+
+impl Run<'_> {
+    fn cell<T: Serialize + DeserializeOwned>(
+        &mut self,
+        name: &str,
+        compute: impl FnOnce(&mut Self) -> Result<T, DataError>,
+    ) -> Result<T, DataError> {
+        let path = self.out.join("cells").join(format!("{name}.json"));
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            if let Ok(v) = serde_json::from_str(&text) {
+                if self.seen.insert(name.to_string()) {
+                    (self.log)(&format!("{name}: done earlier (cells/{name}.json)"));
+                }
+                return Ok(v);
+            }
+        }
+        self.seen.insert(name.to_string());
+        let t0 = Instant::now();
+        (self.log)(&format!("{name}: running"));
+        let v = compute(self)?;
+        std::fs::create_dir_all(self.out.join("cells")).map_err(io(&self.out))?;
+        let text = serde_json::to_vec_pretty(&v)
+            .map_err(|e| DataError::parameter(name, "serialisable", e))?;
+        ddt_core::io::write_atomic(&path, &text).map_err(io(&path))?;
+        (self.log)(&format!(
+            "{name}: finished in {:.1} s",
+            t0.elapsed().as_secs_f64()
+        ));
+        Ok(v)
+    }
+
+    fn dataset(&mut self, env: &str) -> Result<PreferenceDataset, DataError> {
+        let path = self.out.join("data").join(format!("{env}.safetensors"));
+        if !path.exists() {
+            std::fs::create_dir_all(self.out.join("data")).map_err(io(&self.out))?;
+            let fast = self.sizes.data_fast;
+            let pairs = self.sizes.pairs;
+            let d = if env == "cartpole" {
+                let mut c = if fast {
+                    CartPoleDataConfig::fast()
+                } else {
+                    CartPoleDataConfig::paper()
+                };
+                if let Some((t, v)) = pairs {
+                    (c.train_pairs, c.validation_pairs) = (t, v);
+                }
+                recipes::cartpole(&c, 0)?
+            } else {
+                let task = match env {
+                    "mnist-0-1" => MnistTask::ZeroOne,
+                    "mnist-0-3" => MnistTask::ZeroThree,
+                    _ => MnistTask::ZeroNine,
+                };
+                let mut c = if fast {
+                    GridworldDataConfig::fast(task)
+                } else {
+                    GridworldDataConfig::paper(task)
+                };
+                if let Some((t, v)) = pairs {
+                    (c.train_pairs, c.validation_pairs) = (t, v);
+                }
+                recipes::gridworld(&c, self.images, 0)?
+            };
+            write_dataset(&path, &d)?;
+        }
+        read_dataset(&path)
+    }
+
+    fn model_config(&self, dataset: &PreferenceDataset, kind: &str) -> (ModelConfig, TrainConfig) {
+        let env = dataset.meta.environment.as_str();
+        let model_kind = match kind {
+            "mlp" => ModelKind::Mlp,
+            "cnn" => ModelKind::Cnn,
+            _ => ModelKind::Ddt,
+        };
+        let p = preset_values(env, self.sizes.train_preset, model_kind);
+        let input = input_spec(dataset);
+        let leaves = match (kind, &p.leaves) {
+            ("crl", LeafConfig::Interpolation { r_min, r_max }) => LeafConfig::Classes {
+                rewards: (r_min.round() as i64..=r_max.round() as i64)
+                    .map(|v| v as f32)
+                    .collect(),
+            },
+            ("il", LeafConfig::Classes { rewards }) => LeafConfig::Interpolation {
+                r_min: rewards.iter().copied().fold(f32::INFINITY, f32::min),
+                r_max: rewards.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+            },
+            (_, l) => l.clone(),
+        };
+        let model = match kind {
+            "mlp" => ModelConfig::Mlp(MlpRewardConfig {
+                input: model_features(dataset).len(),
+                hidden: vec![16, 16],
+            }),
+            "cnn" => ModelConfig::Cnn(CnnRewardConfig::mnist()),
+            _ => ModelConfig::Ddt(RewardDdtConfig {
+                input,
+                depth: p.depth,
+                beta: 1.0,
+                train_beta: false,
+                node: NodeConfig::Simple,
+                leaves,
+            }),
+        };
+        let train = TrainConfig {
+            epochs: self.sizes.epochs.unwrap_or(p.epochs),
+            batch_pairs: p.batch_pairs,
+            learning_rate: p.learning_rate,
+            weight_decay: p.weight_decay,
+            patience: p.patience,
+            penalty_lambda: 0.0,
+            seed: 0,
+            gradient: Default::default(),
+        };
+        (model, train)
+    }
+
+    fn trained(&mut self, env: &str, kind: &str) -> Result<TrainedCell, DataError> {
+        let name = format!("train__{env}__{kind}");
+        self.cell(&name.clone(), |run| {
+            let dataset = run.dataset(env)?;
+            let (model, config) = run.model_config(&dataset, kind);
+            let dir = run.out.join("runs").join(&name);
+            std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+            let checkpoint = dir.join("checkpoint.json");
+            let mut request = TrainRequest::new(&dataset, &model, &config);
+            request.checkpoint = Some(checkpoint.clone());
+            request.resume = Checkpoint::read(&checkpoint).ok();
+            let mut metadata = serde_json::Map::new();
+            metadata.insert("environment".into(), env.into());
+            metadata.insert("reproduce".into(), name.clone().into());
+            request.metadata = metadata.clone();
+            let t0 = Instant::now();
+            let out = train(request, &mut Silent as &mut dyn Progress)?;
+            let best = &out.history[out.best_epoch - 1];
+            let model_file = match &out.best_tree {
+                Some(tree) => {
+                    let path = dir.join("tree.json");
+                    ddt_core::io::write_tree_file(&path, tree)
+                        .map_err(|e| DataError::parameter("tree file", "writable", e))?;
+                    let title = format!(
+                        "{env} {}: validation accuracy {:.1}%",
+                        model.short_name(),
+                        100.0 * best.accuracy_soft
+                    );
+                    crate::figures::explain(
+                        tree,
+                        Some(&dataset),
+                        &run.out.join("figures").join(&name),
+                        &title,
+                    )?;
+                    path
+                }
+                None => {
+                    let path = dir.join("model.json");
+                    ModelFile {
+                        format: MODEL_FORMAT.into(),
+                        version: 1,
+                        model: out.best.clone(),
+                        metadata,
+                    }
+                    .write(&path)?;
+                    path
+                }
+            };
+            Ok(TrainedCell {
+                accuracy_soft: best.accuracy_soft,
+                accuracy_argmax: best.accuracy_argmax,
+                history: out.history.clone(),
+                model_file,
+                seconds: t0.elapsed().as_secs_f64(),
+            })
+        })
+    }
+
+    fn scorer(cell: &TrainedCell) -> Result<Box<dyn StateRewards>, DataError> {
+        if cell.model_file.ends_with("model.json") {
+            ModelFile::read(&cell.model_file)?.model.scorer()
+        } else {
+            Ok(Box::new(
+                ddt_core::io::read_tree_file(&cell.model_file)
+                    .map_err(|e| DataError::parameter("tree file", "readable", e))?,
+            ))
+        }
+    }
+
+    fn gridworld(&mut self, env: &str, kind: &str) -> Result<GridworldScores, DataError> {
+        let trained = self.trained(env, kind)?;
+        self.cell(&format!("gridworld__{env}__{kind}"), |run| {
+            let (size, digits): (usize, Vec<u8>) = match env {
+                "mnist-0-1" => (5, vec![0, 1]),
+                "mnist-0-3" => (5, (0..4).collect()),
+                _ => (10, (0..10).collect()),
+            };
+            let config = GridworldRlConfig {
+                size,
+                digits,
+                grids: run.sizes.grids,
+                seed: 1,
+            };
+            gridworld_scores(
+                Self::scorer(&trained)?.as_ref(),
+                run.images,
+                &run.images.split(0).validation,
+                &config,
+            )
+        })
+    }
+
+    fn ppo(
+        &mut self,
+        kind: &str,
+        reward: &str,
+        start: StartDistribution,
+    ) -> Result<PpoCell, DataError> {
+        let trained = if reward == "true" {
+            None
+        } else {
+            Some(self.trained("cartpole", kind)?)
+        };
+        let s = if start == StartDistribution::InDistribution {
+            "in"
+        } else {
+            "out"
+        };
+        self.cell(&format!("ppo__{kind}__{reward}__{s}"), |run| {
+            let scorer = trained.as_ref().map(Self::scorer).transpose()?;
+            let source = match &scorer {
+                None => RewardSource::GroundTruth,
+                Some(m) => RewardSource::Learned {
+                    model: m.as_ref(),
+                    argmax: reward == "argmax",
+                },
+            };
+            let t0 = Instant::now();
+            let (mut all, mut curves) = (Vec::new(), Vec::new());
+            for seed in 0..run.sizes.ppo_seeds {
+                let mut config = PpoConfig {
+                    seed,
+                    total_steps: run.sizes.ppo_steps,
+                    ..PpoConfig::default()
+                };
+                if run.sizes.ppo_steps < config.n_envs * config.n_steps {
+                    (
+                        config.n_envs,
+                        config.n_steps,
+                        config.batch_size,
+                        config.epochs,
+                    ) = (4, 512, 512, 4);
+                }
+                let policy = train_ppo(&config, start, &source)?;
+                all.extend(evaluate_policy(
+                    &policy,
+                    start,
+                    run.sizes.episodes,
+                    1_000 + seed,
+                ));
+                curves.push(policy.curve);
+            }
+            Ok(PpoCell {
+                stats: ReturnStats::of(&all),
+                curves,
+                seconds: t0.elapsed().as_secs_f64(),
+            })
+        })
+    }
+}
+
+fn pct(v: Option<f64>) -> String {
+    v.map_or("—".into(), |v| format!("{:.2}", 100.0 * v))
+}
+
+/// Runs every cell of the reproduction at `scale` into `out` and writes `out/report.md`;
+/// `log` gets one line per cell. Returns the report's path.
+pub fn reproduce(
+    scale: Scale,
+    out: &Path,
+    images: &DigitImages,
+    log: &mut dyn FnMut(&str),
+) -> Result<PathBuf, DataError> {
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let t0 = Instant::now();
+    let mut run = Run {
+        out: out.to_path_buf(),
+        seen: Default::default(),
+        images,
+        sizes: sizes(scale),
+        log,
+    };
+    let mut md = format!("# Reproduction of Kalra & Brown (RLC 2024), scale `{scale:?}`\n\nWritten by `ddt-train reproduce`. Each number is ours beside the paper's (in parentheses). Cells are in `cells/`, trained models in `runs/`, figures in `figures/`, curves in `curves/`.\n\n");
+
+    // CartPole RL.
+    let starts = [
+        (
+            StartDistribution::InDistribution,
+            "In-distribution",
+            [190.9, 200.0, 156.3, 200.0],
+        ),
+        (
+            StartDistribution::OutOfDistribution,
+            "Out-of-distribution",
+            [8.8, 7.7, 20.7, 172.0],
+        ),
+    ];
+    md.push_str(&format!("## CartPole: RL return under the true reward (max 200; PPO {} steps, {} seeds x {} episodes)\n\n| start | | CRL soft | CRL argmax | Neural network | Ground truth |\n|---|---|---|---|---|---|\n", run.sizes.ppo_steps, run.sizes.ppo_seeds, run.sizes.episodes));
+    let mut ppo_curves = Vec::new();
+    for (start, label, paper) in starts {
+        let cells = [
+            run.ppo("crl", "soft", start)?,
+            run.ppo("crl", "argmax", start)?,
+            run.ppo("mlp", "soft", start)?,
+            run.ppo("none", "true", start)?,
+        ];
+        let mean: Vec<String> = cells
+            .iter()
+            .zip(paper)
+            .map(|(c, p)| format!("{:.1} ({p})", c.stats.mean))
+            .collect();
+        let std_iqm: Vec<String> = cells
+            .iter()
+            .map(|c| format!("{:.1} / {:.1}", c.stats.std, c.stats.iqm))
+            .collect();
+        md.push_str(&format!(
+            "| {label} | mean (paper) | {} |\n| | std / IQM | {} |\n",
+            mean.join(" | "),
+            std_iqm.join(" | ")
+        ));
+        for (c, name) in cells
+            .iter()
+            .zip(["CRL soft", "CRL argmax", "NN", "ground truth"])
+        {
+            if let Some(curve) = c.curves.first() {
+                ppo_curves.push((
+                    format!(
+                        "{name} ({})",
+                        if start == StartDistribution::InDistribution {
+                            "in"
+                        } else {
+                            "out"
+                        }
+                    ),
+                    curve
+                        .iter()
+                        .map(|&(s, r)| (s as f64, r))
+                        .collect::<Vec<_>>(),
+                ));
+            }
+        }
+    }
+    md.push_str("\nThe CartPole tree's explanation (routing decided by pole angle, no boundary on cart position): [figures/train__cartpole__crl/tree.svg](figures/train__cartpole__crl/tree.svg), numerically in [routing-variation.txt](figures/train__cartpole__crl/routing-variation.txt).\n\n");
+
+    // MNIST RL.
+    md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
+    let paper_rl: [(&str, [Option<f64>; 6]); 3] = [
+        (
+            "mnist-0-1",
+            [
+                Some(92.37),
+                Some(82.27),
+                Some(99.98),
+                Some(100.0),
+                Some(98.2),
+                None,
+            ],
+        ),
+        (
+            "mnist-0-3",
+            [
+                Some(71.7),
+                Some(71.7),
+                Some(98.06),
+                Some(95.27),
+                Some(99.5),
+                Some(7.6),
+            ],
+        ),
+        (
+            "mnist-0-9",
+            [
+                Some(79.6),
+                Some(79.6),
+                Some(97.3),
+                Some(92.9),
+                Some(97.7),
+                Some(7.9),
+            ],
+        ),
+    ];
+    let mut acc_rows = Vec::new();
+    let mut curve_files = Vec::new();
+    for (env, paper) in paper_rl {
+        let (crl, il, cnn) = (
+            run.gridworld(env, "crl")?,
+            run.gridworld(env, "il")?,
+            run.gridworld(env, "cnn")?,
+        );
+        let ours = [
+            Some(crl.soft),
+            crl.argmax,
+            Some(il.soft),
+            il.argmax,
+            Some(cnn.soft),
+            Some(il.random),
+        ];
+        let cells: Vec<String> = ours
+            .iter()
+            .zip(paper)
+            .map(|(o, p)| format!("{} ({})", pct(*o), p.map_or("—".into(), |p| format!("{p}"))))
+            .collect();
+        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+        let (t_crl, t_il, t_cnn) = (
+            run.trained(env, "crl")?,
+            run.trained(env, "il")?,
+            run.trained(env, "cnn")?,
+        );
+        acc_rows.push((
+            env,
+            [
+                Some(t_crl.accuracy_soft),
+                t_crl.accuracy_argmax,
+                Some(t_il.accuracy_soft),
+                t_il.accuracy_argmax,
+                Some(t_cnn.accuracy_soft),
+            ],
+        ));
+        for (kind, t) in [("crl", &t_crl), ("il", &t_il), ("cnn", &t_cnn)] {
+            let series = [
+                Series {
+                    name: "soft",
+                    points: t
+                        .history
+                        .iter()
+                        .map(|m| (m.epoch as f64, 100.0 * m.accuracy_soft))
+                        .collect(),
+                },
+                Series {
+                    name: "argmax",
+                    points: t
+                        .history
+                        .iter()
+                        .filter_map(|m| m.accuracy_argmax.map(|a| (m.epoch as f64, 100.0 * a)))
+                        .collect(),
+                },
+            ];
+            let file = format!("curves/{env}__{kind}.svg");
+            write_text(
+                &out.join(&file),
+                &line_chart(
+                    &format!("{env} {kind}: validation preference accuracy"),
+                    "epoch",
+                    "accuracy (%)",
+                    &series,
+                ),
+            )?;
+            curve_files.push(file);
+        }
+    }
+    md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\n");
+
+    // Validation accuracy.
+    md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
+    let paper_acc = [
+        ("mnist-0-1", [None; 5]),
+        (
+            "mnist-0-3",
+            [
+                Some(77.57),
+                Some(77.10),
+                Some(96.49),
+                Some(94.10),
+                Some(99.21),
+            ],
+        ),
+        (
+            "mnist-0-9",
+            [
+                Some(72.71),
+                Some(68.46),
+                Some(90.83),
+                Some(81.78),
+                Some(92.40),
+            ],
+        ),
+    ];
+    for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper_acc) {
+        let cells: Vec<String> = ours
+            .iter()
+            .zip(paper)
+            .map(|(o, p)| {
+                format!(
+                    "{} ({})",
+                    pct(*o),
+                    p.map_or("—".into(), |p: f64| format!("{p}"))
+                )
+            })
+            .collect();
+        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+    }
+
+    // Curves and figures.
+    let cartpole = run.trained("cartpole", "crl")?;
+    write_text(
+        &out.join("curves/cartpole__crl.svg"),
+        &line_chart(
+            "cartpole crl: validation preference accuracy",
+            "epoch",
+            "accuracy (%)",
+            &[
+                Series {
+                    name: "soft",
+                    points: cartpole
+                        .history
+                        .iter()
+                        .map(|m| (m.epoch as f64, 100.0 * m.accuracy_soft))
+                        .collect(),
+                },
+                Series {
+                    name: "argmax",
+                    points: cartpole
+                        .history
+                        .iter()
+                        .filter_map(|m| m.accuracy_argmax.map(|a| (m.epoch as f64, 100.0 * a)))
+                        .collect(),
+                },
+            ],
+        ),
+    )?;
+    let series: Vec<Series<'_>> = ppo_curves
+        .iter()
+        .map(|(n, p)| Series {
+            name: n,
+            points: p.clone(),
+        })
+        .collect();
+    write_text(
+        &out.join("curves/ppo.svg"),
+        &line_chart(
+            "PPO on CartPole (seed 0): true return per rollout",
+            "environment steps",
+            "return",
+            &series,
+        ),
+    )?;
+    md.push_str("\n## Figures\n\n![PPO curves](curves/ppo.svg)\n\n![CartPole tree curve](curves/cartpole__crl.svg)\n\n");
+    for f in &curve_files {
+        md.push_str(&format!("![{f}]({f})\n"));
+    }
+    md.push_str("\nTree explanations (SVG with every node's heatmap or routing map, PNG heatmaps, traces, leaf usage):\n\n");
+    for env in ["cartpole", "mnist-0-1", "mnist-0-3", "mnist-0-9"] {
+        for kind in ["crl", "il"] {
+            let dir = format!("figures/train__{env}__{kind}");
+            if out.join(&dir).join("tree.svg").exists() {
+                md.push_str(&format!(
+                    "- {env} {kind}: [{dir}/tree.svg]({dir}/tree.svg)\n"
+                ));
+            }
+        }
+    }
+    md.push_str(&format!("\nTotal wall time of this invocation: {:.1} s (cells done earlier are loaded, not rerun).\n", t0.elapsed().as_secs_f64()));
+    let report = out.join("report.md");
+    write_text(&report, &md)?;
+    Ok(report)
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), DataError> {
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d).map_err(io(d))?;
+    }
+    ddt_core::io::write_atomic(path, text.as_bytes()).map_err(io(path))
+}
