@@ -93,6 +93,18 @@ try {
   const p0 = await page.textContent("#p-left-0");
   check("slider updates routing live", p0.includes("0.750"), p0);
 
+  // A click on a node's 2-D map sets (cart position, pole angle): 75% across, 25% down of
+  // ranges [-4.8, 4.8] x [-0.42, 0.42] is (2.4, 0.21).
+  const box = await (await page.$("#map-0")).boundingBox();
+  await page.mouse.click(box.x + 0.75 * box.width, box.y + 0.25 * box.height);
+  await page.waitForFunction(() => document.querySelectorAll(".slider .num")[0]?.textContent !== "+0.000", null, { timeout: 5000 }).catch(() => {});
+  const nums = await page.$$eval(".slider .num", (els) => els.map((e) => Number(e.textContent)));
+  // Pointer coordinates are whole CSS pixels: allow one pixel of the map.
+  const okX = Math.abs(nums[0] - 2.4) <= 9.6 / box.width, okY = Math.abs(nums[1] - 0.21) <= 0.84 / box.height;
+  check("a click on a routing map sets the point", okX && okY, `${nums.join(" ")} (map ${box.width.toFixed(1)} px)`);
+  const qBars = await page.$$eval("#leaf-q-0 rect", (r) => r.length);
+  check("CRL leaves show their class distribution", qBars >= 2, `${qBars} bars`);
+
   // A corrupt upload shows ddt-core's message and keeps the current tree.
   const bad = join(tmpdir(), "ddt-corrupt-tree.json");
   await writeFile(bad, '{"format": "ddt-reward-tree", "version": 1, "depth": 40}');

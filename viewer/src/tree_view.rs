@@ -60,6 +60,22 @@ pub fn TreeView() -> impl IntoView {
                 let (x, y) = (pt.x - NODE_W / 2.0, pt.y - NODE_H / 2.0);
                 let p = eval.routing[i];
                 let href = urls.get(i).cloned().flatten();
+                // On a 2-D routing map, a click sets (x, y) to the clicked point.
+                let click_spec = map_spec.clone();
+                let on_map_click = move |ev: web_sys::MouseEvent| {
+                    let Some(s) = click_spec.as_ref() else { return };
+                    let Some(el) = ev.target().and_then(|t| wasm_bindgen::JsCast::dyn_into::<web_sys::Element>(t).ok()) else { return };
+                    let r = el.get_bounding_client_rect();
+                    if r.width() <= 0.0 || r.height() <= 0.0 { return }
+                    let fx = ((f64::from(ev.client_x()) - r.left()) / r.width()).clamp(0.0, 1.0) as f32;
+                    let fy = ((f64::from(ev.client_y()) - r.top()) / r.height()).clamp(0.0, 1.0) as f32;
+                    let x = s.x_range[0] + fx * (s.x_range[1] - s.x_range[0]);
+                    let y = s.y_range[1] - fy * (s.y_range[1] - s.y_range[0]);
+                    state.input.update(|v| {
+                        if let Some(e) = v.get_mut(s.x_feature) { *e = x; }
+                        if let Some(e) = v.get_mut(s.y_feature) { *e = y; }
+                    });
+                };
                 let marker = map_spec.as_ref().and_then(|s| {
                     let v = state.input.get();
                     let fx = (f64::from(v.get(s.x_feature).copied()?) - f64::from(s.x_range[0])) / f64::from(s.x_range[1] - s.x_range[0]);
@@ -75,7 +91,7 @@ pub fn TreeView() -> impl IntoView {
                 view! {
                     <g class=class data-node=i on:click=move |_| state.selected.set(Some(i))>
                         <rect x=x y=y width=NODE_W height=NODE_H rx="8" />
-                        {href.map(|h| view! { <image href=h x=tx y=ty width=THUMB height=THUMB preserveAspectRatio="none" style="image-rendering: pixelated" /> })}
+                        {href.map(|h| view! { <image href=h x=tx y=ty width=THUMB height=THUMB preserveAspectRatio="none" style="image-rendering: pixelated" id=format!("map-{i}") on:click=on_map_click /> })}
                         {marker}
                         <text class="node-label" x=pt.x y=label_y>{format!("node {i}")}</text>
                         <text class="node-p" id=p_id x=pt.x y=p_y>{p_text}</text>
@@ -95,11 +111,29 @@ pub fn TreeView() -> impl IntoView {
                 };
                 let (reward_y, p_y) = (pt.y + 5.0, pt.y + LEAF_R + 16.0);
                 let p_text = format!("P {:.3}", eval.path[l]);
+                // CRL leaves: the class distribution Q as small bars under the leaf.
+                let class_rewards = match &tree.spec().leaves {
+                    ddt_core::format::LeafSpec::Classes { rewards, .. } => rewards.clone(),
+                    ddt_core::format::LeafSpec::Interpolation { .. } => Vec::new(),
+                };
+                let classes = (tree.leaf_kind() == ddt_core::LeafKind::Classes).then(|| {
+                    let q = tree.leaf_distributions()[l].clone();
+                    let values: Vec<String> = class_rewards.iter().zip(&q).map(|(r, p)| format!("R={r}: {p:.3}")).collect();
+                    let bw = 2.0 * LEAF_R / q.len().max(1) as f64;
+                    let bars = q.iter().enumerate().map(|(k, &p)| {
+                        let hgt = 18.0 * f64::from(p);
+                        let bx = pt.x - LEAF_R + k as f64 * bw;
+                        let by = p_y + 24.0 - hgt;
+                        view! { <rect class="leaf-q" x=bx y=by width=(bw - 1.0).max(1.0) height=hgt /> }
+                    }).collect_view();
+                    view! { <g class="leaf-classes" id=format!("leaf-q-{l}")><title>{values.join(", ")}</title>{bars}</g> }
+                });
                 view! {
                     <g class=class data-leaf=l>
                         <circle cx=pt.x cy=pt.y r=LEAF_R fill=fill />
                         <text class="leaf-reward" x=pt.x y=reward_y>{format!("{reward:.2}")}</text>
                         <text class="leaf-p" x=pt.x y=p_y>{p_text}</text>
+                        {classes}
                     </g>
                 }
             })

@@ -80,7 +80,79 @@ pub fn thumbnails(tree: &RewardTree) -> Vec<Thumbnail> {
                 })
                 .collect()
         }
-        InputSpec::Features { .. } => Vec::new(),
+        InputSpec::Features { names, .. } => tree
+            .spec()
+            .nodes
+            .iter()
+            .filter_map(|n| match n {
+                crate::format::NodeSpec::Simple { weights, .. } => {
+                    Some(weight_bars(weights, names))
+                }
+                crate::format::NodeSpec::Sophisticated { .. } => None,
+            })
+            .collect(),
+    }
+}
+
+/// Size of weight bar-chart thumbnails.
+pub const BARS_SIZE: usize = 64;
+
+/// A node's weights as a bar chart (feature trees other than two features): one bar per
+/// feature left to right, up and red for positive, down and blue for negative, scaled to the
+/// largest |w| (features beyond 64 share columns: the largest |w| of each column is drawn).
+pub fn weight_bars(weights: &[f32], names: &[String]) -> Thumbnail {
+    let n = weights.len().max(1);
+    let s = BARS_SIZE;
+    let max = weights.iter().fold(0.0f32, |m, w| m.max(w.abs()));
+    let mut rgba = vec![255u8; s * s * 4];
+    let mid = s / 2;
+    let bar_w = (s / n).max(1);
+    for col in 0..s {
+        // The features this column shows (one when n <= 64, a range otherwise).
+        let (lo, hi) = if n <= s {
+            (col / bar_w, col / bar_w + 1)
+        } else {
+            (col * n / s, ((col + 1) * n).div_ceil(s).min(n))
+        };
+        if lo >= weights.len() || (bar_w >= 3 && col % bar_w == bar_w - 1) {
+            continue; // past the last feature, or the gap between two bars
+        }
+        let Some(&w) = weights[lo..hi.min(weights.len())]
+            .iter()
+            .max_by(|a, b| a.abs().total_cmp(&b.abs()))
+        else {
+            continue;
+        };
+        let len = if max > 0.0 {
+            (w.abs() / max * (mid - 2) as f32).round() as usize
+        } else {
+            0
+        };
+        let c = diverging(f64::from(w), f64::from(max.max(1e-12)));
+        let rows = if w >= 0.0 {
+            mid - len..mid
+        } else {
+            mid + 1..mid + 1 + len
+        };
+        for r in rows {
+            let i = (r * s + col) * 4;
+            rgba[i..i + 4].copy_from_slice(&[c.0, c.1, c.2, 255]);
+        }
+    }
+    for col in 0..s {
+        let i = (mid * s + col) * 4;
+        rgba[i..i + 4].copy_from_slice(&[150, 150, 150, 255]);
+    }
+    let shown: Vec<&str> = names.iter().take(8).map(String::as_str).collect();
+    Thumbnail {
+        width: s,
+        height: s,
+        rgba,
+        legend: format!(
+            "weights, one bar per feature ({}{}): red up +, blue down -, largest |w| = {max:.3}",
+            shown.join(", "),
+            if names.len() > 8 { ", ..." } else { "" }
+        ),
     }
 }
 
@@ -137,5 +209,39 @@ mod tests {
         assert_eq!((t.len(), t[0].width, t[0].height), (1, 2, 2));
         // Pixel 0 has the largest positive effect (0.593): full red.
         assert_eq!(&t[0].rgba[..4], &[178, 24, 43, 255]);
+    }
+}
+
+#[cfg(test)]
+mod bar_tests {
+    use super::*;
+
+    #[test]
+    fn bars_go_up_for_positive_and_down_for_negative_weights() {
+        // Four features, 16 columns each; the largest |w| (2.0) spans 30 pixels.
+        let t = weight_bars(
+            &[2.0, -1.0, 0.0, 0.5],
+            &["a".into(), "b".into(), "c".into(), "d".into()],
+        );
+        let px = |r: usize, c: usize| &t.rgba[(r * BARS_SIZE + c) * 4..(r * BARS_SIZE + c) * 4 + 3];
+        let white = [255, 255, 255];
+        assert_ne!(
+            px(2, 0),
+            white,
+            "the top of feature 0's bar (30 px above row 32)"
+        );
+        assert_eq!(px(1, 0), white);
+        assert_ne!(px(33 + 14, 16), white, "feature 1: 15 px below the axis");
+        assert_eq!(px(33 + 15, 16), white);
+        assert_eq!(
+            px(31, 16),
+            white,
+            "nothing above the axis for a negative weight"
+        );
+        assert_eq!(px(31, 32), white, "feature 2 is zero");
+        assert_ne!(px(31, 48), white);
+        assert!(px(2, 0)[0] > px(2, 0)[2], "positive is red");
+        assert!(px(40, 16)[2] > px(40, 16)[0], "negative is blue");
+        assert!(t.legend.contains("a, b, c, d") && t.legend.contains("2.000"));
     }
 }
