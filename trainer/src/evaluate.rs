@@ -125,9 +125,9 @@ impl PairStates {
     }
 }
 
-/// Pairs scored per chunk by [`evaluate_rewards`]: bounds the memory of the gathered states
-/// (1024 pairs of two 10-image snippets are 64 MB of f32).
-const EVAL_CHUNK_PAIRS: usize = 1024;
+/// Bytes of f32 states [`evaluate_rewards`] gathers at once (1024 pairs of two 10-image MNIST
+/// snippets; 23 pairs of two 25-stack Atari snippets).
+const EVAL_CHUNK_BYTES: usize = 64 << 20;
 
 /// Per-state rewards of a model: the soft reward and, for trees, the argmax reward.
 pub trait StateRewards {
@@ -181,7 +181,18 @@ pub fn evaluate_rewards(
         total.tie_rate += part.tie_rate * decided;
         total.pairs += part.pairs;
     };
-    for chunk in indices.chunks(EVAL_CHUNK_PAIRS) {
+    // Chunk by the largest pair's size, so no chunk of states exceeds EVAL_CHUNK_BYTES.
+    let largest_pair = indices
+        .iter()
+        .map(|&i| {
+            let p = dataset.pairs[i];
+            dataset.snippets[p.a].len + dataset.snippets[p.b].len
+        })
+        .max()
+        .unwrap_or(1);
+    let per_pair = (largest_pair * features.len() * 4).max(1);
+    let chunk_pairs = (EVAL_CHUNK_BYTES / per_pair).max(1);
+    for chunk in indices.chunks(chunk_pairs) {
         let states = PairStates::gather(dataset, chunk, features);
         let decided = states
             .labels

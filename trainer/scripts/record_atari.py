@@ -1,0 +1,190 @@
+#!/usr/bin/env python3
+"""Record real Atari play (Breakout, BeamRider) with the emulator and write a ddt preference
+dataset (trainer/DATASETS.md) of T-REX-style snippet pairs.
+
+    bash scripts/setup-atari.sh        # ale-py 0.12.1 (bundles the ROMs) + gymnasium, once
+    $DDT_TOOLS/venv/bin/python trainer/scripts/record_atari.py breakout --out data/breakout.safetensors
+
+Demonstrations: 12 per game from a noise-injected controller, epsilon from 1.0 down to 0.05
+(with probability epsilon a uniformly random action, else the controller's), sorted by true
+return as T-REX's 12 checkpoints were.
+- Breakout: the paddle follows the ball using the RAM (paddle x = ram[72], ball x = ram[99],
+  ball y = ram[101]); FIRE serves a new ball.
+- BeamRider: fire constantly and sweep left/right in a fixed rhythm (the "heuristic" of the
+  issue; the noise ladder makes the demonstrations' quality increase).
+Frames: ALE v5 with frame skip 4, sticky actions off, grayscale 210x160 resized to 84x84 (area
+average), the score area masked (Breakout: top 10 rows; BeamRider: top 16 and bottom 11), kept as
+u8. A state is a stack of the last 4 frames (C, H, W) = (4, 84, 84).
+Pairs: 6000 (3000 train, 3000 validation); each compares 50-frame snippets of two demos with
+different returns, keeping every 2nd frame (25 stacks); the better demo's snippet starts no
+earlier than the worse one's. Label: the better demo is preferred. True demo returns are kept
+(`snippet_returns`, metadata) for evaluation only.
+
+Your own frames: write the same tensors (see write_dataset.py) with 4x84x84 u8 observations.
+"""
+import argparse, json, struct, sys, time
+import numpy as np
+
+GAMES = {
+    "breakout": {"id": "ALE/Breakout-v5", "mask": (10, 0)},
+    "beamrider": {"id": "ALE/BeamRider-v5", "mask": (16, 11)},
+}
+
+
+def save(path, tensors, meta):
+    """The safetensors writer of trainer/examples/write_dataset.py (atomic: temp file, rename)."""
+    import os
+    header, blobs, offset = {}, [], 0
+    for name, array in tensors.items():
+        blob = np.ascontiguousarray(array).tobytes()
+        dtype = {"float32": "F32", "uint8": "U8", "int64": "I64"}[str(array.dtype)]
+        header[name] = {"dtype": dtype, "shape": list(array.shape), "data_offsets": [offset, offset + len(blob)]}
+        blobs.append(blob)
+        offset += len(blob)
+    header["__metadata__"] = {"ddt": json.dumps(meta)}
+    text = json.dumps(header).encode()
+    text += b" " * (-len(text) % 8)
+    tmp = path + ".tmp"
+    with open(tmp, "wb") as f:
+        f.write(struct.pack("<Q", len(text)) + text)
+        for b in blobs:
+            f.write(b)
+    os.replace(tmp, path)
+
+
+def resize_84(frame):
+    """210x160 -> 84x84 by area averaging (each output pixel averages the input it covers)."""
+    def weights(n_in, n_out):
+        w = np.zeros((n_out, n_in), np.float32)
+        scale = n_in / n_out
+        for o in range(n_out):
+            lo, hi = o * scale, (o + 1) * scale
+            for i in range(int(lo), min(int(np.ceil(hi)), n_in)):
+                w[o, i] = min(hi, i + 1) - max(lo, i)
+            w[o] /= w[o].sum()
+        return w
+    if not hasattr(resize_84, "w"):
+        resize_84.w = (weights(210, 84), weights(160, 84))
+    wr, wc = resize_84.w
+    return np.clip(np.rint(wr @ frame.astype(np.float32) @ wc.T), 0, 255).astype(np.uint8)
+
+
+def controller(game, ram, t):
+    if game == "breakout":
+        paddle, ball_x, ball_y = int(ram[72]), int(ram[99]), int(ram[101])
+        if ball_y == 0:
+            return 1  # FIRE: serve
+        target = ball_x - 8  # the paddle's x is its left edge; aim the ball at its middle
+        if paddle < target - 2:
+            return 2  # RIGHT
+        if paddle > target + 2:
+            return 3  # LEFT
+        return 0
+    # BeamRider: fire, sweeping right for 8 steps then left for 8.
+    return 7 if (t // 8) % 2 == 0 else 8  # RIGHTFIRE / LEFTFIRE
+
+
+def record(game, epsilon, seed, max_steps):
+    import gymnasium as gym
+    import ale_py
+    gym.register_envs(ale_py)
+    env = gym.make(GAMES[game]["id"], obs_type="grayscale", frameskip=4, repeat_action_probability=0.0)
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    top, bottom = GAMES[game]["mask"]
+    frames, total = [], 0.0
+    for t in range(max_steps):
+        f = resize_84(obs)
+        f[:top] = 0
+        if bottom:
+            f[84 - bottom:] = 0
+        frames.append(f)
+        ram = env.unwrapped.ale.getRAM()
+        a = int(rng.integers(env.action_space.n)) if rng.random() < epsilon else controller(game, ram, t)
+        obs, r, terminated, truncated, _ = env.step(a)
+        total += float(r)
+        if terminated or truncated:
+            break
+    env.close()
+    return np.stack(frames), total
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("game", choices=sorted(GAMES))
+    p.add_argument("--out", required=True)
+    p.add_argument("--demos", type=int, default=12)
+    p.add_argument("--pairs", type=int, default=6000)
+    p.add_argument("--max-steps", type=int, default=1500, help="agent steps per demonstration (frame skip 4)")
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args()
+    t0 = time.time()
+    eps = np.linspace(1.0, 0.05, a.demos)
+    demos = []
+    for k, e in enumerate(eps):
+        frames, ret = record(a.game, float(e), a.seed * 1000 + k, a.max_steps)
+        demos.append((ret, frames, float(e)))
+        print(f"demo {k}: epsilon {e:.2f}, {len(frames)} steps, return {ret:.0f}", file=sys.stderr)
+    demos.sort(key=lambda d: d[0])
+    record_s = time.time() - t0
+    # Stacks of the last 4 frames for every step of every demo (the first frame repeated at the start).
+    obs, offsets = [], []
+    for ret, frames, _ in demos:
+        offsets.append(sum(len(f) for _, f, _ in demos[: len(offsets)]))
+        idx = np.arange(len(frames))
+        stack = np.stack([frames[np.maximum(idx - 3 + c, 0)] for c in range(4)], axis=1)
+        obs.append(stack)
+    observations = np.concatenate(obs)  # [N, 4, 84, 84] u8
+    rng = np.random.default_rng(a.seed)
+    L, STRIDE = 50, 2
+    steps, snippets, pairs, labels, returns = [], [], [], [], []
+    def snippet(d, start):
+        snippets.append([len(steps), L // STRIDE])
+        steps.extend(offsets[d] + start + np.arange(0, L, STRIDE))
+        returns.append(demos[d][0])
+        return len(snippets) - 1
+    tries = 0
+    while len(pairs) < a.pairs:
+        tries += 1
+        if tries > 100 * a.pairs:
+            sys.exit("could not draw enough pairs: are all demos the same return, or shorter than 50 steps?")
+        i, j = sorted(rng.choice(len(demos), 2, replace=False))
+        if demos[i][0] == demos[j][0]:
+            continue
+        li, lj = len(demos[i][1]), len(demos[j][1])
+        if li < L or lj < L:
+            continue
+        ti = int(rng.integers(0, li - L + 1))
+        if ti > lj - L:
+            continue
+        tj = int(rng.integers(ti, lj - L + 1))  # the better demo's snippet starts no earlier
+        worse, better = snippet(i, ti), snippet(j, tj)
+        if rng.random() < 0.5:
+            pairs.append([worse, better]); labels.append(1.0)
+        else:
+            pairs.append([better, worse]); labels.append(0.0)
+    split = np.zeros(a.pairs, np.uint8)
+    split[rng.permutation(a.pairs)[: a.pairs // 2]] = 1
+    meta = {
+        "format": "ddt-preferences", "version": 1, "environment": f"atari-{a.game}",
+        "source": f"ale-py emulator, {GAMES[a.game]['id']}, frameskip 4, sticky actions off, 84x84, score masked",
+        "labeler": "true demo return (T-REX)", "seed": a.seed,
+        "extra": {"demo_returns": [d[0] for d in demos], "demo_epsilons": [d[2] for d in demos],
+                  "demo_steps": [len(d[1]) for d in demos], "record_seconds": record_s},
+    }
+    save(a.out, {
+        "observations": observations,
+        "steps": np.array(steps, np.int64),
+        "snippets": np.array(snippets, np.int64),
+        "pairs": np.array(pairs, np.int64),
+        "labels": np.array(labels, np.float32),
+        "split": split,
+        "snippet_returns": np.array(returns, np.float32),
+    }, meta)
+    print(f"{a.out}: {len(demos)} demos (returns {', '.join(f'{d[0]:.0f}' for d in demos)}), "
+          f"{len(observations)} stacks, {a.pairs} pairs; recorded in {record_s:.1f} s, "
+          f"{observations.nbytes / 1e6:.0f} MB of frames", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
