@@ -390,6 +390,26 @@ impl Run<'_> {
     }
 }
 
+/// Validation accuracy per epoch, soft and (for trees) argmax, in percent.
+fn accuracy_series(history: &[EpochMetrics]) -> [Series<'static>; 2] {
+    [
+        Series {
+            name: "soft",
+            points: history
+                .iter()
+                .map(|m| (m.epoch as f64, 100.0 * m.accuracy_soft))
+                .collect(),
+        },
+        Series {
+            name: "argmax",
+            points: history
+                .iter()
+                .filter_map(|m| m.accuracy_argmax.map(|a| (m.epoch as f64, 100.0 * a)))
+                .collect(),
+        },
+    ]
+}
+
 fn pct(v: Option<f64>) -> String {
     v.map_or("—".into(), |v| format!("{:.2}", 100.0 * v))
 }
@@ -548,24 +568,7 @@ pub fn reproduce(
             ],
         ));
         for (kind, t) in [("crl", &t_crl), ("il", &t_il), ("cnn", &t_cnn)] {
-            let series = [
-                Series {
-                    name: "soft",
-                    points: t
-                        .history
-                        .iter()
-                        .map(|m| (m.epoch as f64, 100.0 * m.accuracy_soft))
-                        .collect(),
-                },
-                Series {
-                    name: "argmax",
-                    points: t
-                        .history
-                        .iter()
-                        .filter_map(|m| m.accuracy_argmax.map(|a| (m.epoch as f64, 100.0 * a)))
-                        .collect(),
-                },
-            ];
+            let series = accuracy_series(&t.history);
             let file = format!("curves/{env}__{kind}.svg");
             write_text(
                 &out.join(&file),
@@ -629,24 +632,7 @@ pub fn reproduce(
             "cartpole crl: validation preference accuracy",
             "epoch",
             "accuracy (%)",
-            &[
-                Series {
-                    name: "soft",
-                    points: cartpole
-                        .history
-                        .iter()
-                        .map(|m| (m.epoch as f64, 100.0 * m.accuracy_soft))
-                        .collect(),
-                },
-                Series {
-                    name: "argmax",
-                    points: cartpole
-                        .history
-                        .iter()
-                        .filter_map(|m| m.accuracy_argmax.map(|a| (m.epoch as f64, 100.0 * a)))
-                        .collect(),
-                },
-            ],
+            &accuracy_series(&cartpole.history),
         ),
     )?;
     let series: Vec<Series<'_>> = ppo_curves

@@ -22,11 +22,13 @@ pub struct ViewState {
 }
 
 fn escape(s: &str) -> String {
-    // Percent-encode what would break `k=v&k=v` parsing; URLs otherwise stay readable.
+    // Percent-encode what would break `k=v&k=v` parsing and every non-ASCII byte (UTF-8 is
+    // restored by `unescape`); URLs otherwise stay readable.
     s.bytes()
         .map(|b| match b {
             b'%' | b'&' | b'=' | b'#' | b' ' | b'+' => format!("%{b:02X}"),
-            _ => char::from(b).to_string(),
+            _ if b.is_ascii_graphic() => char::from(b).to_string(),
+            _ => format!("%{b:02X}"),
         })
         .collect()
 }

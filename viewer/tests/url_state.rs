@@ -28,6 +28,13 @@ fn view_round_trips_through_the_hash() {
     );
     assert_eq!(ViewState::from_hash(&format!("#{hash}")), v);
     assert_eq!(ViewState::from_hash(""), ViewState::default());
+    // Non-ASCII URLs survive (UTF-8 percent-encoded).
+    let u = ViewState {
+        tree: Some("trees/größe é.json".into()),
+        ..ViewState::default()
+    };
+    assert_eq!(u.to_hash(), "tree=trees/gr%C3%B6%C3%9Fe%20%C3%A9.json");
+    assert_eq!(ViewState::from_hash(&u.to_hash()), u);
     // Unknown keys and a bad node number are dropped, the rest kept.
     let w = ViewState::from_hash("#zoom=3&node=abc&tree=t.json");
     assert_eq!((w.tree.as_deref(), w.node), (Some("t.json"), None));

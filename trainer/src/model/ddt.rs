@@ -54,6 +54,46 @@ pub enum LeafConfig {
     },
 }
 
+impl LeafConfig {
+    /// The leaves in ddt-core's format with these logits (one row per leaf).
+    pub fn spec(&self, logits: Vec<Vec<f32>>) -> LeafSpec {
+        match self {
+            Self::Classes { rewards } => LeafSpec::Classes {
+                rewards: rewards.clone(),
+                logits,
+            },
+            Self::Interpolation { r_min, r_max } => LeafSpec::Interpolation {
+                r_min: *r_min,
+                r_max: *r_max,
+                logits,
+            },
+        }
+    }
+
+    /// The leaf kind of a tree file's leaves, and their logits.
+    pub fn from_spec(spec: &LeafSpec) -> (Self, &[Vec<f32>]) {
+        match spec {
+            LeafSpec::Classes { rewards, logits } => (
+                Self::Classes {
+                    rewards: rewards.clone(),
+                },
+                logits,
+            ),
+            LeafSpec::Interpolation {
+                r_min,
+                r_max,
+                logits,
+            } => (
+                Self::Interpolation {
+                    r_min: *r_min,
+                    r_max: *r_max,
+                },
+                logits,
+            ),
+        }
+    }
+}
+
 /// Configuration of a reward DDT (checked by [`RewardDdtConfig::init`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RewardDdtConfig {
@@ -492,17 +532,7 @@ impl RewardDdt {
             .chunks(c)
             .map(<[f32]>::to_vec)
             .collect();
-        let leaves = match &cfg.leaves {
-            LeafConfig::Classes { rewards } => LeafSpec::Classes {
-                rewards: rewards.clone(),
-                logits,
-            },
-            LeafConfig::Interpolation { r_min, r_max } => LeafSpec::Interpolation {
-                r_min: *r_min,
-                r_max: *r_max,
-                logits,
-            },
-        };
+        let leaves = cfg.leaves.spec(logits);
         RewardTree::from_file(TreeFile {
             format: FORMAT_NAME.into(),
             version: FORMAT_VERSION,
@@ -539,15 +569,7 @@ impl RewardDdt {
                     leaky_relu_slope: *leaky_relu_slope,
                 },
             },
-            match l {
-                LeafSpec::Classes { rewards, .. } => LeafConfig::Classes {
-                    rewards: rewards.clone(),
-                },
-                LeafSpec::Interpolation { r_min, r_max, .. } => LeafConfig::Interpolation {
-                    r_min: *r_min,
-                    r_max: *r_max,
-                },
-            },
+            LeafConfig::from_spec(l).0,
         );
         let config = RewardDdtConfig {
             input: spec.input.clone(),

@@ -15,7 +15,7 @@
 
 use std::ops::Range;
 
-use ddt_core::format::{InputSpec, LeafSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION};
+use ddt_core::format::{InputSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION};
 use ddt_core::RewardTree;
 use ndarray::{Array2, ArrayView2, Axis};
 use serde::{Deserialize, Serialize};
@@ -115,25 +115,7 @@ impl SimpleTree {
             }
             bias[i] = *b;
         }
-        let (leaves, logits) = match &spec.leaves {
-            LeafSpec::Classes { rewards, logits } => (
-                LeafConfig::Classes {
-                    rewards: rewards.clone(),
-                },
-                logits,
-            ),
-            LeafSpec::Interpolation {
-                r_min,
-                r_max,
-                logits,
-            } => (
-                LeafConfig::Interpolation {
-                    r_min: *r_min,
-                    r_max: *r_max,
-                },
-                logits,
-            ),
-        };
+        let (leaves, logits) = LeafConfig::from_spec(&spec.leaves);
         Ok(Self {
             config: RewardDdtConfig {
                 input: spec.input.clone(),
@@ -379,17 +361,7 @@ impl SimpleTree {
             .chunks(rewards.len())
             .map(<[f32]>::to_vec)
             .collect();
-        let leaves = match &self.config.leaves {
-            LeafConfig::Classes { rewards } => LeafSpec::Classes {
-                rewards: rewards.clone(),
-                logits,
-            },
-            LeafConfig::Interpolation { r_min, r_max } => LeafSpec::Interpolation {
-                r_min: *r_min,
-                r_max: *r_max,
-                logits,
-            },
-        };
+        let leaves = self.config.leaves.spec(logits);
         let input: InputSpec = self.config.input.clone();
         RewardTree::from_file(TreeFile {
             format: FORMAT_NAME.into(),
