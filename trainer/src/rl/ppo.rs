@@ -4,9 +4,11 @@
 //!
 //! The reward during training comes from a [`RewardSource`]: the ground truth, or a learned
 //! reward (a tree's soft or argmax reward, a baseline) computed on (x, theta) of each new state.
-//! Episodes follow gymnasium's CartPole: they end when the cart leaves the track or the pole
-//! passes 12 degrees, or after 200 steps (a time limit, bootstrapped with the critic's value).
-//! The true return is the number of steps taken (gymnasium's +1 per step), at most 200.
+//! Episodes are the paper's fixed-horizon CartPole (`env::cartpole`): 200 steps, never ending
+//! early, even when the pole falls or the cart leaves the track (the time limit is bootstrapped
+//! with the critic's value). The true return is the number of the 200 states inside the track
+//! with the pole within 12 degrees. (With gymnasium's termination a start at x > 2.4 would end at
+//! once, and a learned reward's arbitrary offset would decide whether ending early pays.)
 //!
 //! Rollouts run the actor outside burn (plain f32 matrix code on the current weights): a policy
 //! call on 5 states is a few hundred flops, far below burn's per-op overhead.
@@ -83,7 +85,7 @@ impl Default for PpoConfig {
 
 /// Where the training reward comes from.
 pub enum RewardSource<'a> {
-    /// 1 per step (gymnasium's CartPole).
+    /// The true per-state reward: 1 inside the track with the pole within 12 degrees, else 0.
     GroundTruth,
     /// A learned reward on (x, theta): `argmax` picks a tree's argmax reward over its soft one.
     Learned {
@@ -190,10 +192,6 @@ fn sample_action(logits: &[f32], rng: &mut Rng) -> (usize, f32) {
     (a, lp)
 }
 
-fn terminated(env: &CartPole) -> bool {
-    env.true_reward() == 0.0
-}
-
 /// Trains PPO on CartPole from `start` with `reward`.
 pub fn train_ppo(
     config: &PpoConfig,
@@ -234,6 +232,7 @@ pub fn train_ppo(
         e.reset(r);
     }
     let mut lengths = vec![0usize; n];
+    let mut true_returns = vec![0.0f64; n];
     let rollouts = config.total_steps.div_ceil(n * t_max);
     let mut curve = Vec::with_capacity(rollouts);
     let m = n * t_max;
@@ -280,17 +279,17 @@ pub fn train_ppo(
             };
             for (k, e) in envs.iter_mut().enumerate() {
                 let i = t * n + k;
-                rewards[i] = learned.as_ref().map_or(1.0, |r| f64::from(r[k]));
-                let term = terminated(e);
-                let trunc = !term && lengths[k] >= HORIZON;
-                if term || trunc {
+                rewards[i] = learned
+                    .as_ref()
+                    .map_or(f64::from(e.true_reward()), |r| f64::from(r[k]));
+                true_returns[k] += f64::from(e.true_reward());
+                if lengths[k] >= HORIZON {
                     done[i] = true;
-                    if trunc {
-                        boot[i] = f64::from(critic.forward(e.observation())[0]);
-                    }
+                    boot[i] = f64::from(critic.forward(e.observation())[0]);
                     finished += 1;
-                    finished_sum += lengths[k] as f64;
+                    finished_sum += true_returns[k];
                     lengths[k] = 0;
+                    true_returns[k] = 0.0;
                     e.reset(&mut env_rngs[k]);
                 }
             }
@@ -434,7 +433,8 @@ impl ReturnStats {
     }
 }
 
-/// True returns of `episodes` deterministic episodes from `start`.
+/// True returns (states inside the track, pole within 12 degrees, of 200) of `episodes`
+/// deterministic episodes from `start`.
 pub fn evaluate_policy(
     policy: &TrainedPolicy,
     start: StartDistribution,
@@ -446,15 +446,12 @@ pub fn evaluate_policy(
         .map(|_| {
             let mut env = CartPole::new(start);
             env.reset(&mut rng);
-            let mut steps = 0;
-            while steps < HORIZON {
-                env.step(policy.act(env.observation()), &mut rng);
-                steps += 1;
-                if terminated(&env) {
-                    break;
-                }
-            }
-            steps as f64
+            (0..HORIZON)
+                .map(|_| {
+                    env.step(policy.act(env.observation()), &mut rng);
+                    f64::from(env.true_reward())
+                })
+                .sum::<f64>()
         })
         .collect()
 }
