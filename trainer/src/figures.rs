@@ -285,7 +285,7 @@ pub fn explain(
         }
         put("leaf-usage.txt", text.as_bytes(), &mut files)?;
         if let InputSpec::Image {
-            channels: 1,
+            channels,
             height,
             width,
             ..
@@ -297,19 +297,8 @@ pub fn explain(
                 if picks.is_empty() {
                     continue;
                 }
-                let (k, gap) = (4usize, 6usize);
-                let (w, h) = (picks.len() * (width * k + gap), height * k);
-                let mut rgba = vec![255u8; w * h * 4];
-                for (slot, e) in picks.iter().enumerate() {
-                    for y in 0..h {
-                        for x in 0..width * k {
-                            let v = states[[e.state, (y / k) * width + x / k]];
-                            let g = (255.0 * (1.0 - v.clamp(0.0, 1.0))) as u8;
-                            rgba[(y * w + slot * (width * k + gap) + x) * 4..][..3]
-                                .copy_from_slice(&[g, g, g]);
-                        }
-                    }
-                }
+                let rows: Vec<usize> = picks.iter().map(|e| e.state).collect();
+                let (w, h, rgba) = trace_strip(states.view(), &rows, (channels, height, width));
                 put(
                     &format!("trace-node-{}.png", t.node),
                     &png_bytes(w, h, &rgba)?,
@@ -323,9 +312,72 @@ pub fn explain(
     Ok(files)
 }
 
+/// The picked states of a trace as one image: for single-channel inputs the states side by side
+/// (ink dark on white, 4x), for stacks one row per state with its channels (frames) left to right
+/// as the emulator shows them. Returns (width, height, RGBA).
+pub fn trace_strip(
+    states: ndarray::ArrayView2<'_, f32>,
+    rows: &[usize],
+    (channels, height, width): (usize, usize, usize),
+) -> (usize, usize, Vec<u8>) {
+    let k = (112 / height.max(1)).max(1);
+    let gap = 6;
+    let (cw, ch) = (width * k, height * k);
+    // Grid: single-channel -> 1 row of states; stacks -> a row per state, a column per channel.
+    let (cols, grid_rows) = if channels == 1 {
+        (rows.len(), 1)
+    } else {
+        (channels, rows.len())
+    };
+    let (w, h) = (cols * (cw + gap), grid_rows * (ch + gap));
+    let mut rgba = vec![255u8; w * h * 4];
+    for (slot, &state) in rows.iter().enumerate() {
+        for c in 0..channels {
+            let (gx, gy) = if channels == 1 { (slot, 0) } else { (c, slot) };
+            for y in 0..ch {
+                for x in 0..cw {
+                    let v = states[[state, c * height * width + (y / k) * width + x / k]]
+                        .clamp(0.0, 1.0);
+                    let g = if channels == 1 {
+                        255.0 * (1.0 - v)
+                    } else {
+                        255.0 * v
+                    } as u8;
+                    let px = gy * (ch + gap) + y;
+                    let py = gx * (cw + gap) + x;
+                    rgba[(px * w + py) * 4..][..3].copy_from_slice(&[g, g, g]);
+                }
+            }
+        }
+    }
+    (w, h, rgba)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trace_strips_lay_out_states_and_frames() {
+        // Two states of a 2-channel 2x2 input (k = 56): a row per state, a column per channel.
+        let states = ndarray::array![[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5], [0.0; 8]];
+        let (w, h, rgba) = trace_strip(states.view(), &[0, 1], (2, 2, 2));
+        assert_eq!((w, h), (2 * (112 + 6), 2 * (112 + 6)));
+        let at = |x: usize, y: usize| rgba[(y * w + x) * 4];
+        assert_eq!(
+            at(0, 0),
+            255,
+            "state 0, frame 0, pixel (0, 0) = 1.0 shown white"
+        );
+        assert_eq!(at(60, 0), 0, "pixel (1, 0) = 0");
+        assert_eq!(at(118 + 60, 60), 127, "frame 1, pixel (1, 1) = 0.5");
+        assert_eq!(at(0, 118), 0, "state 1 is black");
+        // Single channel: states side by side, ink dark.
+        let one = ndarray::array![[1.0, 0.0, 0.0, 0.0]];
+        let (w1, h1, px) = trace_strip(one.view(), &[0], (1, 2, 2));
+        assert_eq!((w1, h1), (118, 118));
+        assert_eq!(px[0], 0);
+    }
 
     #[test]
     fn base64_known_values() {
