@@ -28,6 +28,8 @@ pub struct InferenceBuffers {
     path: Vec<f32>,
     input: Vec<f32>,
     conv: Vec<f32>,
+    /// One output row of convolution patches.
+    cols: Vec<f32>,
 }
 
 impl InferenceBuffers {
@@ -46,8 +48,9 @@ impl InferenceBuffers {
         &self.log_reach
     }
 
-    pub(crate) fn conv_scratch(&mut self) -> &mut [f32] {
-        &mut self.conv
+    /// Convolution outputs and patch-row scratch.
+    pub(crate) fn conv_scratch(&mut self) -> (&mut [f32], &mut [f32]) {
+        (&mut self.conv, &mut self.cols)
     }
 }
 
@@ -88,6 +91,13 @@ impl RewardTree {
             .map(ConvGeometry::out_len)
             .max()
             .unwrap_or(0);
+        let cols = self
+            .conv
+            .iter()
+            .flatten()
+            .map(|g| g.out_width * g.patch_len())
+            .max()
+            .unwrap_or(0);
         InferenceBuffers {
             routing: vec![0.0; n],
             log_reach: vec![0.0; 2 * n + 1],
@@ -101,6 +111,7 @@ impl RewardTree {
                 }
             ],
             conv: vec![0.0; conv],
+            cols: vec![0.0; cols],
         }
     }
 
@@ -234,6 +245,7 @@ impl RewardTree {
                 b.path.len(),
                 b.input.len(),
                 b.conv.len(),
+                b.cols.len(),
             ]
         };
         if sizes(b) != sizes(&fresh) {
@@ -247,7 +259,12 @@ impl RewardTree {
     }
 
     /// The node's pre-sigmoid value beta * (w . h(x) + b), for an already normalised `x`.
-    pub(crate) fn node_logit(&self, i: usize, x: &[f32], conv_scratch: &mut [f32]) -> f32 {
+    pub(crate) fn node_logit(
+        &self,
+        i: usize,
+        x: &[f32],
+        (conv_scratch, cols): (&mut [f32], &mut [f32]),
+    ) -> f32 {
         let linear = match &self.spec.nodes[i] {
             NodeSpec::Simple { weights, bias } => dot(weights, x) + bias,
             NodeSpec::Sophisticated {
@@ -260,7 +277,7 @@ impl RewardTree {
                     return 0.0; // unreachable: validation pairs sophisticated nodes with geometry
                 };
                 let out = &mut conv_scratch[..g.out_len()];
-                conv2d(&g, &conv.weights, &conv.bias, x, out);
+                conv2d(&g, &conv.weights, &conv.bias, x, cols, out);
                 for v in out.iter_mut() {
                     *v = leaky_relu(*v, *leaky_relu_slope);
                 }
@@ -288,7 +305,7 @@ impl RewardTree {
         let x = self.normalized(x, &mut b.input);
         b.log_reach[0] = 0.0;
         for i in 0..n {
-            let z = self.node_logit(i, x, &mut b.conv);
+            let z = self.node_logit(i, x, (&mut b.conv, &mut b.cols));
             let (p, log_left, log_right) = sigmoid_and_logs(z);
             b.routing[i] = p;
             let reach = b.log_reach[i];
@@ -313,38 +330,63 @@ impl RewardTree {
     }
 }
 
-/// Direct 2-D convolution with zero padding (PyTorch `Conv2d` semantics), no activation.
+/// One output row's patches: `cols[ox]` holds the C x K x K input values (zero outside the
+/// image) that output column `ox` of output row `oy` sees, in the kernel's (c, ky, kx) order.
+///
+/// Each patch is a contiguous slice, so a convolution output is one [`dot`] of kernel and patch:
+/// vectorised, one fixed summation order. The trainer's convolution nodes use the same patches.
 ///
 /// # Shapes
-/// - `weights`: [O, C, K, K]; `bias`: [O]; `x`: [C, H, W]; `out`: [O, H', W']
-pub(crate) fn conv2d(g: &ConvGeometry, weights: &[f32], bias: &[f32], x: &[f32], out: &mut [f32]) {
+/// - `x`: [C, H, W]; `cols`: [W', C * K * K]
+pub fn patch_row(g: &ConvGeometry, x: &[f32], oy: usize, cols: &mut [f32]) {
     let (c_in, h, w) = (g.in_channels, g.in_height, g.in_width);
     let (k, s, p) = (g.kernel, g.stride, g.padding);
-    for o in 0..g.out_channels {
-        for oy in 0..g.out_height {
-            // Kernel rows that land inside the image: 0 <= oy*s + ky - p < h.
-            let y0 = oy * s;
-            let ky_lo = p.saturating_sub(y0);
-            let ky_hi = k.min((h + p).saturating_sub(y0));
-            for ox in 0..g.out_width {
-                let x0 = ox * s;
-                let kx_lo = p.saturating_sub(x0);
-                let kx_hi = k.min((w + p).saturating_sub(x0));
-                let mut acc = bias[o];
-                if kx_lo < kx_hi {
-                    for c in 0..c_in {
-                        let wbase = (o * c_in + c) * k * k;
-                        for ky in ky_lo..ky_hi {
-                            let iy = y0 + ky - p;
-                            let xrow = &x[(c * h + iy) * w + x0 + kx_lo - p..][..kx_hi - kx_lo];
-                            let wrow = &weights[wbase + ky * k + kx_lo..][..kx_hi - kx_lo];
-                            for (a, b) in xrow.iter().zip(wrow) {
-                                acc += a * b;
-                            }
-                        }
+    let patch = c_in * k * k;
+    let y0 = oy * s;
+    for (ox, col) in cols.chunks_exact_mut(patch).take(g.out_width).enumerate() {
+        let x0 = ox * s;
+        // Kernel columns inside the image: 0 <= x0 + kx - p < w.
+        let kx_lo = p.saturating_sub(x0).min(k);
+        let kx_hi = k.min((w + p).saturating_sub(x0)).max(kx_lo);
+        for c in 0..c_in {
+            for ky in 0..k {
+                let dst = &mut col[(c * k + ky) * k..][..k];
+                let iy = (y0 + ky).checked_sub(p).filter(|&iy| iy < h);
+                match iy {
+                    Some(iy) if kx_lo < kx_hi => {
+                        dst[..kx_lo].fill(0.0);
+                        let src = (c * h + iy) * w + x0 + kx_lo - p;
+                        dst[kx_lo..kx_hi].copy_from_slice(&x[src..src + kx_hi - kx_lo]);
+                        dst[kx_hi..].fill(0.0);
                     }
+                    _ => dst.fill(0.0),
                 }
-                out[(o * g.out_height + oy) * g.out_width + ox] = acc;
+            }
+        }
+    }
+}
+
+/// 2-D convolution with zero padding (PyTorch `Conv2d` semantics), no activation: output row by
+/// output row, each output a [`dot`] of the kernel with its patch (see [`patch_row`]).
+///
+/// # Shapes
+/// - `weights`: [O, C, K, K]; `bias`: [O]; `x`: [C, H, W]; `cols`: [W', C * K * K];
+///   `out`: [O, H', W']
+pub(crate) fn conv2d(
+    g: &ConvGeometry,
+    weights: &[f32],
+    bias: &[f32],
+    x: &[f32],
+    cols: &mut [f32],
+    out: &mut [f32],
+) {
+    let patch = g.patch_len();
+    for oy in 0..g.out_height {
+        patch_row(g, x, oy, cols);
+        for (o, (kernel, &b)) in weights.chunks_exact(patch).zip(bias).enumerate() {
+            let row = &mut out[(o * g.out_height + oy) * g.out_width..][..g.out_width];
+            for (v, col) in row.iter_mut().zip(cols.chunks_exact(patch)) {
+                *v = dot(kernel, col) + b;
             }
         }
     }

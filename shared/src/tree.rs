@@ -38,6 +38,11 @@ impl ConvGeometry {
     pub fn out_len(&self) -> usize {
         self.out_channels * self.out_height * self.out_width
     }
+
+    /// Input values one output sees: C * K * K.
+    pub fn patch_len(&self) -> usize {
+        self.in_channels * self.kernel * self.kernel
+    }
 }
 
 /// A validated reward tree. Build it with [`RewardTree::from_json`] or [`RewardTree::from_file`].
@@ -573,6 +578,19 @@ fn conv_geometry(
             at.to_string(),
             format!("at most {MAX_CONV_OUTPUT_LEN} convolution outputs"),
             format!("{} x {out_height} x {out_width}", conv.out_channels),
+        ));
+    }
+    // One output row of patches (W' x C x K x K) is inference's scratch.
+    let patch_row = channels
+        .checked_mul(conv.kernel)
+        .and_then(|n| n.checked_mul(conv.kernel))
+        .and_then(|n| n.checked_mul(out_width))
+        .filter(|&n| n <= MAX_CONV_OUTPUT_LEN);
+    if patch_row.is_none() {
+        return Err(FormatError::invalid(
+            format!("{at}.kernel"),
+            format!("at most {MAX_CONV_OUTPUT_LEN} values in a row of patches (W' x C x K x K)"),
+            format!("{out_width} x {channels} x {k} x {k}", k = conv.kernel),
         ));
     }
     Ok(ConvGeometry {

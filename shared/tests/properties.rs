@@ -5,9 +5,91 @@
 #[path = "common/support.rs"]
 mod support;
 
+use ddt_core::format::{InputSpec, NodeSpec, TreeFile};
 use ddt_core::{LeafKind, RewardTree};
 use ndarray::Array2;
 use proptest::prelude::*;
+
+/// Routing probabilities by the textbook loops, in f64: normalise, convolve every output from
+/// its definition (zero padding), LeakyReLU, dot, sigmoid.
+fn naive_routing(file: &TreeFile, x: &[f32]) -> Vec<f64> {
+    let InputSpec::Image {
+        channels,
+        height,
+        width,
+        normalization,
+        ..
+    } = &file.input
+    else {
+        unreachable!("image trees only")
+    };
+    let (c_in, h, w) = (*channels, *height, *width);
+    let x: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(j, &v)| match normalization {
+            Some(n) => {
+                (f64::from(v) - f64::from(n.mean[j / (h * w)])) / f64::from(n.std[j / (h * w)])
+            }
+            None => f64::from(v),
+        })
+        .collect();
+    let beta = f64::from(file.beta);
+    file.nodes
+        .iter()
+        .map(|node| {
+            let z = match node {
+                NodeSpec::Simple { weights, bias } => {
+                    weights
+                        .iter()
+                        .zip(&x)
+                        .map(|(&a, b)| f64::from(a) * b)
+                        .sum::<f64>()
+                        + f64::from(*bias)
+                }
+                NodeSpec::Sophisticated {
+                    conv,
+                    leaky_relu_slope,
+                    weights,
+                    bias,
+                } => {
+                    let (k, s, p) = (conv.kernel as i64, conv.stride as i64, conv.padding as i64);
+                    let oh = (h as i64 + 2 * p - k) / s + 1;
+                    let ow = (w as i64 + 2 * p - k) / s + 1;
+                    let mut acc = f64::from(*bias);
+                    for o in 0..conv.out_channels as i64 {
+                        for oy in 0..oh {
+                            for ox in 0..ow {
+                                let mut v = f64::from(conv.bias[o as usize]);
+                                for c in 0..c_in as i64 {
+                                    for ky in 0..k {
+                                        for kx in 0..k {
+                                            let (iy, ix) = (oy * s + ky - p, ox * s + kx - p);
+                                            if iy < 0 || ix < 0 || iy >= h as i64 || ix >= w as i64
+                                            {
+                                                continue;
+                                            }
+                                            let wi = (((o * c_in as i64 + c) * k + ky) * k + kx)
+                                                as usize;
+                                            let xi = ((c * h as i64 + iy) * w as i64 + ix) as usize;
+                                            v += f64::from(conv.weights[wi]) * x[xi];
+                                        }
+                                    }
+                                }
+                                if v < 0.0 {
+                                    v *= f64::from(*leaky_relu_slope);
+                                }
+                                acc += v * f64::from(weights[((o * oh + oy) * ow + ox) as usize]);
+                            }
+                        }
+                    }
+                    acc
+                }
+            };
+            1.0 / (1.0 + (-beta * z).exp())
+        })
+        .collect()
+}
 
 fn rows(states: &[Vec<f32>]) -> Array2<f32> {
     let d = states[0].len();
@@ -53,6 +135,18 @@ proptest! {
             prop_assert_eq!(out.argmax_reward.to_bits(), batch.argmax_reward[i].to_bits());
             prop_assert_eq!(b.routing().to_vec(), batch.routing.row(i).to_vec());
             prop_assert_eq!(b.path().to_vec(), batch.path.row(i).to_vec());
+        }
+    }
+
+    #[test]
+    fn image_routing_matches_the_textbook_convolution((file, states) in support::image_tree()) {
+        let tree = RewardTree::from_file(file.clone()).unwrap();
+        let mut b = tree.buffers();
+        for s in &states {
+            tree.forward_state(s, &mut b).unwrap();
+            for (i, (&got, want)) in b.routing().iter().zip(naive_routing(&file, s)).enumerate() {
+                prop_assert!((f64::from(got) - want).abs() <= 1e-5, "node {i}: {got} vs {want}");
+            }
         }
     }
 

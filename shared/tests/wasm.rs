@@ -58,6 +58,58 @@ fn single_state_depth4_mnist_timing() {
     assert!(us < 1000.0, "{us} us per call");
 }
 
+/// Single-stack inference time of the paper's Atari tree (depth 2, 3 sophisticated nodes:
+/// conv 4 -> 4, kernel 7, stride 2 on 4x84x84, linear 6084 -> 1), performance.now() over 200
+/// calls (printed; the target is under 5 ms; the assertion only guards a gross regression).
+#[wasm_bindgen_test]
+fn single_stack_depth2_atari_timing() {
+    let tree = ddt_core::RewardTree::from_json(&atari_tree_json()).unwrap();
+    let mut buffers = tree.buffers();
+    let x: Vec<f32> = (0..4 * 84 * 84)
+        .map(|i| ((i * 37) % 256) as f32 / 255.0)
+        .collect();
+    let perf = web_sys::window().unwrap().performance().unwrap();
+    let mut sink = 0.0;
+    for _ in 0..20 {
+        sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
+    }
+    let calls = 200;
+    let t0 = perf.now();
+    for _ in 0..calls {
+        sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
+    }
+    let ms = (perf.now() - t0) / calls as f64;
+    console_log!("wasm single-stack depth-2 Atari forward: {ms:.3} ms/call (sink {sink:.1})");
+    assert!(ms < 100.0, "{ms} ms per call");
+}
+
+fn atari_tree_json() -> String {
+    let values = |n: usize, seed: usize, scale: f32| -> String {
+        (0..n)
+            .map(|j| {
+                format!(
+                    "{:.4}",
+                    (((seed * 131 + j * 17) % 200) as f32 - 100.0) * scale
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let nodes: Vec<String> = (0..3)
+        .map(|i| {
+            format!(
+                "{{\"kind\":\"sophisticated\",\"conv\":{{\"out_channels\":4,\"kernel\":7,\"stride\":2,\"padding\":0,\"weights\":[{}],\"bias\":[0.01,0.02,0.03,0.04]}},\"leaky_relu_slope\":0.01,\"weights\":[{}],\"bias\":0.1}}",
+                values(4 * 4 * 49, i, 1e-3),
+                values(6084, i + 7, 1e-4)
+            )
+        })
+        .collect();
+    format!(
+        "{{\"format\":\"ddt-reward-tree\",\"version\":1,\"input\":{{\"kind\":\"image\",\"channels\":4,\"height\":84,\"width\":84,\"value_range\":[0,1]}},\"depth\":2,\"beta\":1.0,\"nodes\":[{}],\"leaves\":{{\"kind\":\"interpolation\",\"r_min\":0,\"r_max\":1,\"logits\":[[0.1,0.0],[0.2,0.0],[0.3,0.0],[0.4,0.0]]}}}}",
+        nodes.join(",")
+    )
+}
+
 fn bench_tree_json(depth: usize, dim: usize) -> String {
     let n_nodes = (1 << depth) - 1;
     let nodes: Vec<String> = (0..n_nodes)

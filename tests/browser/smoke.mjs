@@ -11,8 +11,9 @@
 // and checks the displayed rewards and routing against the native ddt-train's output for the same
 // 28x28 image (read back from the URL hash, which holds it exactly), reloads the shared URL,
 // times 100 strokes (pointer event -> updated display, median), loads sample digits and checks
-// the traces and the disabled Atari panel. Screenshots go to SCREENSHOT_DIR (default
-// target/screenshots). Prints
+// the traces and the disabled Atari panel; then loads the bundled Breakout tree, clicks a recorded
+// stack, compares rewards and routing with the native ddt-train again, checks its traces and times
+// 20 stack loads. Screenshots go to SCREENSHOT_DIR (default target/screenshots). Prints
 // "N passed, M failed" and exits non-zero on any failure.
 import { createServer } from "node:http";
 import { readFile, mkdir, writeFile } from "node:fs/promises";
@@ -217,8 +218,59 @@ try {
   const traceCells = await page.$$eval("#trace-node-0 img", (imgs) => imgs.length);
   check("node 0's synthetic trace shows 5 samples", traceCells === 5, `${traceCells}`);
   const atari = (await page.textContent("#atari-reason").catch(() => "")) ?? "";
-  check("the Atari panel is disabled with its reason", atari.includes("no Atari tree is bundled yet"), atari);
+  check("the Atari panel is disabled with its reason", atari.includes("pick a Breakout or BeamRider tree"), atari);
   await page.screenshot({ path: join(shots, "smoke-mnist-traces.png"), fullPage: true });
+
+  // --- Atari: the bundled Breakout tree on its recorded stacks, compared with native ddt-core. ---
+  const atariTree = "trees/atari-breakout.json";
+  await page.goto(`${base}/?tree=${atariTree}`);
+  await page.waitForSelector("#stack-3", { timeout: 15000 });
+  check("the Atari panel shows the current stack's frames", (await page.$$("#atari-frames img")).length === 1);
+  const beforeStack = await page.textContent("#soft-reward");
+  await page.click("#stack-7");
+  await page.waitForFunction((b) => document.querySelector("#soft-reward").textContent !== b, beforeStack, { timeout: 5000 }).catch(() => {});
+  await page.waitForFunction(() => location.hash.includes("x=u8:"), null, { timeout: 5000 }).catch(() => {});
+  await page.waitForTimeout(400); // the hash follows at most 250 ms later
+  const stackHash = await page.evaluate(() => location.hash);
+  const stackLevels = Buffer.from((new URLSearchParams(stackHash.slice(1)).get("x") ?? "").replace(/^u8:/, ""), "base64url");
+  check("the hash holds the 4x84x84 stack", stackLevels.length === 4 * 84 * 84, `${stackLevels.length} bytes`);
+  const shownStack = await page.evaluate(() => ({
+    soft: Number(document.querySelector("#soft-reward").textContent),
+    argmax: Number(document.querySelector("#argmax-reward").textContent),
+    routing: [...document.querySelectorAll("[id^=p-left-]")].sort((a, b) => Number(a.id.slice(7)) - Number(b.id.slice(7))).map((e) => Number(e.textContent.replace("p(L) ", ""))),
+  }));
+  if (existsSync(ddtTrain)) {
+    const stateFile = join(tmpdir(), "ddt-atari-state.json");
+    await writeFile(stateFile, JSON.stringify([...stackLevels].map((v) => v / 255)));
+    const native = JSON.parse(execFileSync(ddtTrain, ["inspect", join(repo, "www", atariTree), "--state", stateFile], { maxBuffer: 1 << 26 }).toString());
+    check("Atari: displayed soft reward equals native ddt-core", Math.abs(shownStack.soft - native.soft_reward) <= 5e-5, `${shownStack.soft} vs ${native.soft_reward}`);
+    const worst = Math.max(...native.routing.map((p, i) => Math.abs(p - shownStack.routing[i])));
+    check("Atari: displayed routing (3 nodes) equals native ddt-core", shownStack.routing.length === 3 && worst <= 5e-4, `worst ${worst}`);
+  }
+  const stackCells = await page.$$eval("#trace-node-0 img", (imgs) => imgs.length);
+  check("Atari: node 0's synthetic trace shows 5 recorded stacks", stackCells === 5, `${stackCells}`);
+  // Load a stack -> updated display (forward of 3 conv nodes, frames redrawn), median of 20.
+  const stackTimes = await page.evaluate(async () => {
+    const soft = document.querySelector("#soft-reward");
+    const svg = document.querySelector("#tree-svg");
+    const channel = new MessageChannel();
+    const yieldNow = () => new Promise((res) => { channel.port1.onmessage = () => res(); channel.port2.postMessage(0); });
+    const settle = async () => { for (let i = 0; i < 3; i++) await new Promise(requestAnimationFrame); };
+    const out = [];
+    for (let k = 0; k < 20; k++) {
+      const before = soft.textContent + svg.textContent;
+      const t0 = performance.now();
+      document.querySelector(`#stack-${k % 2 === 0 ? 0 : 7}`).click();
+      while (soft.textContent + svg.textContent === before && performance.now() - t0 < 1000) await yieldNow();
+      out.push(performance.now() - t0);
+      await settle();
+    }
+    return out;
+  });
+  stackTimes.sort((a, b) => a - b);
+  console.log(`Atari stack -> display (depth-2 sophisticated tree, 20 loads): median ${stackTimes[10].toFixed(2)} ms, max ${stackTimes[19].toFixed(2)} ms`);
+  check("an Atari stack updates the display within 50 ms (median)", stackTimes[10] <= 50, `${stackTimes[10]} ms`);
+  await page.screenshot({ path: join(shots, "smoke-atari.png"), fullPage: true });
 
   check("console shows no errors", consoleErrors.length === 0, consoleErrors.join(" | "));
 } catch (e) {

@@ -269,7 +269,7 @@ fn the_documented_python_example_writes_a_readable_file() {
     let save_fn: String = example
         .lines()
         .skip_while(|l| !l.starts_with("import json"))
-        .take_while(|l| !l.starts_with("obs ="))
+        .take_while(|l| !l.starts_with("if __name__"))
         .collect::<Vec<_>>()
         .join("\n");
     assert!(

@@ -10,8 +10,9 @@ Demonstrations: 12 per game from a noise-injected controller, epsilon from 1.0 d
 return as T-REX's 12 checkpoints were.
 - Breakout: the paddle follows the ball using the RAM (paddle x = ram[72], ball x = ram[99],
   ball y = ram[101]); FIRE serves a new ball.
-- BeamRider: fire constantly and sweep left/right in a fixed rhythm (the "heuristic" of the
-  issue; the noise ladder makes the demonstrations' quality increase).
+- BeamRider: from the frame, move the ship under the lowest enemy or projectile on screen and
+  fire (returns 264-528 at epsilon 1.0, 616-1140 at 0.5, 660-1092 at 0.05 over 3 seeds of 1500
+  steps: a ladder, if a noisy one).
 Frames: ALE v5 with frame skip 4, sticky actions off, grayscale 210x160 resized to 84x84 (area
 average), the score area masked (Breakout: top 10 rows; BeamRider: top 16 and bottom 11), kept as
 u8. A state is a stack of the last 4 frames (C, H, W) = (4, 84, 84).
@@ -22,7 +23,7 @@ earlier than the worse one's. Label: the better demo is preferred. True demo ret
 
 Your own frames: write the same tensors (see write_dataset.py) with 4x84x84 u8 observations.
 """
-import argparse, json, struct, sys, time
+import argparse, json, os, sys, time
 import numpy as np
 
 GAMES = {
@@ -31,25 +32,8 @@ GAMES = {
 }
 
 
-def save(path, tensors, meta):
-    """The safetensors writer of trainer/examples/write_dataset.py (atomic: temp file, rename)."""
-    import os
-    header, blobs, offset = {}, [], 0
-    for name, array in tensors.items():
-        blob = np.ascontiguousarray(array).tobytes()
-        dtype = {"float32": "F32", "uint8": "U8", "int64": "I64"}[str(array.dtype)]
-        header[name] = {"dtype": dtype, "shape": list(array.shape), "data_offsets": [offset, offset + len(blob)]}
-        blobs.append(blob)
-        offset += len(blob)
-    header["__metadata__"] = {"ddt": json.dumps(meta)}
-    text = json.dumps(header).encode()
-    text += b" " * (-len(text) % 8)
-    tmp = path + ".tmp"
-    with open(tmp, "wb") as f:
-        f.write(struct.pack("<Q", len(text)) + text)
-        for b in blobs:
-            f.write(b)
-    os.replace(tmp, path)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples"))
+from write_dataset import save  # the project's one safetensors writer (atomic: temp file, rename)
 
 
 def resize_84(frame):
@@ -69,7 +53,8 @@ def resize_84(frame):
     return np.clip(np.rint(wr @ frame.astype(np.float32) @ wc.T), 0, 255).astype(np.uint8)
 
 
-def controller(game, ram, t):
+def controller(game, ram, frame, t):
+    """The noise-free action: RAM-driven for Breakout, frame-driven for BeamRider."""
     if game == "breakout":
         paddle, ball_x, ball_y = int(ram[72]), int(ram[99]), int(ram[101])
         if ball_y == 0:
@@ -80,8 +65,22 @@ def controller(game, ram, t):
         if paddle > target + 2:
             return 3  # LEFT
         return 0
-    # BeamRider: fire, sweeping right for 8 steps then left for 8.
-    return 7 if (t // 8) % 2 == 0 else 8  # RIGHTFIRE / LEFTFIRE
+    # BeamRider (210x160 grayscale): the ship is the bright shape in rows 160-181; move under
+    # the lowest bright object of the playfield (rows 45-157, the beam lines removed) and fire.
+    f = frame.astype(np.int32)
+    xs = np.nonzero(f[160:182].max(axis=0) > 100)[0]
+    ship = xs.mean() if len(xs) else 80.0
+    field = f[45:158].copy()
+    field[(field > 60).sum(axis=1) > 60] = 0  # rows lit across the screen are beam lines
+    ys, xs = np.nonzero(field > 140)
+    if len(xs) == 0:
+        return 1 if t % 2 == 0 else 0  # FIRE / NOOP (fire needs a release to repeat)
+    target = xs[np.argmax(ys)]
+    if target < ship - 6:
+        return 8  # LEFTFIRE
+    if target > ship + 6:
+        return 7  # RIGHTFIRE
+    return 1 if t % 2 == 0 else 0
 
 
 def record(game, epsilon, seed, max_steps):
@@ -100,7 +99,7 @@ def record(game, epsilon, seed, max_steps):
             f[84 - bottom:] = 0
         frames.append(f)
         ram = env.unwrapped.ale.getRAM()
-        a = int(rng.integers(env.action_space.n)) if rng.random() < epsilon else controller(game, ram, t)
+        a = int(rng.integers(env.action_space.n)) if rng.random() < epsilon else controller(game, ram, obs, t)
         obs, r, terminated, truncated, _ = env.step(a)
         total += float(r)
         if terminated or truncated:

@@ -1,10 +1,11 @@
-//! `ddt-train bench`: training throughput of reward trees, measured here, on one thread.
+//! `ddt-train bench`: training throughput of reward trees, measured here.
 //!
 //! Each case times full optimiser steps (forward, Bradley-Terry loss, backward, Adam) on
-//! batches of the paper's MNIST shapes with random pixels and labels (the speed does not
-//! depend on the values), twice in the same run: on the hand-derived gradient that training
-//! uses for simple-node trees, and on burn's autodiff (the baseline). As a further in-run
-//! reference it times ddt-core's inference over the same batch's states.
+//! batches of the paper's shapes with random pixels and labels (the speed does not depend on
+//! the values), twice in the same run: on the hand-derived gradient that training uses, and on
+//! burn's autodiff (the baseline). As a further in-run reference it times ddt-core's inference
+//! over the same batch's states. The MNIST cases (simple nodes) run on one thread; the Atari
+//! case (sophisticated nodes) times the hand-derived path on one thread and on all cores.
 
 use std::time::{Duration, Instant};
 
@@ -14,7 +15,7 @@ use ddt_core::format::InputSpec;
 
 use crate::evaluate::PairStates;
 use crate::model::simple_tree::PairBatch;
-use crate::model::{LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
+use crate::model::{ConvTree, LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
 use crate::optim::{Adam, AdamSettings};
 use crate::rng::Rng;
 use crate::train::{bradley_terry_loss, cpu_device};
@@ -170,4 +171,134 @@ pub fn run(min_time: Duration) -> Vec<BenchResult> {
             min_time,
         ),
     ]
+}
+
+/// The Atari case: what one sophisticated-node step costs.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ConvBenchResult {
+    /// What was measured.
+    pub name: String,
+    /// Stacks per second through full training steps, hand-derived gradient, one thread.
+    pub native_stacks_per_second: f64,
+    /// The same on `threads` threads.
+    pub native_threaded_stacks_per_second: f64,
+    /// Threads of the threaded measurement.
+    pub threads: usize,
+    /// Stacks per second through full training steps, burn autodiff (ndarray backend).
+    pub burn_stacks_per_second: f64,
+    /// Stacks per second through ddt-core inference of the exported tree, one thread.
+    pub inference_stacks_per_second: f64,
+}
+
+/// Times full steps of the paper's Atari tree (depth 2, conv 4 -> 4, kernel 7, stride 2 on
+/// 4 x 84 x 84 stacks, IL leaves, penalty 0.05) on `pairs` pairs of 25-stack snippets.
+pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
+    let device = cpu_device().autodiff();
+    let mut rng = Rng::new(2);
+    let config = RewardDdtConfig {
+        input: InputSpec::Image {
+            channels: 4,
+            height: 84,
+            width: 84,
+            value_range: [0.0, 1.0],
+            normalization: None,
+        },
+        depth: 2,
+        beta: 1.0,
+        train_beta: false,
+        node: NodeConfig::Sophisticated {
+            out_channels: 4,
+            kernel: 7,
+            stride: 2,
+            padding: 0,
+            leaky_relu_slope: 0.01,
+        },
+        leaves: LeafConfig::Interpolation {
+            r_min: 0.0,
+            r_max: 1.0,
+        },
+    };
+    let mut model = config
+        .init(&device, &mut rng)
+        .unwrap_or_else(|e| panic!("bench config: {e}"));
+    let snippet = 25;
+    let m = pairs * 2 * snippet;
+    let f = 4 * 84 * 84;
+    let pixels: Vec<f32> = (0..m * f).map(|_| rng.uniform() as f32).collect();
+    let ranges: Vec<_> = (0..pairs)
+        .map(|k| {
+            let a = 2 * k * snippet;
+            (a..a + snippet, a + snippet..a + 2 * snippet)
+        })
+        .collect();
+    let labels: Vec<f32> = (0..pairs)
+        .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
+        .collect();
+    let batch = || PairStates {
+        states: ndarray::Array2::from_shape_vec((m, f), pixels.clone())
+            .unwrap_or_else(|e| panic!("{e}")),
+        ranges: ranges.clone(),
+        labels: labels.clone(),
+    };
+    let timed = |min: Duration, step: &mut dyn FnMut()| {
+        step(); // warm-up
+        let (t0, mut steps) = (Instant::now(), 0);
+        while steps == 0 || t0.elapsed() < min {
+            step();
+            steps += 1;
+        }
+        (steps * m) as f64 / t0.elapsed().as_secs_f64()
+    };
+    let mut optim = AdamConfig::new().init();
+    let burn = timed(min_time, &mut || {
+        let ps = batch();
+        let (x, sel, y) = ps.tensors(&device);
+        let out = model.forward(x);
+        let loss =
+            bradley_terry_loss(out.soft_reward.clone(), sel, y) + model.routing_penalty(&out, 0.05);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(1e-4, model.clone(), grads);
+    });
+    let tree = model
+        .export(Default::default())
+        .unwrap_or_else(|e| panic!("export: {e}"));
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let native = |threads: usize| {
+        let mut conv = ConvTree::from_tree(&tree, false).unwrap_or_else(|e| panic!("{e}"));
+        let mut adam = Adam::new(AdamSettings::new(1e-4, 0.0), &conv.slot_lengths());
+        timed(min_time, &mut || {
+            let ps = batch();
+            let (_, grads) = conv
+                .loss_and_grads(
+                    &PairBatch {
+                        states: ps.states.view(),
+                        ranges: &ps.ranges,
+                        labels: &ps.labels,
+                    },
+                    0.05,
+                    threads,
+                )
+                .unwrap_or_else(|e| panic!("{e}"));
+            conv.apply(&mut adam, &grads);
+        })
+    };
+    let one = native(1);
+    let all = native(threads);
+    let states = batch().states;
+    let inference = timed(min_time / 4, &mut || {
+        std::hint::black_box(
+            tree.forward_batch(states.view())
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
+    });
+    ConvBenchResult {
+        name: format!(
+            "atari depth-2 sophisticated IL (conv 4->4 k7 s2, penalty 0.05), batch {pairs} pairs x 2 x 25 stacks"
+        ),
+        native_stacks_per_second: one,
+        native_threaded_stacks_per_second: all,
+        threads,
+        burn_stacks_per_second: burn,
+        inference_stacks_per_second: inference,
+    }
 }

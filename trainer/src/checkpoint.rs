@@ -14,7 +14,7 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::error::DataError;
 use crate::evaluate::StateRewards;
-use crate::model::{params, ModelConfig, RewardModel, SimpleTree};
+use crate::model::{params, ConvTree, ModelConfig, RewardModel, SimpleTree};
 use crate::optim::Adam;
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::rng::Rng;
@@ -29,6 +29,8 @@ pub const MAX_CHECKPOINT_BYTES: u64 = 512 << 20;
 pub enum Snapshot {
     /// A simple-node tree trained on the hand-derived gradient path.
     SimpleTree(SimpleTree),
+    /// A sophisticated-node tree trained on the hand-derived gradient path.
+    ConvTree(ConvTree),
     /// A burn module: its config and its float parameters in visiting order.
     Burn {
         /// The model.
@@ -43,6 +45,7 @@ impl Snapshot {
     pub fn config(&self) -> ModelConfig {
         match self {
             Self::SimpleTree(t) => ModelConfig::Ddt(t.config.clone()),
+            Self::ConvTree(t) => ModelConfig::Ddt(t.config.clone()),
             Self::Burn { config, .. } => config.clone(),
         }
     }
@@ -51,6 +54,13 @@ impl Snapshot {
     pub fn module(&self, device: &Device) -> Result<RewardModel, DataError> {
         let (config, values) = match self {
             Self::SimpleTree(t) => {
+                let tree = t
+                    .export(Default::default())
+                    .map_err(|e| DataError::parameter("snapshot", "a valid tree", e))?;
+                let m = crate::model::RewardDdt::from_tree(&tree, t.config.train_beta, device)?;
+                return Ok(RewardModel::Ddt(m));
+            }
+            Self::ConvTree(t) => {
                 let tree = t
                     .export(Default::default())
                     .map_err(|e| DataError::parameter("snapshot", "a valid tree", e))?;
@@ -74,6 +84,7 @@ impl Snapshot {
         };
         match self {
             Self::SimpleTree(t) => Ok(Some(export(t.export(metadata))?)),
+            Self::ConvTree(t) => Ok(Some(export(t.export(metadata))?)),
             Self::Burn {
                 config: ModelConfig::Ddt(_),
                 ..

@@ -139,14 +139,37 @@ pub trait StateRewards {
 }
 
 impl StateRewards for RewardTree {
+    /// Rows are split across the machine's cores (each row's result does not depend on the
+    /// split: ddt-core evaluates states one by one).
     fn rewards(
         &self,
         states: ArrayView2<'_, f32>,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError> {
-        let out = self
-            .forward_batch(states)
-            .map_err(|e| DataError::parameter("states", "states matching the tree's input", e))?;
-        Ok((out.soft_reward.to_vec(), Some(out.argmax_reward.to_vec())))
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let rows = states.nrows();
+        let per = rows.div_ceil(threads).max(256);
+        let parts: Vec<_> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..rows)
+                .step_by(per)
+                .map(|start| {
+                    let part = states.slice(ndarray::s![start..(start + per).min(rows), ..]);
+                    scope.spawn(move || self.forward_batch(part))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                .collect()
+        });
+        let (mut soft, mut argmax) = (Vec::with_capacity(rows), Vec::with_capacity(rows));
+        for part in parts {
+            let out = part.map_err(|e| {
+                DataError::parameter("states", "states matching the tree's input", e)
+            })?;
+            soft.extend(out.soft_reward.iter());
+            argmax.extend(out.argmax_reward.iter());
+        }
+        Ok((soft, Some(argmax)))
     }
 }
 

@@ -189,6 +189,9 @@ pub fn routing_variation(
         .collect())
 }
 
+/// Bound on the f32 states `explain` holds for leaf usage and traces.
+const EXPLAIN_STATE_BYTES: usize = 256 << 20;
+
 fn write(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
     ddt_core::io::write_atomic(path, bytes).map_err(DataError::io(path))
 }
@@ -253,11 +256,16 @@ pub fn explain(
     }
     if let Some(d) = dataset {
         let features = model_features(d);
-        let n = d.observations.len().min(20_000);
+        // At most 20,000 states and 256 MB of f32 (Atari stacks are 113 KB each), spread evenly
+        // over the dataset: demonstrations are stored in order of return.
+        let total = d.observations.len();
+        let n = total
+            .min(20_000)
+            .min((EXPLAIN_STATE_BYTES / (4 * features.len().max(1))).max(1));
         let mut flat = Vec::with_capacity(n * features.len());
         let mut buf = vec![0.0; d.observations.row_len()];
-        for r in 0..n {
-            d.observations.row_into(r, &mut buf);
+        for k in 0..n {
+            d.observations.row_into(k * total / n, &mut buf);
             flat.extend(features.iter().map(|&j| buf[j]));
         }
         let states = ndarray::Array2::from_shape_vec((n, features.len()), flat)
@@ -267,8 +275,13 @@ pub fn explain(
         };
         let usage = tree.leaf_usage(states.view()).map_err(err)?;
         let mut text = format!(
-            "Leaf usage over {} observations of the dataset:\n",
-            usage.states
+            "Leaf usage over {} observations of the dataset{}:\n",
+            usage.states,
+            if n < total {
+                format!(" (every {:.1}th of {total})", total as f64 / n as f64)
+            } else {
+                String::new()
+            }
         );
         for l in 0..tree.n_leaves() {
             let _ = writeln!(

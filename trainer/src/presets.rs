@@ -98,6 +98,20 @@ pub fn preset_values(environment: &str, preset: Preset, model: ModelKind) -> Pre
             weight_decay: 1e-6,
             patience: 5,
         },
+        // The reference's Atari trees: depth 2, IL R = (0, 1), Adam 1e-4, no decay, 100 epochs,
+        // 10 pairs per step (the penalty, lambda 0.05, is the experiment's switch: --penalty).
+        e if e.starts_with("atari-") => PresetValues {
+            depth: 2,
+            leaves: LeafConfig::Interpolation {
+                r_min: 0.0,
+                r_max: 1.0,
+            },
+            epochs: 100,
+            batch_pairs: 10,
+            learning_rate: 1e-4,
+            weight_decay: 0.0,
+            patience: 10,
+        },
         _ => PresetValues {
             depth: 2,
             leaves: LeafConfig::Interpolation {
@@ -115,6 +129,12 @@ pub fn preset_values(environment: &str, preset: Preset, model: ModelKind) -> Pre
     if model == ModelKind::Cnn && environment.starts_with("mnist") {
         paper.learning_rate = 1e-4;
         paper.weight_decay = 1e-3;
+    }
+    // T-REX's network: Adam 5e-5, one pair per step, 5 passes.
+    if model == ModelKind::Cnn && environment.starts_with("atari-") {
+        paper.learning_rate = 5e-5;
+        paper.batch_pairs = 1;
+        paper.epochs = 5;
     }
     match preset {
         Preset::Paper => paper,

@@ -1,6 +1,6 @@
 //! `ddt-train reproduce`: the paper's experiments at a chosen scale, written to a report
 //! directory: `report.md` with each of the paper's tables (the paper's number beside ours), the
-//! explain figures of every tree, and training curves (SVG).
+//! explain figures of every tree, and training curves (PNG and SVG).
 //!
 //! Every cell (a dataset, a trained model, an RL evaluation) stores its result under `cells/`
 //! when it finishes; a rerun loads finished cells instead of recomputing them, and training
@@ -19,7 +19,7 @@ use crate::evaluate::StateRewards;
 use crate::model::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
 };
-use crate::plot::{line_chart, Series};
+use crate::plot::{line_chart, line_chart_png, Series};
 use crate::prefs::dataset::PreferenceDataset;
 use crate::prefs::file::{read_dataset, write_dataset};
 use crate::presets::{input_spec, preset_values, ModelKind, Preset};
@@ -431,7 +431,7 @@ pub fn reproduce(
         sizes: sizes(scale),
         log,
     };
-    let mut md = format!("# Reproduction of Kalra & Brown (RLC 2024), scale `{scale:?}`\n\nWritten by `ddt-train reproduce`. Each number is ours beside the paper's (in parentheses). Cells are in `cells/`, trained models in `runs/`, figures in `figures/`, curves in `curves/`.\n\n");
+    let mut md = format!("# Reproduction of Kalra & Brown (RLC 2024), scale `{scale:?}`\n\nWritten by `ddt-train reproduce`. Each number is ours beside the paper's (in parentheses). Cells are in `cells/`, trained models in `runs/`, figures in `figures/`, curves in `curves/` (PNG and SVG).\n\n");
 
     // CartPole RL.
     let starts = [
@@ -569,17 +569,16 @@ pub fn reproduce(
         ));
         for (kind, t) in [("crl", &t_crl), ("il", &t_il), ("cnn", &t_cnn)] {
             let series = accuracy_series(&t.history);
-            let file = format!("curves/{env}__{kind}.svg");
-            write_text(
-                &out.join(&file),
-                &line_chart(
-                    &format!("{env} {kind}: validation preference accuracy"),
-                    "epoch",
-                    "accuracy (%)",
-                    &series,
-                ),
+            let file = format!("curves/{env}__{kind}");
+            write_chart(
+                out,
+                &file,
+                &format!("{env} {kind}: validation preference accuracy"),
+                "epoch",
+                "accuracy (%)",
+                &series,
             )?;
-            curve_files.push(file);
+            curve_files.push(format!("{file}.png"));
         }
     }
     md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\n");
@@ -626,14 +625,13 @@ pub fn reproduce(
 
     // Curves and figures.
     let cartpole = run.trained("cartpole", "crl")?;
-    write_text(
-        &out.join("curves/cartpole__crl.svg"),
-        &line_chart(
-            "cartpole crl: validation preference accuracy",
-            "epoch",
-            "accuracy (%)",
-            &accuracy_series(&cartpole.history),
-        ),
+    write_chart(
+        out,
+        "curves/cartpole__crl",
+        "cartpole crl: validation preference accuracy",
+        "epoch",
+        "accuracy (%)",
+        &accuracy_series(&cartpole.history),
     )?;
     let series: Vec<Series<'_>> = ppo_curves
         .iter()
@@ -642,16 +640,15 @@ pub fn reproduce(
             points: p.clone(),
         })
         .collect();
-    write_text(
-        &out.join("curves/ppo.svg"),
-        &line_chart(
-            "PPO on CartPole (seed 0): true return per rollout",
-            "environment steps",
-            "return",
-            &series,
-        ),
+    write_chart(
+        out,
+        "curves/ppo",
+        "PPO on CartPole (seed 0): true return per rollout",
+        "environment steps",
+        "return",
+        &series,
     )?;
-    md.push_str("\n## Figures\n\n![PPO curves](curves/ppo.svg)\n\n![CartPole tree curve](curves/cartpole__crl.svg)\n\n");
+    md.push_str("\n## Figures\n\nEvery curve is written as PNG (shown here) and SVG beside it.\n\n![PPO curves](curves/ppo.png)\n\n![CartPole tree curve](curves/cartpole__crl.png)\n\n");
     for f in &curve_files {
         md.push_str(&format!("![{f}]({f})\n"));
     }
@@ -670,6 +667,24 @@ pub fn reproduce(
     let report = out.join("report.md");
     write_text(&report, &md)?;
     Ok(report)
+}
+
+/// A chart as `<stem>.svg` and `<stem>.png` under `out`.
+fn write_chart(
+    out: &Path,
+    stem: &str,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+) -> Result<(), DataError> {
+    write_text(
+        &out.join(format!("{stem}.svg")),
+        &line_chart(title, x_label, y_label, series),
+    )?;
+    let png = out.join(format!("{stem}.png"));
+    ddt_core::io::write_atomic(&png, &line_chart_png(title, x_label, y_label, series)?)
+        .map_err(DataError::io(&png))
 }
 
 fn write_text(path: &Path, text: &str) -> Result<(), DataError> {

@@ -3,8 +3,9 @@
 //! early stopping on the validation loss.
 //!
 //! Trees are validated on the exported tree through ddt-core (the code the browser runs), so the
-//! accuracy reported is the accuracy of the file that is written. Simple-node trees train on the
-//! hand-derived gradient ([`crate::model::simple_tree`]); everything else on burn's autodiff.
+//! accuracy reported is the accuracy of the file that is written. Trees train on the
+//! hand-derived gradients ([`crate::model::simple_tree`], [`crate::model::conv_tree`]); the
+//! baselines (and `--gradient autodiff`) on burn's autodiff.
 //! After every epoch a checkpoint is written atomically; [`TrainRequest::resume`] continues
 //! from one and reaches the same result as an uninterrupted run (per-epoch randomness is
 //! derived from the seed and the epoch number alone).
@@ -22,7 +23,7 @@ use crate::error::DataError;
 use crate::evaluate::{evaluate_rewards, PairStates};
 use crate::model::ddt::{values, NodeConfig, RewardDdtConfig};
 use crate::model::simple_tree::PairBatch;
-use crate::model::{params, ModelConfig, RewardModel, SimpleTree};
+use crate::model::{params, ConvTree, ModelConfig, RewardModel, SimpleTree};
 use crate::optim::{Adam, AdamSettings};
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::rng::Rng;
@@ -31,7 +32,8 @@ use crate::rng::Rng;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GradientEngine {
-    /// The hand-derived gradient for simple-node trees, burn's autodiff otherwise.
+    /// The hand-derived gradients for trees (simple and sophisticated nodes), burn's autodiff
+    /// for the baselines.
     #[default]
     Auto,
     /// burn's autodiff for every model (slower on small trees; the reference for tests).
@@ -193,6 +195,7 @@ impl<'a> TrainRequest<'a> {
 #[allow(clippy::large_enum_variant)]
 enum Learner {
     Simple(SimpleTree),
+    Conv(ConvTree),
     Burn(RewardModel),
 }
 
@@ -214,6 +217,12 @@ impl Learner {
                     .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
                 Ok(Self::Simple(SimpleTree::from_tree(&tree, c.train_beta)?))
             }
+            (RewardModel::Ddt(m), ModelConfig::Ddt(c), GradientEngine::Auto) => {
+                let tree = m
+                    .export(Default::default())
+                    .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
+                Ok(Self::Conv(ConvTree::from_tree(&tree, c.train_beta)?))
+            }
             (m, _, _) => Ok(Self::Burn(m)),
         }
     }
@@ -221,6 +230,7 @@ impl Learner {
     fn from_snapshot(s: &Snapshot, device: &Device) -> Result<Self, DataError> {
         Ok(match s {
             Snapshot::SimpleTree(t) => Self::Simple(t.clone()),
+            Snapshot::ConvTree(t) => Self::Conv(t.clone()),
             Snapshot::Burn { .. } => Self::Burn(s.module(device)?),
         })
     }
@@ -228,6 +238,7 @@ impl Learner {
     fn snapshot(&self, model: &ModelConfig) -> Snapshot {
         match self {
             Self::Simple(t) => Snapshot::SimpleTree(t.clone()),
+            Self::Conv(t) => Snapshot::ConvTree(t.clone()),
             Self::Burn(m) => Snapshot::Burn {
                 config: model.clone(),
                 params: params::flatten(m),
@@ -238,6 +249,7 @@ impl Learner {
     fn slot_lengths(&self) -> Vec<usize> {
         match self {
             Self::Simple(t) => t.slot_lengths(),
+            Self::Conv(t) => t.slot_lengths(),
             Self::Burn(m) => params::slot_lengths(m),
         }
     }
@@ -250,8 +262,8 @@ impl Learner {
         adam: &mut Adam,
         lambda: f32,
         device: &Device,
-    ) -> (Self, f64) {
-        match self {
+    ) -> Result<(Self, f64), DataError> {
+        Ok(match self {
             Self::Simple(mut t) => {
                 let (loss, grads) = t.loss_and_grads(
                     &PairBatch {
@@ -267,6 +279,20 @@ impl Learner {
                 }
                 (Self::Simple(t), total)
             }
+            Self::Conv(mut t) => {
+                let batch = PairBatch {
+                    states: batch.states.view(),
+                    ranges: &batch.ranges,
+                    labels: &batch.labels,
+                };
+                let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let (loss, grads) = t.loss_and_grads(&batch, lambda, threads)?;
+                let total = loss.total();
+                if total.is_finite() {
+                    t.apply(adam, &grads);
+                }
+                (Self::Conv(t), total)
+            }
             Self::Burn(m) => {
                 let (x, sel, y) = batch.tensors(device);
                 let (rewards, tree) = m.forward(x);
@@ -278,11 +304,11 @@ impl Learner {
                 }
                 let value = f64::from(values(loss.clone())[0]);
                 if !value.is_finite() {
-                    return (Self::Burn(m), value);
+                    return Ok((Self::Burn(m), value));
                 }
                 (Self::Burn(params::adam_step(m, adam, loss)), value)
             }
-        }
+        })
     }
 }
 
@@ -398,7 +424,7 @@ pub fn train(
         let mut total = 0.0;
         for (k, batch) in batches.iter().enumerate() {
             let states = PairStates::gather(source, batch, &features);
-            let (next, value) = learner.step(&states, &mut adam, config.penalty_lambda, &ad);
+            let (next, value) = learner.step(&states, &mut adam, config.penalty_lambda, &ad)?;
             learner = next;
             if !value.is_finite() {
                 let kept = match (&checkpoint, epoch > 1) {

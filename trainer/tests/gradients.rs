@@ -1,5 +1,5 @@
-//! The hand-derived gradient of simple-node trees against burn's autodiff, and the project's
-//! Adam against burn's, on the same parameters and batches.
+//! The hand-derived gradients of simple- and sophisticated-node trees against burn's autodiff,
+//! and the project's Adam against burn's, on the same parameters and batches.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use burn::optim::decay::WeightDecayConfig;
@@ -8,7 +8,7 @@ use ddt_core::format::InputSpec;
 use ddt_train::evaluate::PairStates;
 use ddt_train::model::ddt::values;
 use ddt_train::model::simple_tree::PairBatch;
-use ddt_train::model::{params, LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
+use ddt_train::model::{params, ConvTree, LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
 use ddt_train::optim::{Adam, AdamSettings};
 use ddt_train::rng::Rng;
 use ddt_train::train::{bradley_terry_loss, cpu_device};
@@ -174,6 +174,135 @@ fn depth_1_crl_matches_autodiff() {
         rewards: vec![0.0, 1.0],
     };
     check(1, leaves, true, 0.0, 4);
+}
+
+/// 2 x 9 x 8 images, conv 2 -> 3, kernel 3, stride 2, padding 1 (the parity test's geometry:
+/// borders, padding and a stride that does not divide the input).
+fn conv_config(depth: usize, leaves: LeafConfig, train_beta: bool) -> RewardDdtConfig {
+    RewardDdtConfig {
+        input: InputSpec::Image {
+            channels: 2,
+            height: 9,
+            width: 8,
+            value_range: [0.0, 1.0],
+            normalization: None,
+        },
+        depth,
+        beta: 1.3,
+        train_beta,
+        node: NodeConfig::Sophisticated {
+            out_channels: 3,
+            kernel: 3,
+            stride: 2,
+            padding: 1,
+            leaky_relu_slope: 0.1,
+        },
+        leaves,
+    }
+}
+
+fn check_conv(depth: usize, leaves: LeafConfig, train_beta: bool, lambda: f32, seed: u64) {
+    let device = cpu_device().autodiff();
+    let cfg = conv_config(depth, leaves, train_beta);
+    let model = cfg.init(&device, &mut Rng::new(seed)).unwrap();
+    let tree = model.export(Default::default()).unwrap();
+    let conv = ConvTree::from_tree(&tree, train_beta).unwrap();
+    // 37 states: more than two chunks of 16, so the threaded sum is exercised.
+    let mut rng = Rng::new(seed + 50);
+    let mut ranges = Vec::new();
+    let mut at = 0;
+    for k in 0..7 {
+        let (la, lb) = (2 + k % 3, 2 + (k + 1) % 4);
+        ranges.push((at..at + la, at + la..at + la + lb));
+        at += la + lb;
+    }
+    let b = PairStates {
+        states: Array2::from_shape_fn((at, 144), |_| rng.range(-1.0, 1.0) as f32),
+        ranges,
+        labels: (0..7).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
+    };
+    let batch = PairBatch {
+        states: b.states.view(),
+        ranges: &b.ranges,
+        labels: &b.labels,
+    };
+    let (ours, grads) = conv.loss_and_grads(&batch, lambda, 1).unwrap();
+    let (ours3, grads3) = conv.loss_and_grads(&batch, lambda, 3).unwrap();
+    assert_eq!(ours, ours3, "the thread count does not change the loss");
+    assert_eq!(grads, grads3, "nor the gradients");
+    let (x, sel, y) = b.tensors(&device);
+    let out = model.forward(x);
+    let mut loss = bradley_terry_loss(out.soft_reward.clone(), sel, y);
+    if lambda > 0.0 {
+        loss = loss + model.routing_penalty(&out, lambda);
+        assert!(ours.penalty > 0.0, "the penalty is on: {ours:?}");
+    }
+    let burn_total = f64::from(values(loss.clone())[0]);
+    assert!(
+        (ours.total() - burn_total).abs() < 1e-5,
+        "{ours:?} vs {burn_total}"
+    );
+    let g = loss.backward();
+    let grad1 = |t: burn::tensor::Tensor<1>| values(t.grad(&g).unwrap());
+    let grad2 = |t: burn::tensor::Tensor<2>| values(t.grad(&g).unwrap());
+    let grad4 = |t: burn::tensor::Tensor<4>| values(t.grad(&g).unwrap());
+    let cat = |f: &dyn Fn(&ddt_train::model::ddt::ConvNode) -> Vec<f32>| -> Vec<f32> {
+        model.conv_nodes.iter().flat_map(f).collect()
+    };
+    close(
+        "conv weights",
+        &grads.conv_weights,
+        &cat(&|n| grad4(n.conv_weight.val())),
+    );
+    close(
+        "conv bias",
+        &grads.conv_bias,
+        &cat(&|n| grad1(n.conv_bias.val())),
+    );
+    close(
+        "linear weights",
+        &grads.linear_weights,
+        &cat(&|n| grad2(n.linear_weight.val())),
+    );
+    close(
+        "linear bias",
+        &grads.linear_bias,
+        &cat(&|n| grad1(n.linear_bias.val())),
+    );
+    close(
+        "leaf logits",
+        &grads.leaf_logits,
+        &grad2(model.leaf_logits.val()),
+    );
+    if train_beta {
+        close(
+            "log beta",
+            &[grads.log_beta],
+            &grad1(model.log_beta.as_ref().unwrap().val()),
+        );
+    }
+    // The export is the same tree.
+    assert_eq!(
+        conv.export(Default::default()).unwrap().to_json(),
+        tree.to_json()
+    );
+}
+
+#[test]
+fn sophisticated_il_depth_2_with_penalty_matches_autodiff() {
+    let leaves = LeafConfig::Interpolation {
+        r_min: 0.0,
+        r_max: 1.0,
+    };
+    check_conv(2, leaves, false, 0.05, 21);
+}
+
+#[test]
+fn sophisticated_crl_depth_1_with_trained_beta_matches_autodiff() {
+    let leaves = LeafConfig::Classes {
+        rewards: vec![-1.0, 0.5, 2.0],
+    };
+    check_conv(1, leaves, true, 0.0, 22);
 }
 
 #[test]

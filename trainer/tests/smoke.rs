@@ -435,3 +435,133 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "{again}"
     );
 }
+
+/// A toy Atari-shaped dataset (no emulator): 4x84x84 u8 stacks where the "better" snippets show
+/// a bright block, 25 stacks per snippet, as `record_atari.py` writes them.
+fn toy_atari_dataset(path: &Path) {
+    use ddt_train::prefs::dataset::{
+        DatasetMeta, PairRecord, PreferenceDataset, SnippetRecord, Split,
+    };
+    use ddt_train::prefs::store::{ObservationData, ObservationStore};
+    let n_obs = 50;
+    let row = 4 * 84 * 84;
+    let mut rng = ddt_train::rng::Rng::new(3);
+    let mut data = vec![0u8; n_obs * row];
+    for (k, obs) in data.chunks_mut(row).enumerate() {
+        for v in obs.iter_mut() {
+            *v = (rng.uniform() * 40.0) as u8;
+        }
+        if k >= 25 {
+            // The second half: a bright 20x20 block in every frame.
+            for c in 0..4 {
+                for y in 30..50 {
+                    obs[(c * 84 + y) * 84 + 30..(c * 84 + y) * 84 + 50].fill(230);
+                }
+            }
+        }
+    }
+    let snippets: Vec<SnippetRecord> = (0..8)
+        .map(|s| SnippetRecord {
+            offset: if s % 2 == 0 { 0 } else { 25 },
+            len: 25,
+            true_return: if s % 2 == 0 { 1.0 } else { 5.0 },
+        })
+        .collect();
+    let pairs = (0..4)
+        .map(|p| PairRecord {
+            a: 2 * p,
+            b: 2 * p + 1,
+            label: 1.0,
+            split: if p < 3 {
+                Split::Train
+            } else {
+                Split::Validation
+            },
+        })
+        .collect();
+    let d = PreferenceDataset {
+        observations: ObservationStore {
+            shape: vec![4, 84, 84],
+            data: ObservationData::U8 {
+                data,
+                scale: 1.0 / 255.0,
+            },
+        },
+        steps: (0..50).collect(),
+        snippets,
+        pairs,
+        meta: DatasetMeta::new("atari-toy", "smoke test", Some(0), "true return"),
+    };
+    ddt_train::prefs::file::write_dataset(path, &d).unwrap();
+}
+
+#[test]
+fn atari_shaped_data_trains_a_sophisticated_tree_and_bundles_samples() {
+    let dir = fresh("atari");
+    toy_atari_dataset(&dir.join("a.safetensors"));
+    // Atari datasets default to the paper's sophisticated nodes (conv 4 -> 4, k7, s2).
+    ddt_train(
+        &[
+            "train",
+            "--data",
+            "a.safetensors",
+            "--preset",
+            "fast",
+            "--penalty",
+            "0.05",
+            "--learning-rate",
+            "1e-3",
+            "--progress",
+            "none",
+            "--out",
+            "tree.json",
+        ],
+        &dir,
+    );
+    let tree = ddt_core::io::read_tree_file(&dir.join("tree.json")).unwrap();
+    let g = tree.conv_geometry(0).unwrap();
+    assert_eq!(
+        (
+            tree.depth(),
+            g.out_channels,
+            g.kernel,
+            g.stride,
+            g.out_len()
+        ),
+        (2, 4, 7, 2, 6084)
+    );
+    assert_eq!(
+        tree.spec().metadata["environment"].as_str(),
+        Some("atari-toy")
+    );
+    let run = run_dir(&dir.join("runs"));
+    let usage = std::fs::read_to_string(run.join("explain/leaf-usage.txt")).unwrap();
+    assert!(usage.contains("over 50 observations"), "{usage}");
+    assert!(run.join("explain/trace-node-0.png").is_file());
+    // Sample stacks for the explorer: spread over the returns, labelled with them.
+    let out = ddt_train(
+        &[
+            "data",
+            "samples",
+            "--from",
+            "a.safetensors",
+            "--count",
+            "2",
+            "--out",
+            "s.json",
+        ],
+        &dir,
+    );
+    assert!(
+        out.contains("return 1, observation 12; return 5, observation 37"),
+        "{out}"
+    );
+    let set = ddt_core::samples::SampleSet::from_json(
+        &std::fs::read_to_string(dir.join("s.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!((set.channels, set.height, set.width), (4, 84, 84));
+    // The bright stack's levels round-trip exactly (230 -> 230).
+    let bright = set.state(1, 0.0, 255.0).unwrap();
+    assert_eq!(bright[(30 * 84) + 30], 230.0);
+}

@@ -1,7 +1,10 @@
-//! The Atari panel: load a 4-frame stack for trees that read 4x84x84 stacks; for any other tree
-//! it is shown disabled with the reason.
+//! The Atari panel: for trees that read 4x84x84 stacks, the current stack's four frames, the
+//! bundled sample stacks of the tree's game (`www/samples/<environment>.json`) and a loader for
+//! your own; for any other tree it is shown disabled with the reason.
 
+use ddt_core::explain::picture::Thumbnail;
 use ddt_core::format::InputSpec;
+use ddt_core::RewardTree;
 use leptos::prelude::*;
 
 use crate::state::AppState;
@@ -18,12 +21,64 @@ pub fn atari_status(input: Option<&InputSpec>) -> Result<(), String> {
         Some(InputSpec::Image {
             channels, height, width, ..
         }) => Err(format!(
-            "This tree reads {channels}x{height}x{width} images, not 4x84x84 Atari frame stacks; no Atari tree is bundled yet."
+            "This tree reads {channels}x{height}x{width} images, not 4x84x84 Atari frame stacks: pick a Breakout or BeamRider tree."
         )),
         Some(InputSpec::Features { .. }) => Err(
-            "This tree reads feature vectors, not 4x84x84 Atari frame stacks; no Atari tree is bundled yet.".into(),
+            "This tree reads feature vectors, not 4x84x84 Atari frame stacks: pick a Breakout or BeamRider tree.".into(),
         ),
         None => Err("No tree is loaded.".into()),
+    }
+}
+
+/// The sample file for `tree`: `samples/<environment>.json` for frame-stack trees whose
+/// metadata names an environment (lower-case letters, digits and dashes only), else the MNIST
+/// digits.
+pub fn samples_url_for(tree: &RewardTree) -> String {
+    if atari_status(Some(tree.input())).is_ok() {
+        if let Some(env) = tree
+            .spec()
+            .metadata
+            .get("environment")
+            .and_then(|v| v.as_str())
+        {
+            let safe = !env.is_empty()
+                && env
+                    .bytes()
+                    .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-');
+            if safe {
+                return format!("samples/{env}.json");
+            }
+        }
+    }
+    crate::SAMPLES_URL.to_string()
+}
+
+/// The frames of a (C, H, W) state side by side, `gap` white pixels apart, values in
+/// `[lo, hi]` shown black to white (as the emulator's grayscale).
+pub fn frames_picture(
+    values: &[f32],
+    (c, h, w): (usize, usize, usize),
+    [lo, hi]: [f32; 2],
+    gap: usize,
+) -> Thumbnail {
+    let width = c * w + c.saturating_sub(1) * gap;
+    let mut rgba = vec![255u8; width * h * 4];
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    for f in 0..c {
+        for y in 0..h {
+            for x in 0..w {
+                let v = values.get((f * h + y) * w + x).copied().unwrap_or(lo);
+                let g = (255.0 * ((v - lo) / span)).round().clamp(0.0, 255.0) as u8;
+                let at = (y * width + f * (w + gap) + x) * 4;
+                rgba[at..at + 3].copy_from_slice(&[g, g, g]);
+            }
+        }
+    }
+    Thumbnail {
+        width,
+        height: h,
+        rgba,
+        legend: String::new(),
     }
 }
 
@@ -74,9 +129,50 @@ pub fn AtariPanel() -> impl IntoView {
         }
         input.set_value("");
     };
+    let frames = move || {
+        status().ok()?;
+        let t = state.tree.get()?;
+        let InputSpec::Image { value_range, .. } = t.tree.input() else {
+            return None;
+        };
+        let picture = state
+            .input
+            .with(|x| frames_picture(x, STACK_SHAPE, *value_range, 4));
+        let url = crate::images::data_url(&picture)?;
+        Some(view! {
+            <figure class="frames" id="atari-frames">
+                <img src=url width=picture.width height=picture.height alt="the four frames of the current stack, oldest first" />
+                <figcaption>"frames t-3, t-2, t-1, t (the tree reads all four)"</figcaption>
+            </figure>
+        })
+    };
+    let sample_buttons = move || {
+        status().ok()?;
+        let samples = state.samples.get()?;
+        if (samples.channels, samples.height, samples.width) != STACK_SHAPE {
+            return None;
+        }
+        let buttons = samples
+            .samples
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                view! {
+                    <button id=format!("stack-{i}") title=s.label.clone() on:click=move |_| state.load_sample(i)>
+                        {s.label.split(',').next().unwrap_or_default().to_string()}
+                    </button>
+                }
+            })
+            .collect_view();
+        Some(view! {
+            <div class="samples" id="atari-samples"><span title=samples.source.clone()>"recorded stacks, by their demo's true return"</span>{buttons}</div>
+        })
+    };
     view! {
         <section class="atari" id="atari-panel">
             <h2>"Atari frame stack"</h2>
+            {frames}
+            {sample_buttons}
             {move || match status() {
                 Ok(()) => view! {
                     <label class="button">"load a 4x84x84 stack (.json)…"

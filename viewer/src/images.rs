@@ -21,22 +21,10 @@ pub fn data_url(t: &Thumbnail) -> Option<String> {
     canvas.to_data_url().ok()
 }
 
-/// Sample `i` of a sample set as a grayscale PNG data URL (its first channel).
+/// Sample `i` of a sample set as a grayscale PNG data URL: a digit, or a stack's frames side by
+/// side.
 pub fn sample_url(samples: &ddt_core::samples::SampleSet, i: usize) -> Option<String> {
     let values = samples.state(i, 0.0, 1.0)?;
-    let (w, h) = (samples.width, samples.height);
-    let rgba = values
-        .iter()
-        .take(w * h)
-        .flat_map(|v| {
-            let g = (v * 255.0).round().clamp(0.0, 255.0) as u8;
-            [g, g, g, 255]
-        })
-        .collect();
-    data_url(&Thumbnail {
-        width: w,
-        height: h,
-        rgba,
-        legend: String::new(),
-    })
+    let shape = (samples.channels, samples.height, samples.width);
+    data_url(&crate::atari::frames_picture(&values, shape, [0.0, 1.0], 4))
 }

@@ -62,7 +62,7 @@ pub fn InputPanel() -> impl IntoView {
             }
             InputSpec::Image { channels, height, width, .. } => view! {
                 <div class="features"><h2>"input"</h2>
-                    <p>{format!("This tree reads {channels}x{height}x{width} stacks; the draw pad edits single-channel images. The tree is shown on a black stack.")}</p></div>
+                    <p>{format!("This tree reads {channels}x{height}x{width} frame stacks (the draw pad edits single-channel images): pick a recorded stack or load your own below. It starts on a black stack.")}</p></div>
             }
             .into_any(),
         })

@@ -8,7 +8,7 @@
 //!
 //! Layout: [`state`] holds the signals; [`loading`] gets trees in and keeps the URL hash
 //! ([`url_state`]) in step; [`tree_view`] draws the SVG tree; [`input_panel`] and [`atari`] edit
-//! the input; [`traces`] shows each node's synthetic trace over the sample digits; pure logic
+//! the input; [`traces`] shows each node's synthetic trace over the sample states; pure logic
 //! ([`brush`], [`evaluation`], [`url_state`], [`traces::trace_strips`]; the colour scales, thumbnails and tree layout
 //! live in `ddt_core::explain`, shared with the CLI's figures) is tested natively. `main.rs` only mounts [`App`].
 
@@ -33,12 +33,29 @@ pub const DEFAULT_TREE_URL: &str = "trees/default.json";
 /// Sample MNIST digits bundled with the page (`ddt-train data samples`).
 pub const SAMPLES_URL: &str = "samples/mnist-digits.json";
 
-/// The example trees bundled under `www/trees/` (trained by `scripts/bundle-trees.sh`).
-pub const BUNDLED_TREES: [(&str, &str); 4] = [
+/// The example trees bundled under `www/trees/` (trained by `scripts/bundle-trees.sh`, the Atari
+/// ones on real emulator recordings by `scripts/bundle-atari.sh`).
+pub const BUNDLED_TREES: [(&str, &str); 8] = [
     ("MNIST 0-3 (depth 2, IL)", "trees/mnist-0-3.json"),
     ("MNIST 0-9 (depth 4, IL)", "trees/mnist-0-9.json"),
     ("MNIST 0/1 (depth 1, IL)", "trees/mnist-0-1.json"),
     ("CartPole (depth 2, CRL)", "trees/cartpole.json"),
+    (
+        "Breakout (depth 2, conv nodes, penalty)",
+        "trees/atari-breakout.json",
+    ),
+    (
+        "Breakout (no penalty)",
+        "trees/atari-breakout-nopenalty.json",
+    ),
+    (
+        "BeamRider (depth 2, conv nodes, penalty)",
+        "trees/atari-beamrider.json",
+    ),
+    (
+        "BeamRider (no penalty)",
+        "trees/atari-beamrider-nopenalty.json",
+    ),
 ];
 
 /// The whole explorer.

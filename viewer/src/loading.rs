@@ -65,14 +65,38 @@ pub fn load_initial_tree(state: AppState) {
     spawn_local(async move {
         // Samples first, so a hash that names a sample-drawn input finds them; a missing file
         // only hides the sample buttons and traces.
-        if let Ok(text) = fetch_text(SAMPLES_URL).await {
-            if let Ok(set) = ddt_core::samples::SampleSet::from_json(&text) {
-                state.samples.set(Some(std::sync::Arc::new(set)));
-            }
-        }
+        load_samples(state, SAMPLES_URL.to_string()).await;
         load_url(state, url);
     });
     keep_hash_in_step(state);
+    keep_samples_in_step(state);
+}
+
+/// Fetches a sample set; a missing or invalid file leaves no samples (the buttons and traces
+/// that need them are hidden).
+async fn load_samples(state: AppState, url: String) {
+    let set = match fetch_text(&url).await {
+        Ok(text) => ddt_core::samples::SampleSet::from_json(&text).ok(),
+        Err(_) => None,
+    };
+    state.samples.set(set.map(std::sync::Arc::new));
+    state.samples_url.set(Some(url));
+}
+
+/// Fetches the samples that fit the current tree when it changes (an Atari tree's recorded
+/// stacks, the MNIST digits otherwise).
+fn keep_samples_in_step(state: AppState) {
+    Effect::new(move |_| {
+        let Some(wanted) = state
+            .tree
+            .with(|t| t.as_ref().map(|t| crate::atari::samples_url_for(&t.tree)))
+        else {
+            return;
+        };
+        if state.samples_url.get_untracked().as_deref() != Some(wanted.as_str()) {
+            spawn_local(load_samples(state, wanted));
+        }
+    });
 }
 
 /// Writes the view into the URL hash (history.replaceState, at most every 250 ms: browsers

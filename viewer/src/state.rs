@@ -42,8 +42,11 @@ pub struct AppState {
     pub evaluation: Memo<Option<Result<Evaluation, String>>>,
     /// Explanation thumbnails: recomputed only when the tree changes.
     pub thumbnails: Memo<Vec<Thumbnail>>,
-    /// Bundled sample states (MNIST digits), for the draw pad and the traces.
+    /// Bundled sample states (MNIST digits, or the current Atari tree's recorded stacks), for
+    /// the draw pad, the Atari panel and the traces.
     pub samples: RwSignal<Option<Arc<SampleSet>>>,
+    /// The URL `samples` came from.
+    pub samples_url: RwSignal<Option<String>>,
     /// A view from the URL hash, applied when its tree has loaded.
     pub pending: RwSignal<Option<ViewState>>,
 }
@@ -67,6 +70,7 @@ impl AppState {
             evaluation,
             thumbnails,
             samples: RwSignal::new(None),
+            samples_url: RwSignal::new(None),
             pending: RwSignal::new(None),
         }
     }

@@ -85,10 +85,14 @@ pub fn TracesView() -> impl IntoView {
                         Some((i, p)) => {
                             let url = crate::images::sample_url(&samples, i);
                             let label = samples.samples[i].label.clone();
+                            // Frame stacks: all frames, side by side, half size.
+                            let (w, h) = if samples.channels == 1 { (56, 56) } else {
+                                (samples.channels * (samples.width + 4) / 2, samples.height / 2)
+                            };
                             view! {
-                                <figure class="trace-cell" title=format!("sample {i} (digit {label}), nearest p = {target}")
+                                <figure class="trace-cell" title=format!("sample {i} ({label}), nearest p = {target}")
                                     on:click=move |_| state.load_sample(i)>
-                                    <img src=url width="56" height="56" />
+                                    <img src=url width=w height=h />
                                     <figcaption>{format!("p {p:.2}")}</figcaption>
                                 </figure>
                             }
@@ -106,7 +110,7 @@ pub fn TracesView() -> impl IntoView {
             })
             .collect_view();
         Some(view! {
-            <section class="traces"><h2>"synthetic traces over the sample digits (p(left) ≈ 1, .75, .5, .25, 0)"</h2>{rows}</section>
+            <section class="traces"><h2>{format!("synthetic traces over the {} sample states (p(left) ≈ 1, .75, .5, .25, 0)", samples.samples.len())}</h2>{rows}</section>
         })
     }
 }

@@ -3,7 +3,7 @@
 
 use ddt_core::samples::SampleSet;
 use ddt_core::RewardTree;
-use ddt_viewer::atari::{atari_status, parse_stack};
+use ddt_viewer::atari::{atari_status, frames_picture, parse_stack, samples_url_for};
 use ddt_viewer::traces::trace_strips;
 
 const IMAGE_TREE: &str =
@@ -43,7 +43,7 @@ fn atari_panel_is_disabled_with_a_reason_until_a_stack_tree_is_loaded() {
     let tree = RewardTree::from_json(IMAGE_TREE).unwrap();
     let reason = atari_status(Some(tree.input())).unwrap_err();
     assert!(
-        reason.contains("1x2x2") && reason.contains("no Atari tree is bundled yet"),
+        reason.contains("1x2x2") && reason.contains("pick a Breakout or BeamRider tree"),
         "{reason}"
     );
     let stack = ddt_core::format::InputSpec::Image {
@@ -63,4 +63,43 @@ fn atari_panel_is_disabled_with_a_reason_until_a_stack_tree_is_loaded() {
         err.contains("s.json") && err.contains("expected 28224 values") && err.contains("found 2"),
         "{err}"
     );
+}
+
+/// A depth-1 sophisticated tree on 4x84x84 stacks with `metadata`.
+fn stack_tree(metadata: serde_json::Value) -> RewardTree {
+    let json = serde_json::json!({
+        "format": "ddt-reward-tree", "version": 1,
+        "input": {"kind": "image", "channels": 4, "height": 84, "width": 84, "value_range": [0.0, 1.0]},
+        "depth": 1, "beta": 1.0,
+        "nodes": [{"kind": "sophisticated",
+            "conv": {"out_channels": 1, "kernel": 84, "stride": 1, "padding": 0,
+                     "weights": vec![0.0f32; 4 * 84 * 84], "bias": [0.0]},
+            "leaky_relu_slope": 0.01, "weights": [1.0], "bias": 0.0}],
+        "leaves": {"kind": "interpolation", "r_min": 0.0, "r_max": 1.0, "logits": [[0.0, 1.0], [1.0, 0.0]]},
+        "metadata": metadata,
+    });
+    RewardTree::from_json(&json.to_string()).unwrap()
+}
+
+#[test]
+fn atari_trees_fetch_their_games_samples_and_others_the_digits() {
+    let t = stack_tree(serde_json::json!({"environment": "atari-breakout"}));
+    assert_eq!(samples_url_for(&t), "samples/atari-breakout.json");
+    // A name that would leave the samples directory is not followed.
+    let t = stack_tree(serde_json::json!({"environment": "../x"}));
+    assert_eq!(samples_url_for(&t), ddt_viewer::SAMPLES_URL);
+    let t = stack_tree(serde_json::json!({}));
+    assert_eq!(samples_url_for(&t), ddt_viewer::SAMPLES_URL);
+    let digits = RewardTree::from_json(IMAGE_TREE).unwrap();
+    assert_eq!(samples_url_for(&digits), ddt_viewer::SAMPLES_URL);
+}
+
+#[test]
+fn frames_are_drawn_side_by_side_black_to_white() {
+    // Two 1x2 frames, values in [-1, 1]: -1 black, 1 white, 0 mid-grey; a 3-pixel gap.
+    let p = frames_picture(&[-1.0, 1.0, 0.0, 1.0], (2, 1, 2), [-1.0, 1.0], 3);
+    assert_eq!((p.width, p.height), (2 + 3 + 2, 1));
+    let grey: Vec<u8> = p.rgba.chunks(4).map(|px| px[0]).collect();
+    assert_eq!(grey, vec![0, 255, 255, 255, 255, 128, 255]);
+    assert!(p.rgba.chunks(4).all(|px| px[3] == 255));
 }

@@ -99,7 +99,8 @@ impl RewardTree {
                     });
                 };
                 let mut pre = vec![0.0f32; g.out_len()];
-                conv2d(&g, &conv.weights, &conv.bias, &blank, &mut pre);
+                let mut cols = vec![0.0f32; g.out_width * g.patch_len()];
+                conv2d(&g, &conv.weights, &conv.bias, &blank, &mut cols, &mut pre);
                 let act: Vec<f32> = pre.iter().map(|&v| leaky_relu(v, *slope)).collect();
                 z_blank = beta * (dot(lin, &act) + bias);
                 let p_blank = sigmoid(z_blank);

@@ -6,22 +6,17 @@
 //! [`crate::model::RewardDdt`]'s; a test checks loss and every gradient against burn's autodiff
 //! on the same parameters, with and without the routing penalty and a trained beta.
 //!
-//! Backward in brief (heap order: node i has children 2i+1, 2i+2; children >= n are leaves):
-//! with g_s = dL/dr_s from the Bradley-Terry loss and P_sl = exp(log path), the adjoint of a
-//! leaf's log path is g_s P_sl v_l; going up, a node's log-reach adjoint is the sum of its
-//! children's and dL/dz_i = adj_left (1 - p_i) - adj_right p_i (d log sigma(z)/dz = 1 - sigma).
-//! The penalty adds d/d log P_i = dC/dalpha_i P_i (p_i - alpha_i) / den_i and
-//! d/dz_i = dC/dalpha_i P_i p_i (1 - p_i) / den_i.
-
-use std::ops::Range;
+//! The routing part of the backward is [`crate::model::tree_grad`].
 
 use ddt_core::format::{InputSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION};
 use ddt_core::RewardTree;
-use ndarray::{Array2, ArrayView2, Axis};
+use ndarray::{ArrayView2, Axis};
 use serde::{Deserialize, Serialize};
 
 use crate::error::DataError;
 use crate::model::ddt::{LeafConfig, NodeConfig, RewardDdtConfig};
+use crate::model::tree_grad::{leaf_rewards, routing_backward, RoutingGrads};
+pub use crate::model::tree_grad::{BatchLoss, PairBatch};
 
 /// Parameters of a simple-node tree, flat (the layout of [`crate::model::RewardDdt`]'s tensors).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,45 +44,6 @@ pub struct SimpleTreeGrads {
     pub leaf_logits: Vec<f32>,
     /// d/d log beta (0 unless beta is trained).
     pub log_beta: f32,
-}
-
-/// What one batch gives: the loss and its parts.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BatchLoss {
-    /// Mean Bradley-Terry loss.
-    pub preference: f64,
-    /// Routing penalty (0 when lambda is 0).
-    pub penalty: f64,
-}
-
-impl BatchLoss {
-    /// The optimised total.
-    pub fn total(&self) -> f64 {
-        self.preference + self.penalty
-    }
-}
-
-/// A batch of pairs: states [M, F], the rows of each pair's snippets, the labels.
-pub struct PairBatch<'a> {
-    /// [M, input_len].
-    pub states: ArrayView2<'a, f32>,
-    /// Per pair: (rows of a, rows of b).
-    pub ranges: &'a [(Range<usize>, Range<usize>)],
-    /// Per pair: P(b preferred).
-    pub labels: &'a [f32],
-}
-
-fn log_sigmoid(z: f32) -> f32 {
-    z.min(0.0) - (-z.abs()).exp().ln_1p()
-}
-
-fn sigmoid(z: f32) -> f32 {
-    if z >= 0.0 {
-        1.0 / (1.0 + (-z).exp())
-    } else {
-        let e = z.exp();
-        e / (1.0 + e)
-    }
 }
 
 impl SimpleTree {
@@ -144,10 +100,7 @@ impl SimpleTree {
 
     /// The reward values R (IL: (r_min, r_max)).
     fn rewards(&self) -> Vec<f32> {
-        match &self.config.leaves {
-            LeafConfig::Classes { rewards } => rewards.clone(),
-            LeafConfig::Interpolation { r_min, r_max } => vec![*r_min, *r_max],
-        }
+        leaf_rewards(&self.config.leaves)
     }
 
     /// Lengths of the optimiser slots: weights, bias, leaf logits, and log beta if trained.
@@ -174,24 +127,6 @@ impl SimpleTree {
         self.log_beta = beta[0];
     }
 
-    /// Per-leaf softmax (q) and leaf values v = q . R.
-    fn leaf_values(&self, rewards: &[f32]) -> (Vec<f32>, Vec<f32>) {
-        let c = rewards.len();
-        let mut q = vec![0.0; self.leaf_logits.len()];
-        let mut v = Vec::with_capacity(self.n_nodes() + 1);
-        for (logits, q) in self.leaf_logits.chunks(c).zip(q.chunks_mut(c)) {
-            let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            let mut sum = 0.0;
-            for (qk, &l) in q.iter_mut().zip(logits) {
-                *qk = (l - max).exp();
-                sum += *qk;
-            }
-            q.iter_mut().for_each(|qk| *qk /= sum);
-            v.push(q.iter().zip(rewards).map(|(a, b)| a * b).sum());
-        }
-        (q, v)
-    }
-
     /// Loss of a batch and its gradient with respect to every parameter.
     ///
     /// # Shapes
@@ -202,10 +137,6 @@ impl SimpleTree {
         lambda: f32,
     ) -> (BatchLoss, SimpleTreeGrads) {
         let n = self.n_nodes();
-        let n_leaves = n + 1;
-        let m = batch.states.nrows();
-        let rewards = self.rewards();
-        let c = rewards.len();
         let beta = if self.config.train_beta {
             self.log_beta.exp()
         } else {
@@ -213,119 +144,25 @@ impl SimpleTree {
         };
         let w = ArrayView2::from_shape((self.input_len(), n), &self.weights)
             .unwrap_or_else(|_| unreachable!("weights are [input_len, n_nodes]"));
-        // Forward: z = beta (x W + b), then log reach of nodes and leaves level by level.
+        // Forward: z = beta (x W + b).
         let mut z = batch.states.dot(&w); // [M, n]
         for mut row in z.rows_mut() {
             for (zi, &b) in row.iter_mut().zip(&self.bias) {
                 *zi = beta * (*zi + b);
             }
         }
-        let (q, values) = self.leaf_values(&rewards);
-        let mut p = Array2::<f32>::zeros((m, n));
-        let mut log_reach = Array2::<f32>::zeros((m, n)); // nodes
-        let mut path = Array2::<f32>::zeros((m, n_leaves)); // leaves, probabilities
-        let mut reward = vec![0.0f32; m];
-        for (s, r) in reward.iter_mut().enumerate() {
-            let (zs, mut ps, mut lr, mut pl) = (
-                z.row(s),
-                p.row_mut(s),
-                log_reach.row_mut(s),
-                path.row_mut(s),
-            );
-            for i in 0..n {
-                ps[i] = sigmoid(zs[i]);
-                let (left, right) = (lr[i] + log_sigmoid(zs[i]), lr[i] + log_sigmoid(-zs[i]));
-                for (child, value) in [(2 * i + 1, left), (2 * i + 2, right)] {
-                    if child < n {
-                        lr[child] = value;
-                    } else {
-                        pl[child - n] = value.exp();
-                    }
-                }
-            }
-            *r = pl.iter().zip(&values).map(|(a, b)| a * b).sum();
-        }
-        // Bradley-Terry on summed snippet rewards: dL/dR_b = (sigma(R_b - R_a) - y) / B.
-        let b = batch.labels.len().max(1) as f64;
-        let mut preference = 0.0f64;
-        let mut g = vec![0.0f32; m];
-        for ((ra, rb), &y) in batch.ranges.iter().zip(batch.labels) {
-            let sum =
-                |r: &Range<usize>| reward[r.clone()].iter().map(|&v| f64::from(v)).sum::<f64>();
-            let d = sum(rb) - sum(ra);
-            let softplus = |x: f64| x.max(0.0) + (-x.abs()).exp().ln_1p();
-            let y = f64::from(y);
-            preference += y * softplus(-d) + (1.0 - y) * softplus(d);
-            let sig = if d >= 0.0 {
-                1.0 / (1.0 + (-d).exp())
-            } else {
-                d.exp() / (1.0 + d.exp())
-            };
-            let gd = ((sig - y) / b) as f32;
-            g[rb.clone()].iter_mut().for_each(|v| *v += gd);
-            g[ra.clone()].iter_mut().for_each(|v| *v -= gd);
-        }
-        preference /= b;
-        // Leaf values: dL/dv_l = sum_s g_s P_sl; dv_l/dphi_lk = q_lk (R_k - v_l).
-        let mut grad_values = vec![0.0f32; n_leaves];
-        for (gs, row) in g.iter().zip(path.rows()) {
-            for (gv, &pl) in grad_values.iter_mut().zip(row) {
-                *gv += gs * pl;
-            }
-        }
-        let mut grad_logits = vec![0.0f32; n_leaves * c];
-        for l in 0..n_leaves {
-            for k in 0..c {
-                grad_logits[l * c + k] = grad_values[l] * q[l * c + k] * (rewards[k] - values[l]);
-            }
-        }
-        // Adjoints of log path (leaves) and log reach (nodes), and of z.
-        let mut adj_leaf = Array2::<f32>::zeros((m, n_leaves));
-        for ((gs, row), mut adj) in g.iter().zip(path.rows()).zip(adj_leaf.rows_mut()) {
-            for ((a, &pl), &v) in adj.iter_mut().zip(row).zip(&values) {
-                *a = gs * pl * v;
-            }
-        }
-        let mut adj_reach = Array2::<f32>::zeros((m, n));
-        let mut adj_z = Array2::<f32>::zeros((m, n));
-        let mut penalty = 0.0f64;
-        if lambda > 0.0 {
-            let reach = log_reach.mapv(f32::exp);
-            let den = reach.sum_axis(Axis(0));
-            let num = (&reach * &p).sum_axis(Axis(0));
-            for i in 0..n {
-                let alpha_raw = num[i] / den[i];
-                let alpha = alpha_raw.clamp(1e-8, 1.0 - 1e-8);
-                let weight = lambda * 0.5f32.powi(RewardTree::node_depth(i) as i32);
-                penalty -= f64::from(weight * 0.5 * (alpha.ln() + (1.0 - alpha).ln()));
-                // The clamp passes no gradient outside its range (as burn's).
-                if !(1e-8..=1.0 - 1e-8).contains(&alpha_raw) {
-                    continue;
-                }
-                let d_alpha = -weight * 0.5 * (1.0 / alpha - 1.0 / (1.0 - alpha));
-                let k = d_alpha / den[i];
-                for s in 0..m {
-                    let (r, ps) = (reach[[s, i]], p[[s, i]]);
-                    adj_reach[[s, i]] += k * (ps - alpha) * r;
-                    adj_z[[s, i]] += k * r * ps * (1.0 - ps);
-                }
-            }
-        }
-        for s in 0..m {
-            for i in (0..n).rev() {
-                let adj = |child: usize| {
-                    if child < n {
-                        adj_reach[[s, child]]
-                    } else {
-                        adj_leaf[[s, child - n]]
-                    }
-                };
-                let (al, ar) = (adj(2 * i + 1), adj(2 * i + 2));
-                let ps = p[[s, i]];
-                adj_z[[s, i]] += al * (1.0 - ps) - ar * ps;
-                adj_reach[[s, i]] += al + ar;
-            }
-        }
+        let RoutingGrads {
+            loss,
+            mut adj_z,
+            leaf_logits,
+        } = routing_backward(
+            &z,
+            &self.leaf_logits,
+            &self.rewards(),
+            batch.ranges,
+            batch.labels,
+            lambda,
+        );
         // z = beta (x W + b): dW = x^T (beta adj_z), db = sum_s beta adj_z, dlogbeta = sum adj_z z.
         let log_beta = if self.config.train_beta {
             (&adj_z * &z).sum()
@@ -336,14 +173,11 @@ impl SimpleTree {
         let grad_w = batch.states.t().dot(&adj_z); // [F, n]
         let grad_b = adj_z.sum_axis(Axis(0));
         (
-            BatchLoss {
-                preference,
-                penalty,
-            },
+            loss,
             SimpleTreeGrads {
                 weights: grad_w.into_raw_vec_and_offset().0,
                 bias: grad_b.to_vec(),
-                leaf_logits: grad_logits,
+                leaf_logits,
                 log_beta,
             },
         )

@@ -1,0 +1,224 @@
+//! The part of a reward DDT's hand-derived gradient that does not depend on the node kind:
+//! from node logits z to the Bradley-Terry loss, the routing penalty, the leaf-logit gradient
+//! and dL/dz. [`crate::model::SimpleTree`] and [`crate::model::ConvTree`] add their nodes'
+//! forward and backward around it.
+//!
+//! Backward in brief (heap order: node i has children 2i+1, 2i+2; children >= n are leaves):
+//! with g_s = dL/dr_s from the Bradley-Terry loss and P_sl = exp(log path), the adjoint of a
+//! leaf's log path is g_s P_sl v_l; going up, a node's log-reach adjoint is the sum of its
+//! children's and dL/dz_i = adj_left (1 - p_i) - adj_right p_i (d log sigma(z)/dz = 1 - sigma).
+//! The penalty adds d/d log P_i = dC/dalpha_i P_i (p_i - alpha_i) / den_i and
+//! d/dz_i = dC/dalpha_i P_i p_i (1 - p_i) / den_i.
+
+use std::ops::Range;
+
+use ddt_core::RewardTree;
+use ndarray::{Array2, ArrayView2, Axis};
+
+use crate::model::ddt::LeafConfig;
+
+/// What one batch gives: the loss and its parts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchLoss {
+    /// Mean Bradley-Terry loss.
+    pub preference: f64,
+    /// Routing penalty (0 when lambda is 0).
+    pub penalty: f64,
+}
+
+impl BatchLoss {
+    /// The optimised total.
+    pub fn total(&self) -> f64 {
+        self.preference + self.penalty
+    }
+}
+
+/// A batch of pairs: states [M, F], the rows of each pair's snippets, the labels.
+pub struct PairBatch<'a> {
+    /// [M, input_len].
+    pub states: ArrayView2<'a, f32>,
+    /// Per pair: (rows of a, rows of b).
+    pub ranges: &'a [(Range<usize>, Range<usize>)],
+    /// Per pair: P(b preferred).
+    pub labels: &'a [f32],
+}
+
+/// The routing part's results.
+pub(crate) struct RoutingGrads {
+    pub loss: BatchLoss,
+    /// dL/dz, [M, n_nodes].
+    pub adj_z: Array2<f32>,
+    /// dL/d leaf logits, [n_leaves, c] row-major.
+    pub leaf_logits: Vec<f32>,
+}
+
+pub(crate) fn log_sigmoid(z: f32) -> f32 {
+    z.min(0.0) - (-z.abs()).exp().ln_1p()
+}
+
+pub(crate) fn sigmoid(z: f32) -> f32 {
+    if z >= 0.0 {
+        1.0 / (1.0 + (-z).exp())
+    } else {
+        let e = z.exp();
+        e / (1.0 + e)
+    }
+}
+
+/// The reward values R (IL: (r_min, r_max)).
+pub(crate) fn leaf_rewards(leaves: &LeafConfig) -> Vec<f32> {
+    match leaves {
+        LeafConfig::Classes { rewards } => rewards.clone(),
+        LeafConfig::Interpolation { r_min, r_max } => vec![*r_min, *r_max],
+    }
+}
+
+/// Per-leaf softmax (q) and leaf values v = q . R.
+fn leaf_values(leaf_logits: &[f32], rewards: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    let c = rewards.len();
+    let mut q = vec![0.0; leaf_logits.len()];
+    let mut v = Vec::with_capacity(leaf_logits.len() / c.max(1));
+    for (logits, q) in leaf_logits.chunks(c).zip(q.chunks_mut(c)) {
+        let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let mut sum = 0.0;
+        for (qk, &l) in q.iter_mut().zip(logits) {
+            *qk = (l - max).exp();
+            sum += *qk;
+        }
+        q.iter_mut().for_each(|qk| *qk /= sum);
+        v.push(q.iter().zip(rewards).map(|(a, b)| a * b).sum());
+    }
+    (q, v)
+}
+
+/// Loss of a batch given its node logits, and the gradients with respect to the logits and the
+/// leaf logits.
+///
+/// # Shapes
+/// - `z`: [M, n_nodes] (beta included); `leaf_logits`: [n_nodes + 1, c]; `rewards`: [c];
+///   `ranges`, `labels`: [B]
+pub(crate) fn routing_backward(
+    z: &Array2<f32>,
+    leaf_logits: &[f32],
+    rewards: &[f32],
+    ranges: &[(Range<usize>, Range<usize>)],
+    labels: &[f32],
+    lambda: f32,
+) -> RoutingGrads {
+    let (m, n) = z.dim();
+    let n_leaves = n + 1;
+    let c = rewards.len();
+    let (q, values) = leaf_values(leaf_logits, rewards);
+    let mut p = Array2::<f32>::zeros((m, n));
+    let mut log_reach = Array2::<f32>::zeros((m, n)); // nodes
+    let mut path = Array2::<f32>::zeros((m, n_leaves)); // leaves, probabilities
+    let mut reward = vec![0.0f32; m];
+    for (s, r) in reward.iter_mut().enumerate() {
+        let (zs, mut ps, mut lr, mut pl) = (
+            z.row(s),
+            p.row_mut(s),
+            log_reach.row_mut(s),
+            path.row_mut(s),
+        );
+        for i in 0..n {
+            ps[i] = sigmoid(zs[i]);
+            let (left, right) = (lr[i] + log_sigmoid(zs[i]), lr[i] + log_sigmoid(-zs[i]));
+            for (child, value) in [(2 * i + 1, left), (2 * i + 2, right)] {
+                if child < n {
+                    lr[child] = value;
+                } else {
+                    pl[child - n] = value.exp();
+                }
+            }
+        }
+        *r = pl.iter().zip(&values).map(|(a, b)| a * b).sum();
+    }
+    // Bradley-Terry on summed snippet rewards: dL/dR_b = (sigma(R_b - R_a) - y) / B.
+    let b = labels.len().max(1) as f64;
+    let mut preference = 0.0f64;
+    let mut g = vec![0.0f32; m];
+    for ((ra, rb), &y) in ranges.iter().zip(labels) {
+        let sum = |r: &Range<usize>| reward[r.clone()].iter().map(|&v| f64::from(v)).sum::<f64>();
+        let d = sum(rb) - sum(ra);
+        let softplus = |x: f64| x.max(0.0) + (-x.abs()).exp().ln_1p();
+        let y = f64::from(y);
+        preference += y * softplus(-d) + (1.0 - y) * softplus(d);
+        let sig = if d >= 0.0 {
+            1.0 / (1.0 + (-d).exp())
+        } else {
+            d.exp() / (1.0 + d.exp())
+        };
+        let gd = ((sig - y) / b) as f32;
+        g[rb.clone()].iter_mut().for_each(|v| *v += gd);
+        g[ra.clone()].iter_mut().for_each(|v| *v -= gd);
+    }
+    preference /= b;
+    // Leaf values: dL/dv_l = sum_s g_s P_sl; dv_l/dphi_lk = q_lk (R_k - v_l).
+    let mut grad_values = vec![0.0f32; n_leaves];
+    for (gs, row) in g.iter().zip(path.rows()) {
+        for (gv, &pl) in grad_values.iter_mut().zip(row) {
+            *gv += gs * pl;
+        }
+    }
+    let mut grad_logits = vec![0.0f32; n_leaves * c];
+    for l in 0..n_leaves {
+        for k in 0..c {
+            grad_logits[l * c + k] = grad_values[l] * q[l * c + k] * (rewards[k] - values[l]);
+        }
+    }
+    // Adjoints of log path (leaves) and log reach (nodes), and of z.
+    let mut adj_leaf = Array2::<f32>::zeros((m, n_leaves));
+    for ((gs, row), mut adj) in g.iter().zip(path.rows()).zip(adj_leaf.rows_mut()) {
+        for ((a, &pl), &v) in adj.iter_mut().zip(row).zip(&values) {
+            *a = gs * pl * v;
+        }
+    }
+    let mut adj_reach = Array2::<f32>::zeros((m, n));
+    let mut adj_z = Array2::<f32>::zeros((m, n));
+    let mut penalty = 0.0f64;
+    if lambda > 0.0 {
+        let reach = log_reach.mapv(f32::exp);
+        let den = reach.sum_axis(Axis(0));
+        let num = (&reach * &p).sum_axis(Axis(0));
+        for i in 0..n {
+            let alpha_raw = num[i] / den[i];
+            let alpha = alpha_raw.clamp(1e-8, 1.0 - 1e-8);
+            let weight = lambda * 0.5f32.powi(RewardTree::node_depth(i) as i32);
+            penalty -= f64::from(weight * 0.5 * (alpha.ln() + (1.0 - alpha).ln()));
+            // The clamp passes no gradient outside its range (as burn's).
+            if !(1e-8..=1.0 - 1e-8).contains(&alpha_raw) {
+                continue;
+            }
+            let d_alpha = -weight * 0.5 * (1.0 / alpha - 1.0 / (1.0 - alpha));
+            let k = d_alpha / den[i];
+            for s in 0..m {
+                let (r, ps) = (reach[[s, i]], p[[s, i]]);
+                adj_reach[[s, i]] += k * (ps - alpha) * r;
+                adj_z[[s, i]] += k * r * ps * (1.0 - ps);
+            }
+        }
+    }
+    for s in 0..m {
+        for i in (0..n).rev() {
+            let adj = |child: usize| {
+                if child < n {
+                    adj_reach[[s, child]]
+                } else {
+                    adj_leaf[[s, child - n]]
+                }
+            };
+            let (al, ar) = (adj(2 * i + 1), adj(2 * i + 2));
+            let ps = p[[s, i]];
+            adj_z[[s, i]] += al * (1.0 - ps) - ar * ps;
+            adj_reach[[s, i]] += al + ar;
+        }
+    }
+    RoutingGrads {
+        loss: BatchLoss {
+            preference,
+            penalty,
+        },
+        adj_z,
+        leaf_logits: grad_logits,
+    }
+}
