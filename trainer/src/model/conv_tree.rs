@@ -302,12 +302,16 @@ impl ConvTree {
                     mut pre: ArrayViewMut2<'_, f32>| {
             let mut cols = Array2::<f32>::zeros((p_len, patch));
             for (k, s) in rows.enumerate() {
-                let x = states.row(s);
-                let x = x
-                    .as_slice()
-                    .map(<[f32]>::to_vec)
-                    .unwrap_or_else(|| x.to_vec());
-                patches(g, &x, cols.as_slice_mut().unwrap_or_else(|| unreachable!()));
+                let row = states.row(s);
+                let owned;
+                let x = match row.as_slice() {
+                    Some(x) => x,
+                    None => {
+                        owned = row.to_vec();
+                        &owned
+                    }
+                };
+                patches(g, x, cols.as_slice_mut().unwrap_or_else(|| unreachable!()));
                 let mut out = ArrayViewMut2::from_shape(
                     (p_len, n * o),
                     pre.row_mut(k)
@@ -375,11 +379,15 @@ impl ConvTree {
             let mut d_pre = Array2::<f32>::zeros((p_len, n * o));
             let mut d_kernels = Array2::<f32>::zeros((n * o, patch));
             for s in rows {
-                let x = batch.states.row(s);
-                let x = x
-                    .as_slice()
-                    .map(<[f32]>::to_vec)
-                    .unwrap_or_else(|| x.to_vec());
+                let row = batch.states.row(s);
+                let owned;
+                let x = match row.as_slice() {
+                    Some(x) => x,
+                    None => {
+                        owned = row.to_vec();
+                        &owned
+                    }
+                };
                 let pre = ArrayView2::from_shape(
                     (p_len, n * o),
                     pre.row(s).to_slice().unwrap_or_else(|| unreachable!()),
@@ -404,11 +412,7 @@ impl ConvTree {
                         grads.conv_bias[col] += d_bias;
                     }
                 }
-                patches(
-                    &g,
-                    &x,
-                    cols.as_slice_mut().unwrap_or_else(|| unreachable!()),
-                );
+                patches(&g, x, cols.as_slice_mut().unwrap_or_else(|| unreachable!()));
                 ndarray::linalg::general_mat_mul(1.0, &d_pre.t(), &cols, 1.0, &mut d_kernels);
             }
             grads.conv_weights = d_kernels.into_raw_vec_and_offset().0;
