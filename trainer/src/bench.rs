@@ -188,6 +188,8 @@ pub struct ConvBenchResult {
     pub burn_stacks_per_second: f64,
     /// Stacks per second through ddt-core inference of the exported tree, one thread.
     pub inference_stacks_per_second: f64,
+    /// Stacks per second through full training steps of the T-REX CNN baseline, burn autodiff.
+    pub trex_cnn_stacks_per_second: f64,
 }
 
 /// Times full steps of the paper's Atari tree (depth 2, conv 4 -> 4, kernel 7, stride 2 on
@@ -284,6 +286,18 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
     };
     let one = native(1);
     let all = native(threads);
+    let cnn_config = crate::model::CnnRewardConfig::trex();
+    let mut cnn = cnn_config
+        .init(&device, &mut Rng::new(3))
+        .unwrap_or_else(|e| panic!("bench config: {e}"));
+    let mut cnn_optim = AdamConfig::new().init();
+    let trex_cnn = timed(min_time, &mut || {
+        let ps = batch();
+        let (x, sel, y) = ps.tensors(&device);
+        let loss = bradley_terry_loss(cnn.forward(x), sel, y);
+        let grads = GradientsParams::from_grads(loss.backward(), &cnn);
+        cnn = cnn_optim.step(5e-5, cnn.clone(), grads);
+    });
     let states = batch().states;
     let inference = timed(min_time / 4, &mut || {
         std::hint::black_box(
@@ -300,5 +314,6 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
         threads,
         burn_stacks_per_second: burn,
         inference_stacks_per_second: inference,
+        trex_cnn_stacks_per_second: trex_cnn,
     }
 }

@@ -1270,7 +1270,7 @@ fn main() -> Result<()> {
                 println!("training throughput (full steps: forward, loss, backward, Adam), at least {seconds} s per engine:");
                 let r = ddt_train::bench::bench_atari(2, time);
                 println!(
-                    "  {}:\n    hand-derived gradient, 1 thread: {:.1} stacks/s\n    hand-derived gradient, {} threads: {:.1} stacks/s\n    burn 0.22.1 autodiff (ndarray): {:.1} stacks/s  -> {:.1}x (1 thread), {:.1}x ({} threads)\n    ddt-core inference of the same stacks, 1 thread: {:.1} stacks/s",
+                    "  {}:\n    hand-derived gradient, 1 thread: {:.1} stacks/s\n    hand-derived gradient, {} threads: {:.1} stacks/s\n    burn 0.22.1 autodiff (ndarray): {:.1} stacks/s  -> {:.1}x (1 thread), {:.1}x ({} threads)\n    ddt-core inference of the same stacks, 1 thread: {:.1} stacks/s\n    the T-REX CNN baseline (4 convs of 16, FC 784-64-1), burn autodiff: {:.1} stacks/s",
                     r.name,
                     r.native_stacks_per_second,
                     r.threads,
@@ -1279,7 +1279,8 @@ fn main() -> Result<()> {
                     r.native_stacks_per_second / r.burn_stacks_per_second,
                     r.native_threaded_stacks_per_second / r.burn_stacks_per_second,
                     r.threads,
-                    r.inference_stacks_per_second
+                    r.inference_stacks_per_second,
+                    r.trex_cnn_stacks_per_second
                 );
                 if case == BenchCase::Atari {
                     return Ok(());
