@@ -101,13 +101,18 @@ impl Snapshot {
         if let Some(tree) = self.tree(Default::default())? {
             return Ok(Box::new(tree));
         }
-        Ok(Box::new(NetworkScorer(
-            self.module(&crate::train::cpu_device())?,
-        )))
+        Ok(Box::new(NetworkScorer {
+            model: self.module(&crate::train::cpu_device())?,
+            input_len: self.config().input_len(),
+        }))
     }
 }
 
-struct NetworkScorer(RewardModel);
+struct NetworkScorer {
+    model: RewardModel,
+    /// Values per state the network reads (burn would panic on another width).
+    input_len: Option<usize>,
+}
 
 impl StateRewards for NetworkScorer {
     fn rewards(
@@ -115,11 +120,20 @@ impl StateRewards for NetworkScorer {
         states: ArrayView2<'_, f32>,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError> {
         let (m, f) = states.dim();
+        if let Some(n) = self.input_len {
+            if n != f {
+                return Err(DataError::parameter(
+                    "states",
+                    format!("{n} values per state (the network's input)"),
+                    format!("{f}"),
+                ));
+            }
+        }
         let x = burn::tensor::Tensor::from_data(
             burn::tensor::TensorData::new(states.iter().copied().collect::<Vec<f32>>(), [m, f]),
             &crate::train::cpu_device(),
         );
-        let (r, _) = self.0.forward(x);
+        let (r, _) = self.model.forward(x);
         Ok((crate::model::ddt::values(r), None))
     }
 }

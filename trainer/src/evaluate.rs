@@ -130,7 +130,7 @@ impl PairStates {
 const EVAL_CHUNK_BYTES: usize = 64 << 20;
 
 /// Per-state rewards of a model: the soft reward and, for trees, the argmax reward.
-pub trait StateRewards {
+pub trait StateRewards: Sync {
     /// Rewards of each row of `states` ([M, input_len]): (soft [M], argmax [M] for trees).
     fn rewards(
         &self,
@@ -148,19 +148,24 @@ impl StateRewards for RewardTree {
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
         let rows = states.nrows();
         let per = rows.div_ceil(threads).max(256);
-        let parts: Vec<_> = std::thread::scope(|scope| {
-            let handles: Vec<_> = (0..rows)
-                .step_by(per)
-                .map(|start| {
-                    let part = states.slice(ndarray::s![start..(start + per).min(rows), ..]);
-                    scope.spawn(move || self.forward_batch(part))
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-                .collect()
-        });
+        // A few rows (PPO's per-step call) are not worth a thread.
+        let parts: Vec<_> = if rows <= per {
+            vec![self.forward_batch(states)]
+        } else {
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = (0..rows)
+                    .step_by(per)
+                    .map(|start| {
+                        let part = states.slice(ndarray::s![start..(start + per).min(rows), ..]);
+                        scope.spawn(move || self.forward_batch(part))
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                    .collect()
+            })
+        };
         let (mut soft, mut argmax) = (Vec::with_capacity(rows), Vec::with_capacity(rows));
         for part in parts {
             let out = part.map_err(|e| {

@@ -24,6 +24,7 @@ pub mod evaluate;
 pub mod figures;
 pub mod model;
 pub mod optim;
+pub mod parallel;
 pub mod plot;
 pub mod prefs;
 pub mod presets;

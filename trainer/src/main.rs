@@ -84,6 +84,10 @@ enum Command {
         /// Where downloads are cached (default $DDT_CACHE, else ~/.cache/ddt).
         #[arg(long)]
         cache: Option<PathBuf>,
+        /// Run only these experiments (the report then has only their tables; a later run of
+        /// all of them reuses the finished cells).
+        #[arg(long, value_enum, default_value = "all")]
+        only: OnlyArg,
     },
     /// RL with a learned reward: exact value iteration on MNIST gridworlds, PPO on CartPole.
     #[command(subcommand)]
@@ -111,6 +115,17 @@ enum Command {
 
 #[derive(Subcommand)]
 enum RlCommand {
+    /// Before RL: the pole angle a CartPole reward (on x, theta) prefers at each cart position.
+    /// A reward that asks the pole to lean towards the centre at the track's edge pulls a policy
+    /// back onto the track; one that asks it to lean outwards pushes the policy off.
+    CartpoleProbe {
+        /// A tree, a baseline's model.json, or a run directory.
+        #[arg(long)]
+        model: PathBuf,
+        /// Cart positions to probe.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, default_values_t = [-2.4, -1.2, 0.0, 1.2, 2.4])]
+        x: Vec<f64>,
+    },
     /// PPO on CartPole with the true or a learned reward, each policy evaluated on the true
     /// reward (deterministic actions): mean, std and IQM of the return over seeds x episodes.
     Cartpole {
@@ -135,6 +150,9 @@ enum RlCommand {
         /// Write the per-seed returns and training curves here (JSON).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Seeds run at once (default: the machine's cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// The paper's MNIST score: value iteration (gamma 0.9) on the learned per-cell reward of
     /// random grids of validation images, the greedy policy evaluated exactly under the true
@@ -172,6 +190,16 @@ enum ReproduceArg {
     Fast,
     /// The paper's sizes.
     Paper,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum OnlyArg {
+    /// CartPole and MNIST.
+    All,
+    /// CartPole: trees, MLP, PPO in and out of distribution.
+    Cartpole,
+    /// MNIST gridworlds: training, RL scores, validation accuracy.
+    Mnist,
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
@@ -1072,8 +1100,9 @@ fn main() -> Result<()> {
             out,
             mnist_dir,
             cache,
+            only,
         } => {
-            use ddt_train::reproduce::{reproduce, Scale};
+            use ddt_train::reproduce::{reproduce, Experiments, Scale};
             let images = match &mnist_dir {
                 Some(dir) => mnist::load_idx_dir(dir)?,
                 None => mnist::load_default(&cache_dir(cache).join("npm"))?,
@@ -1084,7 +1113,12 @@ fn main() -> Result<()> {
                 ReproduceArg::Paper => Scale::Paper,
             };
             let t0 = Instant::now();
-            let report = reproduce(scale, &out, &images, &mut |line| {
+            let experiments = match only {
+                OnlyArg::All => Experiments::All,
+                OnlyArg::Cartpole => Experiments::Cartpole,
+                OnlyArg::Mnist => Experiments::Mnist,
+            };
+            let report = reproduce(scale, experiments, &out, &images, &mut |line| {
                 eprintln!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64())
             })?;
             println!("{} ({:.1} s)", report.display(), t0.elapsed().as_secs_f64());
@@ -1098,11 +1132,10 @@ fn main() -> Result<()> {
             episodes,
             steps,
             out,
+            threads,
         }) => {
             use ddt_train::env::cartpole::StartDistribution;
-            use ddt_train::rl::ppo::{
-                evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource,
-            };
+            use ddt_train::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
             let scorer = match (&model, reward) {
                 (_, RewardArg::True) => None,
                 (Some(m), _) => Some(load_scorer(m)?),
@@ -1121,27 +1154,30 @@ fn main() -> Result<()> {
                 StartArg::In => StartDistribution::InDistribution,
                 StartArg::Out => StartDistribution::OutOfDistribution,
             };
-            let mut all = Vec::new();
-            let mut runs = Vec::new();
-            for seed in 0..seeds {
-                let t0 = Instant::now();
-                let config = PpoConfig {
-                    seed,
-                    total_steps: steps,
-                    ..PpoConfig::default()
-                };
-                let policy = train_ppo(&config, start, &source)?;
-                let returns = evaluate_policy(&policy, start, episodes, 1_000 + seed);
-                let s = ReturnStats::of(&returns);
+            let config = PpoConfig {
+                total_steps: steps,
+                ..PpoConfig::default()
+            };
+            let threads = threads.unwrap_or_else(ddt_train::parallel::cores);
+            let seed_list: Vec<u64> = (0..seeds).collect();
+            let report = |r: &ddt_train::rl::ppo::SeedRun| {
+                let s = ReturnStats::of(&r.returns);
                 eprintln!(
-                    "seed {seed}: {steps} steps in {:.1} s; true return mean {:.1} (std {:.1})",
-                    t0.elapsed().as_secs_f64(),
-                    s.mean,
-                    s.std
+                    "seed {}: {steps} steps in {:.1} s; true return mean {:.1} (std {:.1})",
+                    r.seed, r.seconds, s.mean, s.std
                 );
-                all.extend(&returns);
-                runs.push(serde_json::json!({ "seed": seed, "returns": returns, "curve": policy.curve, "seconds": t0.elapsed().as_secs_f64() }));
-            }
+            };
+            let done = run_seeds(
+                &config, &seed_list, start, &source, episodes, threads, &report,
+            )?;
+            let all: Vec<f64> = done
+                .iter()
+                .flat_map(|r| r.returns.iter().copied())
+                .collect();
+            let runs: Vec<_> = done
+                .iter()
+                .map(|r| serde_json::json!({ "seed": r.seed, "returns": r.returns, "curve": r.policy.curve, "seconds": r.seconds }))
+                .collect();
             let s = ReturnStats::of(&all);
             println!("{seeds} seeds x {episodes} episodes: true return mean {:.1} (std {:.1}), IQM {:.1}", s.mean, s.std, s.iqm);
             if let Some(out) = out {
@@ -1150,6 +1186,27 @@ fn main() -> Result<()> {
                     serde_json::to_string_pretty(&serde_json::json!({ "stats": s, "runs": runs }))?
                         .as_bytes(),
                 )?;
+            }
+            Ok(())
+        }
+        Command::Rl(RlCommand::CartpoleProbe { model, x }) => {
+            use ddt_train::rl::reward_probe::preferred_pole_angle;
+            let scorer = load_scorer(&model)?;
+            println!("preferred pole angle (argmax of the soft reward over [-12, 12] degrees):");
+            for &x in &x {
+                let (angle, reward) = preferred_pole_angle(scorer.as_ref(), x)
+                    .with_context(|| format!("probing {}", model.display()))?;
+                let pull = if x == 0.0 || angle == 0.0 {
+                    ""
+                } else if angle.signum() == -x.signum() {
+                    ": leans towards the centre (pulls the cart back)"
+                } else {
+                    ": leans outwards (pushes the cart away from the centre)"
+                };
+                println!(
+                    "  x = {x:+.2}: {:+.2} deg, soft reward {reward:.4}{pull}",
+                    angle.to_degrees()
+                );
             }
             Ok(())
         }

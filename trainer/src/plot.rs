@@ -45,6 +45,8 @@ fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 }
 
 fn label(v: f64) -> String {
+    // A tick at ceil(-0.3) * step is -0.0, which would print as "-0".
+    let v = if v == 0.0 { 0.0 } else { v };
     if v.abs() >= 1000.0 {
         let k = v / 1000.0;
         if (k - k.round()).abs() < 1e-9 {
@@ -589,8 +591,12 @@ mod tests {
             vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
         );
         assert_eq!(nice_ticks(3.0, 27.0, 6), vec![5.0, 10.0, 15.0, 20.0, 25.0]);
-        let labels: Vec<String> = [2000.0, 3500.0, 500_000.0, 0.25, 7.0].map(label).to_vec();
-        assert_eq!(labels, ["2k", "3.5k", "500k", "0.25", "7"]);
+        let labels: Vec<String> = [2000.0, 3500.0, 500_000.0, 0.25, 7.0, -0.0, -5.0]
+            .map(label)
+            .to_vec();
+        assert_eq!(labels, ["2k", "3.5k", "500k", "0.25", "7", "0", "-5"]);
+        // A range starting just below 0 ticks at 0, not -0.
+        assert_eq!(label(nice_ticks(-9.0, 200.0, 4)[0]), "0");
     }
 
     fn two_series() -> Vec<Series<'static>> {

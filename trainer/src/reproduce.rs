@@ -14,18 +14,21 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
 use crate::env::cartpole::StartDistribution;
+use crate::env::cartpole::X_THRESHOLD;
 use crate::error::DataError;
 use crate::evaluate::StateRewards;
 use crate::model::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
 };
+use crate::parallel::{cores, map_on_threads};
 use crate::plot::{line_chart, line_chart_png, Series};
 use crate::prefs::dataset::PreferenceDataset;
 use crate::prefs::file::{read_dataset, write_dataset};
 use crate::presets::{input_spec, preset_values, ModelKind, Preset};
 use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use crate::rl::gridworld_score::{gridworld_scores, GridworldRlConfig, GridworldScores};
-use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
+use crate::rl::ppo::{evaluate_policy, run_seeds, train_ppo, PpoConfig, ReturnStats, RewardSource};
+use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
 use crate::sources::mnist::DigitImages;
 use crate::train::{
     model_features, train, EpochMetrics, Progress, Silent, TrainConfig, TrainRequest,
@@ -43,6 +46,27 @@ pub enum Scale {
     Paper,
 }
 
+/// Which of the paper's experiments a reproduction runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Experiments {
+    /// CartPole and MNIST.
+    All,
+    /// CartPole: the trees' and the MLP's training, PPO in and out of distribution.
+    Cartpole,
+    /// MNIST gridworlds: training, value-iteration RL scores, validation accuracy.
+    Mnist,
+}
+
+impl Experiments {
+    fn cartpole(self) -> bool {
+        self != Self::Mnist
+    }
+
+    fn mnist(self) -> bool {
+        self != Self::Cartpole
+    }
+}
+
 struct Sizes {
     data_fast: bool,
     train_preset: Preset,
@@ -52,6 +76,9 @@ struct Sizes {
     ppo_seeds: u64,
     episodes: usize,
     grids: usize,
+    /// CartPole trees (seeds 0..n) whose out-of-distribution RL is compared with what the tree
+    /// asks of the pole at the track's edge (one PPO seed each).
+    tree_seeds: u64,
 }
 
 fn sizes(scale: Scale) -> Sizes {
@@ -65,6 +92,7 @@ fn sizes(scale: Scale) -> Sizes {
             ppo_seeds: 1,
             episodes: 10,
             grids: 5,
+            tree_seeds: 2,
         },
         Scale::Fast => Sizes {
             data_fast: true,
@@ -75,6 +103,7 @@ fn sizes(scale: Scale) -> Sizes {
             ppo_seeds: 2,
             episodes: 100,
             grids: 100,
+            tree_seeds: 3,
         },
         Scale::Paper => Sizes {
             data_fast: false,
@@ -85,6 +114,7 @@ fn sizes(scale: Scale) -> Sizes {
             ppo_seeds: 10,
             episodes: 100,
             grids: 100,
+            tree_seeds: 10,
         },
     }
 }
@@ -95,6 +125,7 @@ struct TrainedCell {
     accuracy_soft: f64,
     accuracy_argmax: Option<f64>,
     history: Vec<EpochMetrics>,
+    /// Relative to the report directory (so the directory can move).
     model_file: PathBuf,
     seconds: f64,
 }
@@ -240,10 +271,25 @@ impl Run<'_> {
     }
 
     fn trained(&mut self, env: &str, kind: &str) -> Result<TrainedCell, DataError> {
-        let name = format!("train__{env}__{kind}");
+        self.trained_with_seed(env, kind, 0)
+    }
+
+    /// A model trained with initialisation and batch-order seed `seed` (same data).
+    fn trained_with_seed(
+        &mut self,
+        env: &str,
+        kind: &str,
+        seed: u64,
+    ) -> Result<TrainedCell, DataError> {
+        let name = if seed == 0 {
+            format!("train__{env}__{kind}")
+        } else {
+            format!("train__{env}__{kind}__seed{seed}")
+        };
         self.cell(&name.clone(), |run| {
             let dataset = run.dataset(env)?;
-            let (model, config) = run.model_config(&dataset, kind);
+            let (model, mut config) = run.model_config(&dataset, kind);
+            config.seed = seed;
             let dir = run.out.join("runs").join(&name);
             std::fs::create_dir_all(&dir).map_err(io(&dir))?;
             let checkpoint = dir.join("checkpoint.json");
@@ -291,20 +337,23 @@ impl Run<'_> {
                 accuracy_soft: best.accuracy_soft,
                 accuracy_argmax: best.accuracy_argmax,
                 history: out.history.clone(),
-                model_file,
+                model_file: model_file
+                    .strip_prefix(&run.out)
+                    .map_or(model_file.clone(), Path::to_path_buf),
                 seconds: t0.elapsed().as_secs_f64(),
             })
         })
     }
 
-    fn scorer(cell: &TrainedCell) -> Result<Box<dyn StateRewards>, DataError> {
-        if cell.model_file.ends_with("model.json") {
-            ModelFile::read(&cell.model_file)?.model.scorer()
+    fn scorer(&self, cell: &TrainedCell) -> Result<Box<dyn StateRewards>, DataError> {
+        // An absolute path (cells of older reports) is kept as it is by `join`.
+        let path = self.out.join(&cell.model_file);
+        if path.ends_with("model.json") {
+            ModelFile::read(&path)?.model.scorer()
         } else {
-            Ok(Box::new(
-                ddt_core::io::read_tree_file(&cell.model_file)
-                    .map_err(|e| DataError::parameter("tree file", "readable", e))?,
-            ))
+            Ok(Box::new(ddt_core::io::read_tree_file(&path).map_err(
+                |e| DataError::parameter("tree file", "readable", e),
+            )?))
         }
     }
 
@@ -323,12 +372,29 @@ impl Run<'_> {
                 seed: 1,
             };
             gridworld_scores(
-                Self::scorer(&trained)?.as_ref(),
+                run.scorer(&trained)?.as_ref(),
                 run.images,
                 &run.images.split(0).validation,
                 &config,
             )
         })
+    }
+
+    /// PPO's settings at this scale (the paper's, with smaller rollouts below one rollout).
+    fn ppo_config(&self) -> PpoConfig {
+        let mut config = PpoConfig {
+            total_steps: self.sizes.ppo_steps,
+            ..PpoConfig::default()
+        };
+        if self.sizes.ppo_steps < config.n_envs * config.n_steps {
+            (
+                config.n_envs,
+                config.n_steps,
+                config.batch_size,
+                config.epochs,
+            ) = (4, 512, 512, 4);
+        }
+        config
     }
 
     fn ppo(
@@ -348,7 +414,7 @@ impl Run<'_> {
             "out"
         };
         self.cell(&format!("ppo__{kind}__{reward}__{s}"), |run| {
-            let scorer = trained.as_ref().map(Self::scorer).transpose()?;
+            let scorer = trained.as_ref().map(|t| run.scorer(t)).transpose()?;
             let source = match &scorer {
                 None => RewardSource::GroundTruth,
                 Some(m) => RewardSource::Learned {
@@ -357,30 +423,21 @@ impl Run<'_> {
                 },
             };
             let t0 = Instant::now();
-            let (mut all, mut curves) = (Vec::new(), Vec::new());
-            for seed in 0..run.sizes.ppo_seeds {
-                let mut config = PpoConfig {
-                    seed,
-                    total_steps: run.sizes.ppo_steps,
-                    ..PpoConfig::default()
-                };
-                if run.sizes.ppo_steps < config.n_envs * config.n_steps {
-                    (
-                        config.n_envs,
-                        config.n_steps,
-                        config.batch_size,
-                        config.epochs,
-                    ) = (4, 512, 512, 4);
-                }
-                let policy = train_ppo(&config, start, &source)?;
-                all.extend(evaluate_policy(
-                    &policy,
-                    start,
-                    run.sizes.episodes,
-                    1_000 + seed,
-                ));
-                curves.push(policy.curve);
-            }
+            let seeds: Vec<u64> = (0..run.sizes.ppo_seeds).collect();
+            let done = run_seeds(
+                &run.ppo_config(),
+                &seeds,
+                start,
+                &source,
+                run.sizes.episodes,
+                cores(),
+                &|_| {},
+            )?;
+            let all: Vec<f64> = done
+                .iter()
+                .flat_map(|r| r.returns.iter().copied())
+                .collect();
+            let curves = done.into_iter().map(|r| r.policy.curve).collect();
             Ok(PpoCell {
                 stats: ReturnStats::of(&all),
                 curves,
@@ -388,6 +445,116 @@ impl Run<'_> {
             })
         })
     }
+}
+
+/// Out-of-distribution PPO (seed 0) on the soft reward of each CartPole tree seed.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct EdgeCell {
+    /// Per tree seed, in order.
+    stats: Vec<ReturnStats>,
+    seconds: f64,
+}
+
+/// The CartPole section on why a learned reward does or does not drive the cart off the track:
+/// the pole angle each model's reward prefers at the centre and at the edge (read off the model,
+/// before RL), the out-of-distribution return PPO reaches on it, and the data's angle by cart
+/// position.
+fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+    let deg = |rad: f64| rad.to_degrees();
+    let n = run.sizes.tree_seeds;
+    md.push_str(&format!("## CartPole out of distribution: what each reward asks of the pole at the track's edge
+
+A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the policy to hold the pole tilted, and an inverted pendulum is held tilted only by accelerating the cart towards the tilt. At the out-of-distribution start (x = 2.4) theta* < 0 therefore pulls the cart back onto the track and theta* > 0 pushes it off. theta* is the argmax of the soft reward over [-12, 12] degrees (0.01 degree grid), read off the model before any RL. {n} CartPole trees trained on the same data with initialisation seeds 0 to {}, each with one PPO run ({} steps, {} episodes) from the out-of-distribution start on its soft reward:\n\n| reward model | validation acc. soft / argmax (%) | theta* at x = 0 | theta* at x = 2.4 | out-of-distribution return mean (std) |\n|---|---|---|---|---|\n", n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
+    let trees: Vec<TrainedCell> = (0..n)
+        .map(|seed| run.trained_with_seed("cartpole", "crl", seed))
+        .collect::<Result<_, _>>()?;
+    let out = StartDistribution::OutOfDistribution;
+    // One cell for all trees, so their PPO runs share the cores.
+    let edge: EdgeCell = run.cell(&format!("edge__crl__soft__out__{n}trees"), |run| {
+        let t0 = Instant::now();
+        let scorers: Vec<Box<dyn StateRewards>> = trees
+            .iter()
+            .map(|t| run.scorer(t))
+            .collect::<Result<_, _>>()?;
+        let config = PpoConfig {
+            seed: 0,
+            ..run.ppo_config()
+        };
+        let episodes = run.sizes.episodes;
+        let stats = map_on_threads(&scorers, cores(), |model| {
+            let source = RewardSource::Learned {
+                model: model.as_ref(),
+                argmax: false,
+            };
+            let policy = train_ppo(&config, out, &source)?;
+            Ok(ReturnStats::of(&evaluate_policy(
+                &policy, out, episodes, 1_000,
+            )))
+        })?;
+        Ok(EdgeCell {
+            stats,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    })?;
+    let (mut leaning_left, mut returns_left) = (0usize, Vec::new());
+    for ((seed, trained), stats) in (0..n).zip(&trees).zip(&edge.stats) {
+        let scorer = run.scorer(trained)?;
+        let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
+        let (edge_angle, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
+        if edge_angle < 0.0 {
+            leaning_left += 1;
+            returns_left.push(stats.mean);
+        }
+        md.push_str(&format!(
+            "| CRL tree, seed {seed} | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}) |\n",
+            pct(Some(trained.accuracy_soft)),
+            pct(trained.accuracy_argmax),
+            deg(centre),
+            deg(edge_angle),
+            stats.mean,
+            stats.std
+        ));
+    }
+    let mlp = run.trained("cartpole", "mlp")?;
+    let scorer = run.scorer(&mlp)?;
+    let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
+    let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
+    let mlp_out = run.ppo("mlp", "soft", StartDistribution::OutOfDistribution)?;
+    md.push_str(&format!(
+        "| MLP 2-16-16-1, seed 0 | {} / — | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}); PPO seeds: {} (table above) |\n\n",
+        pct(Some(mlp.accuracy_soft)),
+        deg(centre),
+        deg(edge),
+        mlp_out.stats.mean,
+        mlp_out.stats.std,
+        run.sizes.ppo_seeds
+    ));
+    let mean_left = returns_left.iter().sum::<f64>() / returns_left.len().max(1) as f64;
+    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}).\n\nWhere the tilt comes from: the training data's in-bounds states (|x| <= 2.4, |theta| <= 12 degrees) by cart position. Pushing the cart one way tips the pole the other, so in random play the upright states right of centre lean left, and a linear split on (x, theta) follows them:\n\n| cart position | in-bounds states | their mean pole angle |\n|---|---|---|\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
+    let dataset = run.dataset("cartpole")?;
+    let store = &dataset.observations;
+    let mut states = ndarray::Array2::<f32>::zeros((store.len(), store.row_len()));
+    for (i, mut row) in states.rows_mut().into_iter().enumerate() {
+        if let Some(row) = row.as_slice_mut() {
+            store.row_into(i, row);
+        }
+    }
+    let bands = angle_by_position(states.view(), &[-2.4, -0.5, -0.1, 0.1, 0.5, 2.4]);
+    for b in bands {
+        md.push_str(&format!(
+            "| ({:+.1}, {:+.1}] | {} | {} |\n",
+            b.x_range.0,
+            b.x_range.1,
+            b.states,
+            if b.states == 0 {
+                "—".to_string()
+            } else {
+                format!("{:+.2} deg", deg(b.mean_angle))
+            }
+        ));
+    }
+    md.push('\n');
+    Ok(())
 }
 
 /// Validation accuracy per epoch, soft and (for trees) argmax, in percent.
@@ -418,6 +585,7 @@ fn pct(v: Option<f64>) -> String {
 /// `log` gets one line per cell. Returns the report's path.
 pub fn reproduce(
     scale: Scale,
+    experiments: Experiments,
     out: &Path,
     images: &DigitImages,
     log: &mut dyn FnMut(&str),
@@ -433,222 +601,251 @@ pub fn reproduce(
     };
     let mut md = format!("# Reproduction of Kalra & Brown (RLC 2024), scale `{scale:?}`\n\nWritten by `ddt-train reproduce`. Each number is ours beside the paper's (in parentheses). Cells are in `cells/`, trained models in `runs/`, figures in `figures/`, curves in `curves/` (PNG and SVG).\n\n");
 
-    // CartPole RL.
-    let starts = [
-        (
-            StartDistribution::InDistribution,
-            "In-distribution",
-            [190.9, 200.0, 156.3, 200.0],
-        ),
-        (
-            StartDistribution::OutOfDistribution,
-            "Out-of-distribution",
-            [8.8, 7.7, 20.7, 172.0],
-        ),
-    ];
-    md.push_str(&format!("## CartPole: RL return under the true reward (max 200; PPO {} steps, {} seeds x {} episodes)\n\n| start | | CRL soft | CRL argmax | Neural network | Ground truth |\n|---|---|---|---|---|---|\n", run.sizes.ppo_steps, run.sizes.ppo_seeds, run.sizes.episodes));
     let mut ppo_curves = Vec::new();
-    for (start, label, paper) in starts {
-        let cells = [
-            run.ppo("crl", "soft", start)?,
-            run.ppo("crl", "argmax", start)?,
-            run.ppo("mlp", "soft", start)?,
-            run.ppo("none", "true", start)?,
+    if experiments.cartpole() {
+        // CartPole RL.
+        let starts = [
+            (
+                StartDistribution::InDistribution,
+                "In-distribution",
+                // The paper's Table 1: mean, std, IQM per column.
+                [
+                    (190.9, 28.1, 200.0),
+                    (200.0, 0.0, 200.0),
+                    (156.3, 59.0, 179.5),
+                    (200.0, 0.0, 200.0),
+                ],
+            ),
+            (
+                StartDistribution::OutOfDistribution,
+                "Out-of-distribution",
+                [
+                    (8.8, 3.7, 8.3),
+                    (7.7, 2.1, 7.9),
+                    (20.7, 39.2, 8.8),
+                    (172.0, 45.6, 185.3),
+                ],
+            ),
         ];
-        let mean: Vec<String> = cells
-            .iter()
-            .zip(paper)
-            .map(|(c, p)| format!("{:.1} ({p})", c.stats.mean))
-            .collect();
-        let std_iqm: Vec<String> = cells
-            .iter()
-            .map(|c| format!("{:.1} / {:.1}", c.stats.std, c.stats.iqm))
-            .collect();
-        md.push_str(&format!(
-            "| {label} | mean (paper) | {} |\n| | std / IQM | {} |\n",
-            mean.join(" | "),
-            std_iqm.join(" | ")
-        ));
-        for (c, name) in cells
-            .iter()
-            .zip(["CRL soft", "CRL argmax", "NN", "ground truth"])
-        {
-            if let Some(curve) = c.curves.first() {
-                ppo_curves.push((
+        md.push_str(&format!("## CartPole: RL return under the true reward (max 200; PPO {} steps, {} seeds x {} episodes)\n\n| start | | CRL soft | CRL argmax | Neural network | Ground truth |\n|---|---|---|---|---|---|\n", run.sizes.ppo_steps, run.sizes.ppo_seeds, run.sizes.episodes));
+        for (start, label, paper) in starts {
+            let cells = [
+                run.ppo("crl", "soft", start)?,
+                run.ppo("crl", "argmax", start)?,
+                run.ppo("mlp", "soft", start)?,
+                run.ppo("none", "true", start)?,
+            ];
+            let mean: Vec<String> = cells
+                .iter()
+                .zip(paper)
+                .map(|(c, p)| format!("{:.1} ({})", c.stats.mean, p.0))
+                .collect();
+            let std_iqm: Vec<String> = cells
+                .iter()
+                .zip(paper)
+                .map(|(c, p)| {
                     format!(
-                        "{name} ({})",
-                        if start == StartDistribution::InDistribution {
-                            "in"
-                        } else {
-                            "out"
-                        }
-                    ),
-                    curve
-                        .iter()
-                        .map(|&(s, r)| (s as f64, r))
-                        .collect::<Vec<_>>(),
-                ));
+                        "{:.1} / {:.1} ({} / {})",
+                        c.stats.std, c.stats.iqm, p.1, p.2
+                    )
+                })
+                .collect();
+            md.push_str(&format!(
+                "| {label} | mean (paper) | {} |\n| | std / IQM (paper) | {} |\n",
+                mean.join(" | "),
+                std_iqm.join(" | ")
+            ));
+            for (c, name) in cells
+                .iter()
+                .zip(["CRL soft", "CRL argmax", "NN", "ground truth"])
+            {
+                if let Some(curve) = c.curves.first() {
+                    ppo_curves.push((
+                        format!(
+                            "{name} ({})",
+                            if start == StartDistribution::InDistribution {
+                                "in"
+                            } else {
+                                "out"
+                            }
+                        ),
+                        curve
+                            .iter()
+                            .map(|&(s, r)| (s as f64, r))
+                            .collect::<Vec<_>>(),
+                    ));
+                }
             }
         }
+        md.push_str("\nThe CartPole tree's explanation (routing decided by pole angle, no boundary on cart position): [figures/train__cartpole__crl/tree.svg](figures/train__cartpole__crl/tree.svg), numerically in [routing-variation.txt](figures/train__cartpole__crl/routing-variation.txt).\n\n");
+        edge_study(&mut run, &mut md)?;
     }
-    md.push_str("\nThe CartPole tree's explanation (routing decided by pole angle, no boundary on cart position): [figures/train__cartpole__crl/tree.svg](figures/train__cartpole__crl/tree.svg), numerically in [routing-variation.txt](figures/train__cartpole__crl/routing-variation.txt).\n\n");
 
-    // MNIST RL.
-    md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
-    let paper_rl: [(&str, [Option<f64>; 6]); 3] = [
-        (
-            "mnist-0-1",
-            [
-                Some(92.37),
-                Some(82.27),
-                Some(99.98),
-                Some(100.0),
-                Some(98.2),
-                None,
-            ],
-        ),
-        (
-            "mnist-0-3",
-            [
-                Some(71.7),
-                Some(71.7),
-                Some(98.06),
-                Some(95.27),
-                Some(99.5),
-                Some(7.6),
-            ],
-        ),
-        (
-            "mnist-0-9",
-            [
-                Some(79.6),
-                Some(79.6),
-                Some(97.3),
-                Some(92.9),
-                Some(97.7),
-                Some(7.9),
-            ],
-        ),
-    ];
-    let mut acc_rows = Vec::new();
     let mut curve_files = Vec::new();
-    for (env, paper) in paper_rl {
-        let (crl, il, cnn) = (
-            run.gridworld(env, "crl")?,
-            run.gridworld(env, "il")?,
-            run.gridworld(env, "cnn")?,
-        );
-        let ours = [
-            Some(crl.soft),
-            crl.argmax,
-            Some(il.soft),
-            il.argmax,
-            Some(cnn.soft),
-            Some(il.random),
+    if experiments.mnist() {
+        // MNIST RL.
+        md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
+        let paper_rl: [(&str, [Option<f64>; 6]); 3] = [
+            (
+                "mnist-0-1",
+                [
+                    Some(92.37),
+                    Some(82.27),
+                    Some(99.98),
+                    Some(100.0),
+                    Some(98.2),
+                    None,
+                ],
+            ),
+            (
+                "mnist-0-3",
+                [
+                    Some(71.7),
+                    Some(71.7),
+                    Some(98.06),
+                    Some(95.27),
+                    Some(99.5),
+                    Some(7.6),
+                ],
+            ),
+            (
+                "mnist-0-9",
+                [
+                    Some(79.6),
+                    Some(79.6),
+                    Some(97.3),
+                    Some(92.9),
+                    Some(97.7),
+                    Some(7.9),
+                ],
+            ),
         ];
-        let cells: Vec<String> = ours
-            .iter()
-            .zip(paper)
-            .map(|(o, p)| format!("{} ({})", pct(*o), p.map_or("—".into(), |p| format!("{p}"))))
-            .collect();
-        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
-        let (t_crl, t_il, t_cnn) = (
-            run.trained(env, "crl")?,
-            run.trained(env, "il")?,
-            run.trained(env, "cnn")?,
-        );
-        acc_rows.push((
-            env,
-            [
-                Some(t_crl.accuracy_soft),
-                t_crl.accuracy_argmax,
-                Some(t_il.accuracy_soft),
-                t_il.accuracy_argmax,
-                Some(t_cnn.accuracy_soft),
-            ],
-        ));
-        for (kind, t) in [("crl", &t_crl), ("il", &t_il), ("cnn", &t_cnn)] {
-            let series = accuracy_series(&t.history);
-            let file = format!("curves/{env}__{kind}");
-            write_chart(
-                out,
-                &file,
-                &format!("{env} {kind}: validation preference accuracy"),
-                "epoch",
-                "accuracy (%)",
-                &series,
-            )?;
-            curve_files.push(format!("{file}.png"));
+        let mut acc_rows = Vec::new();
+        for (env, paper) in paper_rl {
+            let (crl, il, cnn) = (
+                run.gridworld(env, "crl")?,
+                run.gridworld(env, "il")?,
+                run.gridworld(env, "cnn")?,
+            );
+            let ours = [
+                Some(crl.soft),
+                crl.argmax,
+                Some(il.soft),
+                il.argmax,
+                Some(cnn.soft),
+                Some(il.random),
+            ];
+            let cells: Vec<String> = ours
+                .iter()
+                .zip(paper)
+                .map(|(o, p)| format!("{} ({})", pct(*o), p.map_or("—".into(), |p| format!("{p}"))))
+                .collect();
+            md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+            let (t_crl, t_il, t_cnn) = (
+                run.trained(env, "crl")?,
+                run.trained(env, "il")?,
+                run.trained(env, "cnn")?,
+            );
+            acc_rows.push((
+                env,
+                [
+                    Some(t_crl.accuracy_soft),
+                    t_crl.accuracy_argmax,
+                    Some(t_il.accuracy_soft),
+                    t_il.accuracy_argmax,
+                    Some(t_cnn.accuracy_soft),
+                ],
+            ));
+            for (kind, t) in [("crl", &t_crl), ("il", &t_il), ("cnn", &t_cnn)] {
+                let series = accuracy_series(&t.history);
+                let file = format!("curves/{env}__{kind}");
+                write_chart(
+                    out,
+                    &file,
+                    &format!("{env} {kind}: validation preference accuracy"),
+                    "epoch",
+                    "accuracy (%)",
+                    &series,
+                )?;
+                curve_files.push(format!("{file}.png"));
+            }
         }
-    }
-    md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\n");
+        md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\n");
 
-    // Validation accuracy.
-    md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
-    let paper_acc = [
-        ("mnist-0-1", [None; 5]),
-        (
-            "mnist-0-3",
-            [
-                Some(77.57),
-                Some(77.10),
-                Some(96.49),
-                Some(94.10),
-                Some(99.21),
-            ],
-        ),
-        (
-            "mnist-0-9",
-            [
-                Some(72.71),
-                Some(68.46),
-                Some(90.83),
-                Some(81.78),
-                Some(92.40),
-            ],
-        ),
-    ];
-    for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper_acc) {
-        let cells: Vec<String> = ours
-            .iter()
-            .zip(paper)
-            .map(|(o, p)| {
-                format!(
-                    "{} ({})",
-                    pct(*o),
-                    p.map_or("—".into(), |p: f64| format!("{p}"))
-                )
-            })
-            .collect();
-        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+        // Validation accuracy.
+        md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
+        let paper_acc = [
+            ("mnist-0-1", [None; 5]),
+            (
+                "mnist-0-3",
+                [
+                    Some(77.57),
+                    Some(77.10),
+                    Some(96.49),
+                    Some(94.10),
+                    Some(99.21),
+                ],
+            ),
+            (
+                "mnist-0-9",
+                [
+                    Some(72.71),
+                    Some(68.46),
+                    Some(90.83),
+                    Some(81.78),
+                    Some(92.40),
+                ],
+            ),
+        ];
+        for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper_acc) {
+            let cells: Vec<String> = ours
+                .iter()
+                .zip(paper)
+                .map(|(o, p)| {
+                    format!(
+                        "{} ({})",
+                        pct(*o),
+                        p.map_or("—".into(), |p: f64| format!("{p}"))
+                    )
+                })
+                .collect();
+            md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+        }
     }
 
     // Curves and figures.
-    let cartpole = run.trained("cartpole", "crl")?;
-    write_chart(
-        out,
-        "curves/cartpole__crl",
-        "cartpole crl: validation preference accuracy",
-        "epoch",
-        "accuracy (%)",
-        &accuracy_series(&cartpole.history),
-    )?;
-    let series: Vec<Series<'_>> = ppo_curves
-        .iter()
-        .map(|(n, p)| Series {
-            name: n,
-            points: p.clone(),
-        })
-        .collect();
-    write_chart(
-        out,
-        "curves/ppo",
-        "PPO on CartPole (seed 0): true return per rollout",
-        "environment steps",
-        "return",
-        &series,
-    )?;
-    md.push_str("\n## Figures\n\nEvery curve is written as PNG (shown here) and SVG beside it.\n\n![PPO curves](curves/ppo.png)\n\n![CartPole tree curve](curves/cartpole__crl.png)\n\n");
+    md.push_str(
+        "\n## Figures\n\nEvery curve is written as PNG (shown here) and SVG beside it.\n\n",
+    );
+    if experiments.cartpole() {
+        let cartpole = run.trained("cartpole", "crl")?;
+        write_chart(
+            out,
+            "curves/cartpole__crl",
+            "cartpole crl: validation preference accuracy",
+            "epoch",
+            "accuracy (%)",
+            &accuracy_series(&cartpole.history),
+        )?;
+        let series: Vec<Series<'_>> = ppo_curves
+            .iter()
+            .map(|(n, p)| Series {
+                name: n,
+                points: p.clone(),
+            })
+            .collect();
+        write_chart(
+            out,
+            "curves/ppo",
+            "PPO on CartPole (seed 0): true return per rollout",
+            "environment steps",
+            "return",
+            &series,
+        )?;
+        md.push_str(
+            "![PPO curves](curves/ppo.png)\n\n![CartPole tree curve](curves/cartpole__crl.png)\n\n",
+        );
+    }
     for f in &curve_files {
         md.push_str(&format!("![{f}]({f})\n"));
     }

@@ -416,6 +416,10 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "## MNIST gridworlds: RL return as % of optimal",
         "| mnist-0-9 |",
         "## MNIST: validation preference accuracy (%)",
+        "## CartPole out of distribution: what each reward asks of the pole",
+        "| CRL tree, seed 1 |",
+        "| MLP 2-16-16-1, seed 0 |",
+        "| (+0.1, +0.5] |",
     ] {
         assert!(report.contains(table), "missing {table:?} in\n{report}");
     }
@@ -434,6 +438,23 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         again.contains("ppo__crl__soft__in: done earlier"),
         "{again}"
     );
+    // Only CartPole: its tables from the same cells, no MNIST section.
+    let mut only = args.to_vec();
+    only.extend(["--only", "cartpole"]);
+    let log = ddt_train(&only, &dir);
+    assert!(!log.contains(": running"), "{log}");
+    let report = std::fs::read_to_string(dir.join("rep/report.md")).unwrap();
+    assert!(
+        report.contains("| Out-of-distribution | mean (paper) |"),
+        "{report}"
+    );
+    assert!(!report.contains("## MNIST"), "{report}");
+    // The cells name models relative to the report directory, so it can move.
+    std::fs::rename(dir.join("rep"), dir.join("moved")).unwrap();
+    let mut moved = only.clone();
+    moved[4] = "moved";
+    let log = ddt_train(&moved, &dir);
+    assert!(!log.contains(": running"), "{log}");
 }
 
 /// A toy Atari-shaped dataset (no emulator): 4x84x84 u8 stacks where the "better" snippets show
@@ -564,4 +585,87 @@ fn atari_shaped_data_trains_a_sophisticated_tree_and_bundles_samples() {
     // The bright stack's levels round-trip exactly (230 -> 230).
     let bright = set.state(1, 0.0, 255.0).unwrap();
     assert_eq!(bright[(30 * 84) + 30], 230.0);
+}
+
+#[test]
+fn cartpole_probe_reads_the_tilt_off_a_tree() {
+    // r(x, theta) ~= sigmoid(-k (theta - a)) * sigmoid(k (theta + a + s x)) (node 0 sends
+    // theta > a to two reward-0 leaves; node 2 passes theta > -a - s x to the reward-1 leaf).
+    // A product of two such sigmoids peaks midway between their centres: theta* = -s x / 2,
+    // -1.375 degrees at x = 2.4 for s = 0.02 (k = 50, a = 0.1).
+    let dir = fresh("probe");
+    let (k, a, s) = (50.0, 0.1, 0.02);
+    let tree = serde_json::json!({
+        "format": "ddt-reward-tree", "version": 1,
+        "input": {"kind": "features", "names": ["cart_position", "pole_angle"],
+                  "display_ranges": [[-4.8, 4.8], [-0.42, 0.42]]},
+        "depth": 2, "beta": 1.0,
+        "nodes": [
+            {"kind": "simple", "weights": [0.0, k], "bias": -k * a},
+            {"kind": "simple", "weights": [0.0, 1.0], "bias": 0.0},
+            {"kind": "simple", "weights": [k * s, k], "bias": k * a},
+        ],
+        "leaves": {"kind": "classes", "rewards": [0.0, 1.0],
+                   "logits": [[20.0, -20.0], [20.0, -20.0], [-20.0, 20.0], [20.0, -20.0]]},
+        "metadata": {}
+    });
+    std::fs::write(dir.join("tilted.json"), tree.to_string()).unwrap();
+    let out = ddt_train(
+        &[
+            "rl",
+            "cartpole-probe",
+            "--model",
+            "tilted.json",
+            "--x",
+            "-2.4,0,2.4",
+        ],
+        &dir,
+    );
+    let angle = |x: &str| -> f64 {
+        let line = out
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("x = {x}:")))
+            .unwrap_or_else(|| panic!("no line for x = {x} in\n{out}"));
+        line.split(':')
+            .nth(1)
+            .unwrap()
+            .trim()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    for (x, expected) in [("-2.40", 1.375), ("+0.00", 0.0), ("+2.40", -1.375)] {
+        // The grid steps by 0.01 degrees.
+        assert!((angle(x) - expected).abs() <= 0.011, "{x}: {out}");
+    }
+    assert!(
+        out.contains("x = +2.40: -1.3") && out.contains("towards the centre"),
+        "{out}"
+    );
+    // A tree that does not read (x, theta) is refused, naming the file, without a panic.
+    let three = serde_json::json!({
+        "format": "ddt-reward-tree", "version": 1,
+        "input": {"kind": "features", "names": ["a", "b", "c"],
+                  "display_ranges": [[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]]},
+        "depth": 1, "beta": 1.0,
+        "nodes": [{"kind": "simple", "weights": [1.0, 1.0, 1.0], "bias": 0.0}],
+        "leaves": {"kind": "classes", "rewards": [0.0, 1.0],
+                   "logits": [[1.0, 0.0], [0.0, 1.0]]},
+        "metadata": {}
+    });
+    std::fs::write(dir.join("three.json"), three.to_string()).unwrap();
+    let bad = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
+        .args(["rl", "cartpole-probe", "--model", "three.json"])
+        .current_dir(&dir)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success(), "{err}");
+    assert!(
+        err.contains("three.json") && !err.contains("panicked"),
+        "{err}"
+    );
 }

@@ -4,4 +4,5 @@
 
 pub mod gridworld_score;
 pub mod ppo;
+pub mod reward_probe;
 pub mod value_iteration;

@@ -329,15 +329,9 @@ pub fn train_ppo(
                 );
             }
         }
-        let steps = (rollout + 1) * m;
-        curve.push((
-            steps,
-            if finished > 0 {
-                finished_sum / finished as f64
-            } else {
-                f64::NAN
-            },
-        ));
+        if finished > 0 {
+            curve.push(((rollout + 1) * m, finished_sum / finished as f64));
+        }
     }
     Ok(TrainedPolicy {
         actor: PlainMlp::of(&model.actor),
@@ -398,6 +392,53 @@ fn update(
     let value_loss = (value - ret).powi_scalar(2).mean();
     let loss = policy_loss + value_loss * config.value_coef - entropy * config.entropy_coef;
     params::adam_step_clipped(model.clone(), adam, loss, Some(config.max_grad_norm))
+}
+
+/// One RL seed: its policy, the policy's true returns and the wall time of both.
+#[derive(Debug, Clone)]
+pub struct SeedRun {
+    /// The seed (of PPO; evaluation episodes use `1_000 + seed`).
+    pub seed: u64,
+    /// The trained policy (and its curve).
+    pub policy: TrainedPolicy,
+    /// True returns of the evaluation episodes.
+    pub returns: Vec<f64>,
+    /// Training plus evaluation, seconds.
+    pub seconds: f64,
+}
+
+/// Trains and evaluates one PPO run per seed in `seeds`, `threads` at a time. A seed's run
+/// depends only on its seed, so the results (in `seeds` order) are the same for any thread
+/// count; `on_done` hears each run as it finishes (in finishing order).
+pub fn run_seeds(
+    config: &PpoConfig,
+    seeds: &[u64],
+    start: StartDistribution,
+    reward: &RewardSource<'_>,
+    episodes: usize,
+    threads: usize,
+    on_done: &(dyn Fn(&SeedRun) + Sync),
+) -> Result<Vec<SeedRun>, DataError> {
+    crate::parallel::map_on_threads(seeds, threads, |&seed| {
+        let t0 = std::time::Instant::now();
+        let policy = train_ppo(
+            &PpoConfig {
+                seed,
+                ..config.clone()
+            },
+            start,
+            reward,
+        )?;
+        let returns = evaluate_policy(&policy, start, episodes, 1_000 + seed);
+        let run = SeedRun {
+            seed,
+            policy,
+            returns,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        on_done(&run);
+        Ok(run)
+    })
 }
 
 /// Mean, standard deviation and interquartile mean of returns.
@@ -468,6 +509,43 @@ mod tests {
         assert_eq!(s.iqm, 35.0);
         // Squared deviations from 51.25 sum to 28087.5; / 8 = 3510.9375; sqrt = 59.2532.
         assert!((s.std - 59.2532).abs() < 1e-3, "{}", s.std);
+    }
+
+    #[test]
+    fn seeds_on_threads_match_seeds_in_turn() {
+        let config = PpoConfig {
+            n_envs: 2,
+            n_steps: 256,
+            batch_size: 128,
+            epochs: 2,
+            total_steps: 1024,
+            ..PpoConfig::default()
+        };
+        let run = |threads| {
+            run_seeds(
+                &config,
+                &[4, 1, 7],
+                StartDistribution::OutOfDistribution,
+                &RewardSource::GroundTruth,
+                5,
+                threads,
+                &|_| {},
+            )
+            .unwrap()
+        };
+        let (one, three) = (run(1), run(3));
+        assert_eq!(
+            one.iter().map(|r| r.seed).collect::<Vec<_>>(),
+            vec![4, 1, 7]
+        );
+        for (a, b) in one.iter().zip(&three) {
+            assert_eq!(a.seed, b.seed);
+            assert_eq!(a.policy, b.policy);
+            assert_eq!(a.returns, b.returns);
+        }
+        // Different seeds train different policies; 200-step episodes end in each rollout.
+        assert_ne!(one[0].policy.actor, one[1].policy.actor);
+        assert_eq!(one[0].policy.curve.len(), 2);
     }
 
     #[test]
