@@ -253,6 +253,10 @@ pub fn explain(
             );
         }
         put("routing-variation.txt", text.as_bytes(), &mut files)?;
+        if cartpole {
+            let probe = crate::rl::reward_probe::probe_text(tree, &[-2.4, -1.2, 0.0, 1.2, 2.4])?;
+            put("edge-probe.txt", probe.as_bytes(), &mut files)?;
+        }
     }
     if let Some(d) = dataset {
         let features = model_features(d);

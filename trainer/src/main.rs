@@ -1190,24 +1190,10 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Rl(RlCommand::CartpoleProbe { model, x }) => {
-            use ddt_train::rl::reward_probe::preferred_pole_angle;
             let scorer = load_scorer(&model)?;
-            println!("preferred pole angle (argmax of the soft reward over [-12, 12] degrees):");
-            for &x in &x {
-                let (angle, reward) = preferred_pole_angle(scorer.as_ref(), x)
-                    .with_context(|| format!("probing {}", model.display()))?;
-                let pull = if x == 0.0 || angle == 0.0 {
-                    ""
-                } else if angle.signum() == -x.signum() {
-                    ": leans towards the centre (pulls the cart back)"
-                } else {
-                    ": leans outwards (pushes the cart away from the centre)"
-                };
-                println!(
-                    "  x = {x:+.2}: {:+.2} deg, soft reward {reward:.4}{pull}",
-                    angle.to_degrees()
-                );
-            }
+            let text = ddt_train::rl::reward_probe::probe_text(scorer.as_ref(), &x)
+                .with_context(|| format!("probing {}", model.display()))?;
+            print!("{text}");
             Ok(())
         }
         Command::Rl(RlCommand::Gridworld {

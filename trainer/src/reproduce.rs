@@ -10,19 +10,20 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use ddt_core::RewardTree;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
 use crate::env::cartpole::StartDistribution;
 use crate::env::cartpole::X_THRESHOLD;
 use crate::error::DataError;
-use crate::evaluate::StateRewards;
+use crate::evaluate::{evaluate_rewards, StateRewards};
 use crate::model::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
 };
 use crate::parallel::{cores, map_on_threads};
 use crate::plot::{line_chart, line_chart_png, Series};
-use crate::prefs::dataset::PreferenceDataset;
+use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::prefs::file::{read_dataset, write_dataset};
 use crate::presets::{input_spec, preset_values, ModelKind, Preset};
 use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
@@ -380,6 +381,44 @@ impl Run<'_> {
         })
     }
 
+    /// The seed-0 CartPole tree with every cart-position weight negated: the mirror image of
+    /// its tilt, with the same validation accuracy to within the data's asymmetry.
+    fn mirrored_tree(&mut self) -> Result<TrainedCell, DataError> {
+        let base = self.trained("cartpole", "crl")?;
+        self.cell("train__cartpole__crl-mirrored", |run| {
+            let t0 = Instant::now();
+            let source = run.out.join(&base.model_file);
+            let tree = ddt_core::io::read_tree_file(&source)
+                .map_err(|e| DataError::parameter("tree file", "readable", e))?;
+            let mut spec: serde_json::Value = serde_json::from_str(&tree.to_json())
+                .map_err(|e| DataError::parameter("tree JSON", "valid JSON", e))?;
+            for node in spec["nodes"].as_array_mut().into_iter().flatten() {
+                let w = &mut node["weights"][0];
+                *w = serde_json::json!(-w.as_f64().unwrap_or(0.0));
+            }
+            let mirrored = RewardTree::from_json(&spec.to_string())
+                .map_err(|e| DataError::parameter("mirrored tree", "a valid tree", e))?;
+            let relative = PathBuf::from("runs/train__cartpole__crl/tree-mirrored.json");
+            let path = run.out.join(&relative);
+            ddt_core::io::write_tree_file(&path, &mirrored)
+                .map_err(|e| DataError::parameter("tree file", "writable", e))?;
+            let dataset = run.dataset("cartpole")?;
+            let scores = evaluate_rewards(
+                &mirrored,
+                &dataset,
+                &dataset.pair_indices(Split::Validation),
+                &model_features(&dataset),
+            )?;
+            Ok(TrainedCell {
+                accuracy_soft: scores.soft.accuracy,
+                accuracy_argmax: scores.argmax.map(|a| a.accuracy),
+                history: Vec::new(),
+                model_file: relative,
+                seconds: t0.elapsed().as_secs_f64(),
+            })
+        })
+    }
+
     /// PPO's settings at this scale (the paper's, with smaller rollouts below one rollout).
     fn ppo_config(&self) -> PpoConfig {
         let mut config = PpoConfig {
@@ -403,10 +442,10 @@ impl Run<'_> {
         reward: &str,
         start: StartDistribution,
     ) -> Result<PpoCell, DataError> {
-        let trained = if reward == "true" {
-            None
-        } else {
-            Some(self.trained("cartpole", kind)?)
+        let trained = match (reward, kind) {
+            ("true", _) => None,
+            (_, "crl-mirrored") => Some(self.mirrored_tree()?),
+            _ => Some(self.trained("cartpole", kind)?),
         };
         let s = if start == StartDistribution::InDistribution {
             "in"
@@ -521,7 +560,7 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
     let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
     let mlp_out = run.ppo("mlp", "soft", StartDistribution::OutOfDistribution)?;
     md.push_str(&format!(
-        "| MLP 2-16-16-1, seed 0 | {} / — | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}); PPO seeds: {} (table above) |\n\n",
+        "| MLP 2-16-16-1, seed 0 | {} / — | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}); PPO seeds: {} (table above) |\n",
         pct(Some(mlp.accuracy_soft)),
         deg(centre),
         deg(edge),
@@ -529,8 +568,25 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
         mlp_out.stats.std,
         run.sizes.ppo_seeds
     ));
+    // The causal check: the seed-0 tree mirrored in x asks for the opposite tilt.
+    let mirrored = run.mirrored_tree()?;
+    let scorer = run.scorer(&mirrored)?;
+    let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
+    let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
+    let mirrored_out = run.ppo("crl-mirrored", "soft", StartDistribution::OutOfDistribution)?;
+    md.push_str(&format!(
+        "| CRL tree seed 0, cart-position weights negated | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}), IQM {:.1}; PPO seeds: {} |\n\n",
+        pct(Some(mirrored.accuracy_soft)),
+        pct(mirrored.accuracy_argmax),
+        deg(centre),
+        deg(edge),
+        mirrored_out.stats.mean,
+        mirrored_out.stats.std,
+        mirrored_out.stats.iqm,
+        run.sizes.ppo_seeds
+    ));
     let mean_left = returns_left.iter().sum::<f64>() / returns_left.len().max(1) as f64;
-    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}).\n\nWhere the tilt comes from: the training data's in-bounds states (|x| <= 2.4, |theta| <= 12 degrees) by cart position. Pushing the cart one way tips the pole the other, so in random play the upright states right of centre lean left, and a linear split on (x, theta) follows them:\n\n| cart position | in-bounds states | their mean pole angle |\n|---|---|---|\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
+    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}). The last row is the causal check: the seed-0 tree with every cart-position weight negated keeps its pole-angle splits and mirrors the tilt.\n\nWhere the tilt comes from: the training data's in-bounds states (|x| <= 2.4, |theta| <= 12 degrees) by cart position. Pushing the cart one way tips the pole the other, so in random play the upright states right of centre lean left, and a linear split on (x, theta) follows them:\n\n| cart position | in-bounds states | their mean pole angle |\n|---|---|---|\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
     let dataset = run.dataset("cartpole")?;
     let store = &dataset.observations;
     let mut states = ndarray::Array2::<f32>::zeros((store.len(), store.row_len()));

@@ -88,6 +88,7 @@ fn cartpole_data_train_export_explain() {
         "explain/tree.svg",
         "explain/node-0.png",
         "explain/routing-variation.txt",
+        "explain/edge-probe.txt",
         "explain/leaf-usage.txt",
     ] {
         assert!(run.join(f).is_file(), "missing {f} in {}", run.display());
@@ -105,6 +106,15 @@ fn cartpole_data_train_export_explain() {
     assert!(eval.contains("100 pairs: soft reward accuracy"), "{eval}");
     ddt_train(&["explain", "exported.json", "--out", "figs"], &dir);
     assert!(dir.join("figs/tree.svg").is_file());
+    // explain's edge probe is the one `rl cartpole-probe` prints.
+    let probe = std::fs::read_to_string(dir.join("figs/edge-probe.txt")).unwrap();
+    let printed = ddt_train(&["rl", "cartpole-probe", "--model", "exported.json"], &dir);
+    assert_eq!(probe, printed);
+    assert_eq!(
+        probe.lines().filter(|l| l.contains("x = ")).count(),
+        5,
+        "{probe}"
+    );
 }
 
 #[test]
@@ -419,6 +429,7 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "## CartPole out of distribution: what each reward asks of the pole",
         "| CRL tree, seed 1 |",
         "| MLP 2-16-16-1, seed 0 |",
+        "| CRL tree seed 0, cart-position weights negated |",
         "| (+0.1, +0.5] |",
     ] {
         assert!(report.contains(table), "missing {table:?} in\n{report}");

@@ -48,6 +48,28 @@ pub fn preferred_pole_angle(model: &dyn StateRewards, x: f64) -> Result<(f64, f6
     Ok((angle(best), f64::from(reward)))
 }
 
+/// [`preferred_pole_angle`] at each cart position of `xs`, one line each, saying whether the
+/// angle leans towards the centre (a pull back onto the track) or away from it.
+pub fn probe_text(model: &dyn StateRewards, xs: &[f64]) -> Result<String, DataError> {
+    let mut text =
+        String::from("preferred pole angle (argmax of the soft reward over [-12, 12] degrees):\n");
+    for &x in xs {
+        let (angle, reward) = preferred_pole_angle(model, x)?;
+        let pull = if x == 0.0 || angle == 0.0 {
+            ""
+        } else if angle.signum() == -x.signum() {
+            ": leans towards the centre (pulls the cart back)"
+        } else {
+            ": leans outwards (pushes the cart away from the centre)"
+        };
+        text.push_str(&format!(
+            "  x = {x:+.2}: {:+.2} deg, soft reward {reward:.4}{pull}\n",
+            angle.to_degrees()
+        ));
+    }
+    Ok(text)
+}
+
 /// One band of cart positions: how many in-bounds states the data has there and their mean pole
 /// angle.
 #[derive(Debug, Clone, Copy, PartialEq)]
