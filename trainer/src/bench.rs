@@ -1,11 +1,12 @@
-//! `ddt-train bench`: training throughput of reward trees, measured here.
+//! `ddt-train bench`: training throughput of reward trees and the CNN baselines, measured here.
 //!
 //! Each case times full optimiser steps (forward, Bradley-Terry loss, backward, Adam) on
 //! batches of the paper's shapes with random pixels and labels (the speed does not depend on
 //! the values), twice in the same run: on the hand-derived gradient that training uses, and on
 //! burn's autodiff (the baseline). As a further in-run reference it times ddt-core's inference
 //! over the same batch's states. The MNIST cases (simple nodes) run on one thread; the Atari
-//! case (sophisticated nodes) times the hand-derived path on one thread and on all cores.
+//! case (sophisticated nodes) and the CNN baselines time the hand-derived path on one thread
+//! and on all cores.
 
 use std::time::{Duration, Instant};
 
@@ -188,8 +189,6 @@ pub struct ConvBenchResult {
     pub burn_stacks_per_second: f64,
     /// Stacks per second through ddt-core inference of the exported tree, one thread.
     pub inference_stacks_per_second: f64,
-    /// Stacks per second through full training steps of the T-REX CNN baseline, burn autodiff.
-    pub trex_cnn_stacks_per_second: f64,
 }
 
 /// Times full steps of the paper's Atari tree (depth 2, conv 4 -> 4, kernel 7, stride 2 on
@@ -286,18 +285,6 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
     };
     let one = native(1);
     let all = native(threads);
-    let cnn_config = crate::model::CnnRewardConfig::trex();
-    let mut cnn = cnn_config
-        .init(&device, &mut Rng::new(3))
-        .unwrap_or_else(|e| panic!("bench config: {e}"));
-    let mut cnn_optim = AdamConfig::new().init();
-    let trex_cnn = timed(min_time, &mut || {
-        let ps = batch();
-        let (x, sel, y) = ps.tensors(&device);
-        let loss = bradley_terry_loss(cnn.forward(x), sel, y);
-        let grads = GradientsParams::from_grads(loss.backward(), &cnn);
-        cnn = cnn_optim.step(5e-5, cnn.clone(), grads);
-    });
     let states = batch().states;
     let inference = timed(min_time / 4, &mut || {
         std::hint::black_box(
@@ -314,6 +301,146 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
         threads,
         burn_stacks_per_second: burn,
         inference_stacks_per_second: inference,
-        trex_cnn_stacks_per_second: trex_cnn,
     }
+}
+
+/// A CNN baseline's step and forward throughput, hand-derived vs burn.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CnnBenchResult {
+    /// What was measured.
+    pub name: String,
+    /// States per second through full training steps (forward, loss, backward, Adam), burn
+    /// autodiff (ndarray backend).
+    pub burn_states_per_second: f64,
+    /// The same on the hand-derived gradient, one thread.
+    pub native_states_per_second: f64,
+    /// The same on `threads` threads.
+    pub native_threaded_states_per_second: f64,
+    /// Threads of the threaded measurements.
+    pub threads: usize,
+    /// States per second through burn's forward alone (how validation scored them before).
+    pub burn_forward_states_per_second: f64,
+    /// States per second through the hand-written forward, `threads` threads (validation now).
+    pub native_forward_states_per_second: f64,
+}
+
+/// Times full training steps of the CNN `config` on `pairs` pairs of `snippet`-state snippets
+/// with random inputs and labels, on burn's autodiff and on the hand-derived gradient.
+pub fn bench_cnn(
+    name: &str,
+    config: &crate::model::CnnRewardConfig,
+    pairs: usize,
+    snippet: usize,
+    min_time: Duration,
+) -> CnnBenchResult {
+    let device = cpu_device().autodiff();
+    let mut rng = Rng::new(4);
+    let m = pairs * 2 * snippet;
+    let f = config.input_len();
+    let pixels: Vec<f32> = (0..m * f).map(|_| rng.uniform() as f32).collect();
+    let ranges: Vec<_> = (0..pairs)
+        .map(|k| {
+            let a = 2 * k * snippet;
+            (a..a + snippet, a + snippet..a + 2 * snippet)
+        })
+        .collect();
+    let labels: Vec<f32> = (0..pairs)
+        .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
+        .collect();
+    // The batch's states are copied into a fresh array every step, as training gathers them.
+    let batch = || PairStates {
+        states: ndarray::Array2::from_shape_vec((m, f), pixels.clone())
+            .unwrap_or_else(|e| panic!("{e}")),
+        ranges: ranges.clone(),
+        labels: labels.clone(),
+    };
+    let timed = |min: Duration, step: &mut dyn FnMut()| {
+        step(); // warm-up
+        let (t0, mut steps) = (Instant::now(), 0);
+        while steps == 0 || t0.elapsed() < min {
+            step();
+            steps += 1;
+        }
+        (steps * m) as f64 / t0.elapsed().as_secs_f64()
+    };
+    let mut model = config
+        .init(&device, &mut Rng::new(5))
+        .unwrap_or_else(|e| panic!("bench config: {e}"));
+    let native_model =
+        crate::model::NativeCnn::from_module(&model).unwrap_or_else(|e| panic!("{e}"));
+    let mut optim = AdamConfig::new().init();
+    let burn = timed(min_time, &mut || {
+        let ps = batch();
+        let (x, sel, y) = ps.tensors(&device);
+        let loss = bradley_terry_loss(model.forward(x), sel, y);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(1e-4, model.clone(), grads);
+    });
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let native = |threads: usize| {
+        let mut cnn = native_model.clone();
+        let mut adam = Adam::new(AdamSettings::new(1e-4, 0.0), &cnn.slot_lengths());
+        timed(min_time, &mut || {
+            let ps = batch();
+            let (_, grads) = cnn
+                .loss_and_grads(
+                    &PairBatch {
+                        states: ps.states.view(),
+                        ranges: &ps.ranges,
+                        labels: &ps.labels,
+                    },
+                    threads,
+                )
+                .unwrap_or_else(|e| panic!("{e}"));
+            cnn.apply(&mut adam, &grads);
+        })
+    };
+    let one = native(1);
+    let all = native(threads);
+    let plain = cpu_device();
+    let inference_model = config
+        .init(&plain, &mut Rng::new(5))
+        .unwrap_or_else(|e| panic!("bench config: {e}"));
+    let burn_forward = timed(min_time / 2, &mut || {
+        let x = Tensor::<2>::from_data(TensorData::new(pixels.clone(), [m, f]), &plain);
+        std::hint::black_box(crate::model::ddt::values(inference_model.forward(x)));
+    });
+    let states = batch().states;
+    let native_forward = timed(min_time / 2, &mut || {
+        std::hint::black_box(
+            native_model
+                .rewards_on(states.view(), threads)
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
+    });
+    CnnBenchResult {
+        name: name.into(),
+        burn_states_per_second: burn,
+        native_states_per_second: one,
+        native_threaded_states_per_second: all,
+        threads,
+        burn_forward_states_per_second: burn_forward,
+        native_forward_states_per_second: native_forward,
+    }
+}
+
+/// The paper's two CNN baselines at their training batches: MNIST (32 pairs x 2 x 5 digits)
+/// and T-REX on Atari (1 pair x 2 x 25 stacks).
+pub fn run_cnn(min_time: Duration) -> Vec<CnnBenchResult> {
+    vec![
+        bench_cnn(
+            "MNIST CNN (conv 1->5 k7, conv 5->1 k5, FC 324-10-1), batch 32 pairs x 2 x 5 digits",
+            &crate::model::CnnRewardConfig::mnist(),
+            32,
+            5,
+            min_time,
+        ),
+        bench_cnn(
+            "T-REX CNN (4 convs of 16, k 7/5/3/3, FC 784-64-1), batch 1 pair x 2 x 25 stacks",
+            &crate::model::CnnRewardConfig::trex(),
+            1,
+            25,
+            min_time,
+        ),
+    ]
 }

@@ -14,7 +14,7 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::error::DataError;
 use crate::evaluate::StateRewards;
-use crate::model::{params, ConvTree, ModelConfig, RewardModel, SimpleTree};
+use crate::model::{params, ConvTree, ModelConfig, NativeCnn, RewardModel, SimpleTree};
 use crate::optim::Adam;
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::rng::Rng;
@@ -69,6 +69,12 @@ impl Snapshot {
             }
             Self::Burn { config, params } => (config, params),
         };
+        // Lengths first: a file's config must not make init allocate more than the file holds.
+        match config {
+            ModelConfig::Cnn(c) => NativeCnn::check_params(c, values)?,
+            ModelConfig::Mlp(c) => params::check_lengths("MLP", &c.parameter_lengths()?, values)?,
+            ModelConfig::Ddt(_) => {}
+        }
         let module = config.init(device, &mut Rng::new(0))?;
         params::load(module, values)
             .map_err(|e| DataError::parameter("model parameters", "the model's shapes", e))
@@ -100,6 +106,14 @@ impl Snapshot {
     pub fn scorer(&self) -> Result<Box<dyn StateRewards>, DataError> {
         if let Some(tree) = self.tree(Default::default())? {
             return Ok(Box::new(tree));
+        }
+        // CNNs on the hand-written forward (an order of magnitude faster than burn's here).
+        if let Self::Burn {
+            config: ModelConfig::Cnn(c),
+            params,
+        } = self
+        {
+            return Ok(Box::new(NativeCnn::new(c, params.clone())?));
         }
         Ok(Box::new(NetworkScorer {
             model: self.module(&crate::train::cpu_device())?,
@@ -288,5 +302,82 @@ impl ModelFile {
             .module(&crate::train::cpu_device())
             .map_err(|e| DataError::invalid(path, "model", "parameters matching the model", e))?;
         Ok(file)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{CnnRewardConfig, MlpRewardConfig};
+
+    fn model_file(dir: &Path, name: &str, model: Snapshot) -> std::path::PathBuf {
+        let path = dir.join(name);
+        ModelFile {
+            format: MODEL_FORMAT.into(),
+            version: 1,
+            model,
+            metadata: Default::default(),
+        }
+        .write(&path)
+        .unwrap();
+        path
+    }
+
+    /// A model file whose config asks for far more parameters than it holds is refused by its
+    /// lengths, before any module is built (a hidden width of 2^40 would otherwise be allocated).
+    #[test]
+    fn oversized_configs_are_refused_before_allocation() {
+        let dir = std::env::temp_dir().join(format!("ddt-model-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut cnn = CnnRewardConfig::mnist();
+        cnn.hidden = vec![1 << 40];
+        let path = model_file(
+            &dir,
+            "cnn.json",
+            Snapshot::Burn {
+                config: ModelConfig::Cnn(cnn),
+                params: [245, 5, 125, 1, 10, 10, 10, 1]
+                    .iter()
+                    .map(|&n| vec![0.0; n])
+                    .collect(),
+            },
+        );
+        let e = ModelFile::read(&path).unwrap_err().to_string();
+        let expected = (324u64 << 40).to_string();
+        assert!(
+            e.contains("cnn.json") && e.contains("CNN parameter 4") && e.contains(&expected),
+            "{e}"
+        );
+        let path = model_file(
+            &dir,
+            "mlp.json",
+            Snapshot::Burn {
+                config: ModelConfig::Mlp(MlpRewardConfig {
+                    input: 2,
+                    hidden: vec![usize::MAX / 2, 3],
+                }),
+                params: vec![vec![0.0; 4]; 6],
+            },
+        );
+        let e = ModelFile::read(&path).unwrap_err().to_string();
+        assert!(e.contains("mlp.json") && e.contains("overflow"), "{e}");
+        // A well-formed CNN file reads, and scores on the hand-written forward.
+        let config = CnnRewardConfig::mnist();
+        let module = config
+            .init(&crate::train::cpu_device(), &mut Rng::new(1))
+            .unwrap();
+        let path = model_file(
+            &dir,
+            "ok.json",
+            Snapshot::Burn {
+                config: ModelConfig::Cnn(config),
+                params: params::flatten(&module),
+            },
+        );
+        let file = ModelFile::read(&path).unwrap();
+        let states = ndarray::Array2::from_elem((3, 784), 0.5f32);
+        let (r, argmax) = file.model.scorer().unwrap().rewards(states.view()).unwrap();
+        assert_eq!((r.len(), argmax), (3, None));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

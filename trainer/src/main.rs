@@ -92,8 +92,8 @@ enum Command {
     /// RL with a learned reward: exact value iteration on MNIST gridworlds, PPO on CartPole.
     #[command(subcommand)]
     Rl(RlCommand),
-    /// Measure training throughput on the paper's shapes: MNIST trees (pairs/s, one thread) and
-    /// the Atari tree (stacks/s, one thread and all cores), hand-derived gradient vs burn.
+    /// Measure training throughput on the paper's shapes: MNIST trees (pairs/s, one thread), the
+    /// Atari tree and the CNN baselines (one thread and all cores), hand-derived gradient vs burn.
     Bench {
         /// Seconds per case.
         #[arg(long, default_value_t = 5.0)]
@@ -324,14 +324,16 @@ enum BenchCase {
     Mnist,
     /// The paper's depth-2 sophisticated-node Atari tree.
     Atari,
-    /// Both.
+    /// The MNIST and T-REX CNN baselines.
+    Cnn,
+    /// All of them.
     All,
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
 enum GradientArg {
-    /// Hand-derived gradients for trees (simple and sophisticated nodes), burn's autodiff for the
-    /// baselines.
+    /// Hand-derived gradients for trees (simple and sophisticated nodes) and the CNN baselines,
+    /// burn's autodiff for the MLP.
     Auto,
     /// burn's autodiff for everything.
     Autodiff,
@@ -1309,11 +1311,11 @@ fn main() -> Result<()> {
                 "--seconds: expected a positive number, found {seconds}"
             );
             let time = std::time::Duration::from_secs_f64(seconds);
-            if case != BenchCase::Mnist {
+            if matches!(case, BenchCase::Atari | BenchCase::All) {
                 println!("training throughput (full steps: forward, loss, backward, Adam), at least {seconds} s per engine:");
                 let r = ddt_train::bench::bench_atari(2, time);
                 println!(
-                    "  {}:\n    hand-derived gradient, 1 thread: {:.1} stacks/s\n    hand-derived gradient, {} threads: {:.1} stacks/s\n    burn 0.22.1 autodiff (ndarray): {:.1} stacks/s  -> {:.1}x (1 thread), {:.1}x ({} threads)\n    ddt-core inference of the same stacks, 1 thread: {:.1} stacks/s\n    the T-REX CNN baseline (4 convs of 16, FC 784-64-1), burn autodiff: {:.1} stacks/s",
+                    "  {}:\n    hand-derived gradient, 1 thread: {:.1} stacks/s\n    hand-derived gradient, {} threads: {:.1} stacks/s\n    burn 0.22.1 autodiff (ndarray): {:.1} stacks/s  -> {:.1}x (1 thread), {:.1}x ({} threads)\n    ddt-core inference of the same stacks, 1 thread: {:.1} stacks/s",
                     r.name,
                     r.native_stacks_per_second,
                     r.threads,
@@ -1323,9 +1325,30 @@ fn main() -> Result<()> {
                     r.native_threaded_stacks_per_second / r.burn_stacks_per_second,
                     r.threads,
                     r.inference_stacks_per_second,
-                    r.trex_cnn_stacks_per_second
                 );
                 if case == BenchCase::Atari {
+                    return Ok(());
+                }
+            }
+            if matches!(case, BenchCase::Cnn | BenchCase::All) {
+                println!("CNN baselines, states per second (full training steps; then the forward alone, as validation scores), at least {seconds} s per engine:");
+                for r in ddt_train::bench::run_cnn(time) {
+                    println!(
+                        "  {}:\n    burn 0.22.1 autodiff (ndarray): {:.0} states/s\n    hand-derived gradient, 1 thread: {:.0} states/s  -> {:.1}x\n    hand-derived gradient, {} threads: {:.0} states/s  -> {:.1}x\n    forward only: burn {:.0} states/s, hand-written ({} threads) {:.0} states/s  -> {:.1}x",
+                        r.name,
+                        r.burn_states_per_second,
+                        r.native_states_per_second,
+                        r.native_states_per_second / r.burn_states_per_second,
+                        r.threads,
+                        r.native_threaded_states_per_second,
+                        r.native_threaded_states_per_second / r.burn_states_per_second,
+                        r.burn_forward_states_per_second,
+                        r.threads,
+                        r.native_forward_states_per_second,
+                        r.native_forward_states_per_second / r.burn_forward_states_per_second,
+                    );
+                }
+                if case == BenchCase::Cnn {
                     return Ok(());
                 }
             }

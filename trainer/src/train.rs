@@ -4,8 +4,9 @@
 //!
 //! Trees are validated on the exported tree through ddt-core (the code the browser runs), so the
 //! accuracy reported is the accuracy of the file that is written. Trees train on the
-//! hand-derived gradients ([`crate::model::simple_tree`], [`crate::model::conv_tree`]); the
-//! baselines (and `--gradient autodiff`) on burn's autodiff.
+//! hand-derived gradients ([`crate::model::simple_tree`], [`crate::model::conv_tree`]), as do
+//! the CNN baselines ([`crate::model::native_cnn`]); the MLP (and `--gradient autodiff`) on
+//! burn's autodiff.
 //! After every epoch a checkpoint is written atomically; [`TrainRequest::resume`] continues
 //! from one and reaches the same result as an uninterrupted run (per-epoch randomness is
 //! derived from the seed and the epoch number alone).
@@ -23,7 +24,7 @@ use crate::error::DataError;
 use crate::evaluate::{evaluate_rewards, PairStates};
 use crate::model::ddt::{values, NodeConfig, RewardDdtConfig};
 use crate::model::simple_tree::PairBatch;
-use crate::model::{params, ConvTree, ModelConfig, RewardModel, SimpleTree};
+use crate::model::{params, ConvTree, ModelConfig, NativeCnn, RewardModel, SimpleTree};
 use crate::optim::{Adam, AdamSettings};
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::rng::Rng;
@@ -32,8 +33,8 @@ use crate::rng::Rng;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GradientEngine {
-    /// The hand-derived gradients for trees (simple and sophisticated nodes), burn's autodiff
-    /// for the baselines.
+    /// The hand-derived gradients for trees (simple and sophisticated nodes) and the CNN
+    /// baselines, burn's autodiff for the MLP.
     #[default]
     Auto,
     /// burn's autodiff for every model (slower on small trees; the reference for tests).
@@ -196,6 +197,7 @@ impl<'a> TrainRequest<'a> {
 enum Learner {
     Simple(SimpleTree),
     Conv(ConvTree),
+    Cnn(NativeCnn),
     Burn(RewardModel),
 }
 
@@ -223,14 +225,25 @@ impl Learner {
                     .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
                 Ok(Self::Conv(ConvTree::from_tree(&tree, c.train_beta)?))
             }
+            (RewardModel::Cnn(m), _, GradientEngine::Auto) => {
+                Ok(Self::Cnn(NativeCnn::from_module(&m)?))
+            }
             (m, _, _) => Ok(Self::Burn(m)),
         }
     }
 
-    fn from_snapshot(s: &Snapshot, device: &Device) -> Result<Self, DataError> {
+    fn from_snapshot(
+        s: &Snapshot,
+        gradient: GradientEngine,
+        device: &Device,
+    ) -> Result<Self, DataError> {
         Ok(match s {
             Snapshot::SimpleTree(t) => Self::Simple(t.clone()),
             Snapshot::ConvTree(t) => Self::Conv(t.clone()),
+            Snapshot::Burn {
+                config: ModelConfig::Cnn(c),
+                params,
+            } if gradient == GradientEngine::Auto => Self::Cnn(NativeCnn::new(c, params.clone())?),
             Snapshot::Burn { .. } => Self::Burn(s.module(device)?),
         })
     }
@@ -239,6 +252,10 @@ impl Learner {
         match self {
             Self::Simple(t) => Snapshot::SimpleTree(t.clone()),
             Self::Conv(t) => Snapshot::ConvTree(t.clone()),
+            Self::Cnn(t) => Snapshot::Burn {
+                config: model.clone(),
+                params: t.params().to_vec(),
+            },
             Self::Burn(m) => Snapshot::Burn {
                 config: model.clone(),
                 params: params::flatten(m),
@@ -250,6 +267,7 @@ impl Learner {
         match self {
             Self::Simple(t) => t.slot_lengths(),
             Self::Conv(t) => t.slot_lengths(),
+            Self::Cnn(t) => t.slot_lengths(),
             Self::Burn(m) => params::slot_lengths(m),
         }
     }
@@ -292,6 +310,19 @@ impl Learner {
                     t.apply(adam, &grads);
                 }
                 (Self::Conv(t), total)
+            }
+            Self::Cnn(mut t) => {
+                let batch = PairBatch {
+                    states: batch.states.view(),
+                    ranges: &batch.ranges,
+                    labels: &batch.labels,
+                };
+                let (loss, grads) = t.loss_and_grads(&batch, crate::parallel::cores())?;
+                let total = loss.total();
+                if total.is_finite() {
+                    t.apply(adam, &grads);
+                }
+                (Self::Cnn(t), total)
             }
             Self::Burn(m) => {
                 let (x, sel, y) = batch.tensors(device);
@@ -383,7 +414,7 @@ pub fn train(
                     "different ones",
                 ));
             }
-            let learner = Learner::from_snapshot(&c.model, &ad)?;
+            let learner = Learner::from_snapshot(&c.model, config.gradient, &ad)?;
             if c.adam.slot_lengths() != learner.slot_lengths() {
                 return Err(DataError::parameter(
                     "resume: optimiser state",

@@ -1,14 +1,18 @@
-//! The hand-derived gradients of simple- and sophisticated-node trees against burn's autodiff,
-//! and the project's Adam against burn's, on the same parameters and batches.
+//! The hand-derived gradients of simple- and sophisticated-node trees and of the CNN baselines
+//! against burn's autodiff, and the project's Adam against burn's, on the same parameters and batches.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsParams};
 use ddt_core::format::InputSpec;
 use ddt_train::evaluate::PairStates;
+use ddt_train::model::cnn::ConvLayerConfig;
 use ddt_train::model::ddt::values;
 use ddt_train::model::simple_tree::PairBatch;
-use ddt_train::model::{params, ConvTree, LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
+use ddt_train::model::{
+    params, CnnRewardConfig, ConvTree, LeafConfig, NativeCnn, NodeConfig, RewardDdtConfig,
+    SimpleTree,
+};
 use ddt_train::optim::{Adam, AdamSettings};
 use ddt_train::rng::Rng;
 use ddt_train::train::{bradley_terry_loss, cpu_device};
@@ -347,4 +351,96 @@ fn adam_steps_match_burns_optimiser() {
         .iter()
         .zip(&fresh[0])
         .any(|(x, y)| (x - y).abs() > 1e-3));
+}
+
+/// The hand-derived CNN gradient against burn's autodiff: rewards, loss and every parameter's
+/// gradient (in burn's visiting order), on 1 and 3 threads.
+fn check_cnn(config: &CnnRewardConfig, seed: u64) {
+    let device = cpu_device().autodiff();
+    let model = config.init(&device, &mut Rng::new(seed)).unwrap();
+    let native = NativeCnn::from_module(&model).unwrap();
+    let mut rng = Rng::new(seed + 50);
+    let mut ranges = Vec::new();
+    let mut at = 0;
+    // 37 states: more than two chunks of 16, so the chunked sum is exercised.
+    for k in 0..7 {
+        let (la, lb) = (2 + k % 3, 2 + (k + 1) % 4);
+        ranges.push((at..at + la, at + la..at + la + lb));
+        at += la + lb;
+    }
+    let b = PairStates {
+        states: Array2::from_shape_fn((at, config.input_len()), |_| rng.range(0.0, 1.0) as f32),
+        ranges,
+        labels: (0..7).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
+    };
+    let batch = PairBatch {
+        states: b.states.view(),
+        ranges: &b.ranges,
+        labels: &b.labels,
+    };
+    let (ours, grads) = native.loss_and_grads(&batch, 1).unwrap();
+    let (ours3, grads3) = native.loss_and_grads(&batch, 3).unwrap();
+    assert_eq!(ours, ours3, "the thread count does not change the loss");
+    assert_eq!(grads, grads3, "nor the gradients");
+    let (x, sel, y) = b.tensors(&device);
+    let rewards = model.forward(x);
+    close(
+        "rewards",
+        &native.rewards_on(b.states.view(), 2).unwrap(),
+        &values(rewards.clone()),
+    );
+    let loss = bradley_terry_loss(rewards, sel, y);
+    let burn_loss = f64::from(values(loss.clone())[0]);
+    assert!(
+        (ours.preference - burn_loss).abs() < 1e-5,
+        "{ours:?} vs {burn_loss}"
+    );
+    let g = loss.backward();
+    let mut theirs: Vec<Vec<f32>> = Vec::new();
+    for conv in &model.convs {
+        theirs.push(values(conv.weight.val().grad(&g).unwrap()));
+        theirs.push(values(conv.bias.val().grad(&g).unwrap()));
+    }
+    for dense in &model.dense {
+        theirs.push(values(dense.weight.val().grad(&g).unwrap()));
+        theirs.push(values(dense.bias.val().grad(&g).unwrap()));
+    }
+    assert_eq!(grads.len(), theirs.len());
+    for (k, (a, b)) in grads.iter().zip(&theirs).enumerate() {
+        close(&format!("parameter {k}"), a, b);
+        assert!(
+            b.iter().any(|v| v.abs() > 1e-6),
+            "parameter {k} has a gradient"
+        );
+    }
+}
+
+#[test]
+fn mnist_cnn_matches_autodiff() {
+    check_cnn(&CnnRewardConfig::mnist(), 31);
+}
+
+#[test]
+fn strided_cnn_with_two_hidden_layers_matches_autodiff() {
+    // 2 x 11 x 10: stride 2 that does not divide the input, then a 2x2 kernel, two hidden layers.
+    let config = CnnRewardConfig {
+        channels: 2,
+        height: 11,
+        width: 10,
+        convs: vec![
+            ConvLayerConfig {
+                out_channels: 3,
+                kernel: 3,
+                stride: 2,
+            },
+            ConvLayerConfig {
+                out_channels: 2,
+                kernel: 2,
+                stride: 1,
+            },
+        ],
+        hidden: vec![4, 3],
+        leaky_relu_slope: 0.1,
+    };
+    check_cnn(&config, 32);
 }

@@ -1,13 +1,16 @@
 //! Checkpoints: an interrupted run resumed from its checkpoint ends exactly where the
-//! uninterrupted run with the same seed ends, for the hand-derived tree path, burn's autodiff
-//! path and a neural baseline; a bad checkpoint is refused with a clear error.
+//! uninterrupted run with the same seed ends, for the hand-derived tree and CNN paths, burn's
+//! autodiff path and the MLP baseline; a bad checkpoint is refused with a clear error.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::path::PathBuf;
 
 use ddt_core::format::InputSpec;
 use ddt_train::checkpoint::Checkpoint;
-use ddt_train::model::{LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig};
+use ddt_train::model::cnn::ConvLayerConfig;
+use ddt_train::model::{
+    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
+};
 use ddt_train::prefs::dataset::PreferenceDataset;
 use ddt_train::recipes::{self, CartPoleDataConfig};
 use ddt_train::train::{train, GradientEngine, Silent, TrainConfig, TrainOutcome, TrainRequest};
@@ -129,20 +132,42 @@ fn mlp_baseline_resumes_to_the_same_result() {
     same_result("mlp", mlp, GradientEngine::Auto);
 }
 
+/// A CNN on CartPole's (x, theta) as a 1 x 1 x 2 image: a 1x1 convolution to 3 channels, a
+/// hidden layer of 4 (the hand-derived CNN path at a size a test can afford).
+fn tiny_cnn() -> ModelConfig {
+    ModelConfig::Cnn(CnnRewardConfig {
+        channels: 1,
+        height: 1,
+        width: 2,
+        convs: vec![ConvLayerConfig {
+            out_channels: 3,
+            kernel: 1,
+            stride: 1,
+        }],
+        hidden: vec![4],
+        leaky_relu_slope: 0.01,
+    })
+}
+
+#[test]
+fn hand_derived_cnn_resumes_to_the_same_result() {
+    same_result("cnn", tiny_cnn(), GradientEngine::Auto);
+}
+
 #[test]
 fn hand_derived_and_autodiff_training_agree() {
     // Same init, same batches: the two engines follow the same trajectory (to rounding).
+    for model in [tree_model(), tiny_cnn()] {
+        engines_agree(&model);
+    }
+}
+
+fn engines_agree(model: &ModelConfig) {
     let data = dataset();
-    let a = run(
-        &data,
-        &tree_model(),
-        &settings(3, GradientEngine::Auto),
-        None,
-        None,
-    );
+    let a = run(&data, model, &settings(3, GradientEngine::Auto), None, None);
     let b = run(
         &data,
-        &tree_model(),
+        model,
         &settings(3, GradientEngine::Autodiff),
         None,
         None,

@@ -138,7 +138,7 @@ pub fn geometry(config: &RewardDdtConfig) -> Result<(ConvGeometry, f32), DataErr
     ))
 }
 
-fn leaky(v: f32, slope: f32) -> f32 {
+pub(crate) fn leaky(v: f32, slope: f32) -> f32 {
     if v >= 0.0 {
         v
     } else {
@@ -147,7 +147,7 @@ fn leaky(v: f32, slope: f32) -> f32 {
 }
 
 /// All patches of one state, [P, C*K*K].
-fn patches(g: &ConvGeometry, x: &[f32], cols: &mut [f32]) {
+pub(crate) fn patches(g: &ConvGeometry, x: &[f32], cols: &mut [f32]) {
     let row = g.out_width * g.patch_len();
     for (oy, chunk) in cols.chunks_exact_mut(row).enumerate() {
         patch_row(g, x, oy, chunk);

@@ -26,6 +26,22 @@ pub struct MlpReward {
 }
 
 impl MlpRewardConfig {
+    /// The parameter lengths in burn's visiting order (weight [in, out], bias [out] per
+    /// layer); sizes that overflow are an error.
+    pub fn parameter_lengths(&self) -> Result<Vec<usize>, DataError> {
+        let mut dims = vec![self.input];
+        dims.extend(&self.hidden);
+        dims.push(1);
+        let mut lengths = Vec::new();
+        for w in dims.windows(2) {
+            lengths.push(w[0].checked_mul(w[1]).ok_or_else(|| {
+                DataError::parameter("mlp widths", "sizes that fit in memory", "an overflow")
+            })?);
+            lengths.push(w[1]);
+        }
+        Ok(lengths)
+    }
+
     /// The layers, weights uniform in +-1/sqrt(fan_in) from `rng` (PyTorch's Linear default).
     pub fn init(&self, device: &Device, rng: &mut Rng) -> Result<MlpReward, DataError> {
         if self.input == 0 || self.hidden.contains(&0) {

@@ -26,6 +26,33 @@ pub fn flatten<M: Module>(module: &M) -> Vec<Vec<f32>> {
     c.0
 }
 
+/// An error naming the first of `found`'s parameters whose length is not `expected`'s (`model`
+/// names the model in the message).
+pub fn check_lengths(
+    model: &str,
+    expected: &[usize],
+    found: &[Vec<f32>],
+) -> Result<(), crate::error::DataError> {
+    use crate::error::DataError;
+    if found.len() != expected.len() {
+        return Err(DataError::parameter(
+            format!("{model} parameters"),
+            format!("{} tensors", expected.len()),
+            found.len(),
+        ));
+    }
+    for (k, (p, &n)) in found.iter().zip(expected).enumerate() {
+        if p.len() != n {
+            return Err(DataError::parameter(
+                format!("{model} parameter {k}"),
+                format!("{n} values"),
+                p.len(),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Lengths of the parameter slots, in visiting order.
 pub fn slot_lengths<M: Module>(module: &M) -> Vec<usize> {
     flatten(module).iter().map(Vec::len).collect()

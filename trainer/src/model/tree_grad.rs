@@ -91,6 +91,38 @@ fn leaf_values(leaf_logits: &[f32], rewards: &[f32]) -> (Vec<f32>, Vec<f32>) {
     (q, v)
 }
 
+/// The mean Bradley-Terry loss of a batch on summed snippet rewards, and its gradient with
+/// respect to each state's reward: dL/dR_b = (sigma(R_b - R_a) - y) / B, minus that for a's
+/// states.
+///
+/// # Shapes
+/// - `reward`: [M]; `ranges`, `labels`: [B] -> (loss, [M])
+pub(crate) fn bradley_terry_backward(
+    reward: &[f32],
+    ranges: &[(Range<usize>, Range<usize>)],
+    labels: &[f32],
+) -> (f64, Vec<f32>) {
+    let b = labels.len().max(1) as f64;
+    let mut preference = 0.0f64;
+    let mut g = vec![0.0f32; reward.len()];
+    for ((ra, rb), &y) in ranges.iter().zip(labels) {
+        let sum = |r: &Range<usize>| reward[r.clone()].iter().map(|&v| f64::from(v)).sum::<f64>();
+        let d = sum(rb) - sum(ra);
+        let softplus = |x: f64| x.max(0.0) + (-x.abs()).exp().ln_1p();
+        let y = f64::from(y);
+        preference += y * softplus(-d) + (1.0 - y) * softplus(d);
+        let sig = if d >= 0.0 {
+            1.0 / (1.0 + (-d).exp())
+        } else {
+            d.exp() / (1.0 + d.exp())
+        };
+        let gd = ((sig - y) / b) as f32;
+        g[rb.clone()].iter_mut().for_each(|v| *v += gd);
+        g[ra.clone()].iter_mut().for_each(|v| *v -= gd);
+    }
+    (preference / b, g)
+}
+
 /// Loss of a batch given its node logits, and the gradients with respect to the logits and the
 /// leaf logits.
 ///
@@ -133,26 +165,7 @@ pub(crate) fn routing_backward(
         }
         *r = pl.iter().zip(&values).map(|(a, b)| a * b).sum();
     }
-    // Bradley-Terry on summed snippet rewards: dL/dR_b = (sigma(R_b - R_a) - y) / B.
-    let b = labels.len().max(1) as f64;
-    let mut preference = 0.0f64;
-    let mut g = vec![0.0f32; m];
-    for ((ra, rb), &y) in ranges.iter().zip(labels) {
-        let sum = |r: &Range<usize>| reward[r.clone()].iter().map(|&v| f64::from(v)).sum::<f64>();
-        let d = sum(rb) - sum(ra);
-        let softplus = |x: f64| x.max(0.0) + (-x.abs()).exp().ln_1p();
-        let y = f64::from(y);
-        preference += y * softplus(-d) + (1.0 - y) * softplus(d);
-        let sig = if d >= 0.0 {
-            1.0 / (1.0 + (-d).exp())
-        } else {
-            d.exp() / (1.0 + d.exp())
-        };
-        let gd = ((sig - y) / b) as f32;
-        g[rb.clone()].iter_mut().for_each(|v| *v += gd);
-        g[ra.clone()].iter_mut().for_each(|v| *v -= gd);
-    }
-    preference /= b;
+    let (preference, g) = bradley_terry_backward(&reward, ranges, labels);
     // Leaf values: dL/dv_l = sum_s g_s P_sl; dv_l/dphi_lk = q_lk (R_k - v_l).
     let mut grad_values = vec![0.0f32; n_leaves];
     for (gs, row) in g.iter().zip(path.rows()) {
