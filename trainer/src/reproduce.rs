@@ -826,7 +826,7 @@ pub fn reproduce(
                 curve_files.push(format!("{file}.png"));
             }
         }
-        md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\n");
+        md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; those settings may be why the paper's CRL numbers are far lower (not tested here). At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\n");
 
         // Validation accuracy.
         md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");

@@ -1,0 +1,237 @@
+//! `ddt-train data`: create, inspect, validate datasets and write sample sets.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use ddt_train::prefs::dataset::{PreferenceDataset, Split};
+use ddt_train::prefs::file::{read_dataset, write_dataset};
+use ddt_train::prefs::gatherer::{SyntheticLabeler, TiePolicy};
+use ddt_train::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
+use ddt_train::sources::mnist;
+
+use super::args::*;
+
+pub(crate) fn cache_dir(arg: Option<PathBuf>) -> PathBuf {
+    arg.or_else(|| std::env::var_os("DDT_CACHE").map(PathBuf::from))
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/ddt")))
+        .unwrap_or_else(|| PathBuf::from(".cache/ddt"))
+}
+
+fn run_create(a: CreateArgs) -> Result<()> {
+    let labeler = SyntheticLabeler {
+        ties: match a.ties {
+            Ties::Drop => TiePolicy::Drop,
+            Ties::Half => TiePolicy::Half,
+        },
+        noise_temperature: a.noise_temperature,
+    };
+    if let Some(t) = a.noise_temperature {
+        anyhow::ensure!(
+            t.is_finite() && t > 0.0,
+            "--noise-temperature: expected a finite number > 0, found {t}"
+        );
+    }
+    let preset = match a.preset {
+        Preset::Fast => "fast",
+        Preset::Paper => "paper",
+    };
+    let t0 = Instant::now();
+    let dataset = match a.env {
+        EnvName::Cartpole => {
+            let mut c = match a.preset {
+                Preset::Fast => CartPoleDataConfig::fast(),
+                Preset::Paper => CartPoleDataConfig::paper(),
+            };
+            c.labeler = labeler;
+            c.train_pairs = a.train_pairs.unwrap_or(c.train_pairs);
+            c.validation_pairs = a.validation_pairs.unwrap_or(c.validation_pairs);
+            recipes::cartpole(&c, a.seed)?
+        }
+        EnvName::Mnist01 | EnvName::Mnist03 | EnvName::Mnist09 => {
+            let task = match a.env {
+                EnvName::Mnist01 => MnistTask::ZeroOne,
+                EnvName::Mnist03 => MnistTask::ZeroThree,
+                _ => MnistTask::ZeroNine,
+            };
+            let mut c = match a.preset {
+                Preset::Fast => GridworldDataConfig::fast(task),
+                Preset::Paper => GridworldDataConfig::paper(task),
+            };
+            c.labeler = labeler;
+            c.train_pairs = a.train_pairs.unwrap_or(c.train_pairs);
+            c.validation_pairs = a.validation_pairs.unwrap_or(c.validation_pairs);
+            let images = match &a.mnist_dir {
+                Some(dir) => mnist::load_idx_dir(dir)?,
+                None => mnist::load_default(&cache_dir(a.cache.clone()).join("npm"))?,
+            };
+            recipes::gridworld(&c, &images, a.seed)?
+        }
+    };
+    let out = a.out.unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "data/{}-{preset}-seed{}.safetensors",
+            dataset.meta.environment, a.seed
+        ))
+    });
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    write_dataset(&out, &dataset)?;
+    let bytes = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
+    println!(
+        "wrote {} ({} train + {} validation pairs, {:.1} MB) in {:.2} s",
+        out.display(),
+        dataset.pair_indices(Split::Train).len(),
+        dataset.pair_indices(Split::Validation).len(),
+        bytes as f64 / 1e6,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// `count` states of an image dataset with u8 observations for the explorer: the middle state
+/// of snippets spread evenly over the snippets sorted by true return, labelled with it.
+fn samples_from_dataset(
+    d: &PreferenceDataset,
+    file: &std::path::Path,
+    count: usize,
+) -> Result<ddt_core::samples::SampleSet> {
+    let [c, h, w] = d.observations.shape[..] else {
+        anyhow::bail!(
+            "{}: observations: expected images [C, H, W], found shape {:?}",
+            file.display(),
+            d.observations.shape
+        );
+    };
+    let ddt_train::prefs::store::ObservationData::U8 { data, .. } = &d.observations.data else {
+        anyhow::bail!(
+            "{}: observations: expected U8 pixels (samples are stored as u8 levels), found F32",
+            file.display()
+        );
+    };
+    anyhow::ensure!(
+        (1..=64).contains(&count),
+        "--count: expected 1..=64 states, found {count}"
+    );
+    let mut order: Vec<usize> = (0..d.snippets.len())
+        .filter(|&s| d.snippets[s].len > 0)
+        .collect();
+    anyhow::ensure!(
+        !order.is_empty(),
+        "{}: no snippets to take states from",
+        file.display()
+    );
+    order.sort_by(|&a, &b| {
+        d.snippets[a]
+            .true_return
+            .total_cmp(&d.snippets[b].true_return)
+    });
+    let n = c * h * w;
+    let picked: Vec<(String, &[u8])> = (0..count.min(order.len()))
+        .map(|k| {
+            let s = order[k * (order.len() - 1) / (count - 1).max(1)];
+            let steps = d.snippet_steps(s);
+            let row = steps[steps.len() / 2];
+            let r = d.snippets[s].true_return;
+            let label = if r.is_nan() {
+                format!("observation {row}")
+            } else {
+                format!("return {r}, observation {row}")
+            };
+            (label, &data[row * n..(row + 1) * n])
+        })
+        .collect();
+    Ok(ddt_core::samples::SampleSet::from_images(
+        (c, h, w),
+        &format!(
+            "{} ({}), {}",
+            file.display(),
+            d.meta.environment,
+            d.meta.source
+        ),
+        &picked,
+    ))
+}
+
+/// Runs a `data` subcommand.
+pub(crate) fn run(command: DataCommand) -> Result<()> {
+    match command {
+        DataCommand::Create(a) => run_create(a),
+        DataCommand::Inspect { file } => {
+            let d = read_dataset(&file)?;
+            println!("{}", file.display());
+            print!("{}", d.summary());
+            Ok(())
+        }
+        DataCommand::Samples {
+            out,
+            from: Some(from),
+            count,
+            ..
+        } => {
+            let d = read_dataset(&from)?;
+            let set = samples_from_dataset(&d, &from, count)?;
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)?;
+            }
+            ddt_core::io::write_atomic(&out, serde_json::to_string(&set)?.as_bytes())?;
+            println!(
+                "{}: {} states of {} ({})",
+                out.display(),
+                set.samples.len(),
+                from.display(),
+                set.samples
+                    .iter()
+                    .map(|s| s.label.as_str())
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            );
+            Ok(())
+        }
+        DataCommand::Samples {
+            out,
+            per_class,
+            mnist_dir,
+            from: None,
+            ..
+        } => {
+            let images = match &mnist_dir {
+                Some(dir) => mnist::load_idx_dir(dir)?,
+                None => mnist::load_default(&cache_dir(None).join("npm"))?,
+            };
+            let split = images.split(0);
+            let picked: Vec<(String, &[u8])> = (0..per_class)
+                .flat_map(|k| (0..10).map(move |d| (d, k)))
+                .filter_map(|(d, k)| {
+                    split.validation[d]
+                        .get(k)
+                        .map(|&i| (d.to_string(), images.image(i)))
+                })
+                .collect();
+            let set = ddt_core::samples::SampleSet::from_images(
+                (1, 28, 28),
+                &format!("{} (validation images of the seed-0 split)", images.source),
+                &picked,
+            );
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)?;
+            }
+            ddt_core::io::write_atomic(&out, serde_json::to_string(&set)?.as_bytes())?;
+            println!("{}: {} digits", out.display(), set.samples.len());
+            Ok(())
+        }
+        DataCommand::Validate { file } => {
+            let d = read_dataset(&file)?;
+            println!(
+                "{}: valid ({} pairs, {} snippets, {} observations)",
+                file.display(),
+                d.pairs.len(),
+                d.snippets.len(),
+                d.observations.len()
+            );
+            Ok(())
+        }
+    }
+}

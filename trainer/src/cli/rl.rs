@@ -1,0 +1,166 @@
+//! `ddt-train rl` (value iteration on MNIST gridworlds, PPO on CartPole, the CartPole reward
+//! probe) and `ddt-train reproduce`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use ddt_train::sources::mnist;
+
+use super::args::*;
+use super::data::cache_dir;
+use super::inspect::load_scorer;
+
+/// Runs an `rl` subcommand.
+pub(crate) fn run(command: RlCommand) -> Result<()> {
+    match command {
+        RlCommand::Cartpole {
+            model,
+            reward,
+            start,
+            seeds,
+            episodes,
+            steps,
+            out,
+            threads,
+        } => {
+            use ddt_train::env::cartpole::StartDistribution;
+            use ddt_train::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
+            let scorer = match (&model, reward) {
+                (_, RewardArg::True) => None,
+                (Some(m), _) => Some(load_scorer(m)?),
+                (None, _) => anyhow::bail!(
+                    "--reward soft/argmax needs --model (a tree, a model.json or a run)"
+                ),
+            };
+            let source = match &scorer {
+                None => RewardSource::GroundTruth,
+                Some(s) => RewardSource::Learned {
+                    model: s.as_ref(),
+                    argmax: reward == RewardArg::Argmax,
+                },
+            };
+            let start = match start {
+                StartArg::In => StartDistribution::InDistribution,
+                StartArg::Out => StartDistribution::OutOfDistribution,
+            };
+            let config = PpoConfig {
+                total_steps: steps,
+                ..PpoConfig::default()
+            };
+            let threads = threads.unwrap_or_else(ddt_train::parallel::cores);
+            let seed_list: Vec<u64> = (0..seeds).collect();
+            let report = |r: &ddt_train::rl::ppo::SeedRun| {
+                let s = ReturnStats::of(&r.returns);
+                eprintln!(
+                    "seed {}: {steps} steps in {:.1} s; true return mean {:.1} (std {:.1})",
+                    r.seed, r.seconds, s.mean, s.std
+                );
+            };
+            let done = run_seeds(
+                &config, &seed_list, start, &source, episodes, threads, &report,
+            )?;
+            let all: Vec<f64> = done
+                .iter()
+                .flat_map(|r| r.returns.iter().copied())
+                .collect();
+            let runs: Vec<_> = done
+            .iter()
+            .map(|r| serde_json::json!({ "seed": r.seed, "returns": r.returns, "curve": r.policy.curve, "seconds": r.seconds }))
+            .collect();
+            let s = ReturnStats::of(&all);
+            println!("{seeds} seeds x {episodes} episodes: true return mean {:.1} (std {:.1}), IQM {:.1}", s.mean, s.std, s.iqm);
+            if let Some(out) = out {
+                ddt_core::io::write_atomic(
+                    &out,
+                    serde_json::to_string_pretty(&serde_json::json!({ "stats": s, "runs": runs }))?
+                        .as_bytes(),
+                )?;
+            }
+            Ok(())
+        }
+        RlCommand::CartpoleProbe { model, x } => {
+            let scorer = load_scorer(&model)?;
+            let text = ddt_train::rl::reward_probe::probe_text(scorer.as_ref(), &x)
+                .with_context(|| format!("probing {}", model.display()))?;
+            print!("{text}");
+            Ok(())
+        }
+        RlCommand::Gridworld {
+            model,
+            env,
+            grids,
+            seed,
+            data_seed,
+            mnist_dir,
+            cache,
+        } => {
+            let scorer = load_scorer(&model)?;
+            let images = match &mnist_dir {
+                Some(dir) => mnist::load_idx_dir(dir)?,
+                None => mnist::load_default(&cache_dir(cache).join("npm"))?,
+            };
+            let (size, digits): (usize, Vec<u8>) = match env {
+                GridEnv::Mnist01 => (5, vec![0, 1]),
+                GridEnv::Mnist03 => (5, (0..4).collect()),
+                GridEnv::Mnist09 => (10, (0..10).collect()),
+            };
+            let t0 = Instant::now();
+            let config = ddt_train::rl::gridworld_score::GridworldRlConfig {
+                size,
+                digits,
+                grids,
+                seed,
+            };
+            let s = ddt_train::rl::gridworld_score::gridworld_scores(
+                scorer.as_ref(),
+                &images,
+                &images.split(data_seed).validation,
+                &config,
+            )?;
+            let argmax = s
+                .argmax
+                .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a));
+            println!(
+            "{grids} random {size}x{size} grids: % of optimal return: soft {:.2}%{argmax}, random policy {:.2}% ({:.2} s; value iteration + exact evaluation {:.3} s)",
+            100.0 * s.soft,
+            100.0 * s.random,
+            t0.elapsed().as_secs_f64(),
+            s.seconds_solving
+        );
+            Ok(())
+        }
+    }
+}
+
+/// `reproduce`: the paper's experiments into a report directory.
+pub(crate) fn reproduce(
+    preset: ReproduceArg,
+    out: PathBuf,
+    mnist_dir: Option<PathBuf>,
+    cache: Option<PathBuf>,
+    only: OnlyArg,
+) -> Result<()> {
+    use ddt_train::reproduce::{reproduce, Experiments, Scale};
+    let images = match &mnist_dir {
+        Some(dir) => mnist::load_idx_dir(dir)?,
+        None => mnist::load_default(&cache_dir(cache).join("npm"))?,
+    };
+    let scale = match preset {
+        ReproduceArg::Smoke => Scale::Smoke,
+        ReproduceArg::Fast => Scale::Fast,
+        ReproduceArg::Paper => Scale::Paper,
+    };
+    let t0 = Instant::now();
+    let experiments = match only {
+        OnlyArg::All => Experiments::All,
+        OnlyArg::Cartpole => Experiments::Cartpole,
+        OnlyArg::Mnist => Experiments::Mnist,
+    };
+    let report = reproduce(scale, experiments, &out, &images, &mut |line| {
+        eprintln!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64())
+    })?;
+    println!("{} ({:.1} s)", report.display(), t0.elapsed().as_secs_f64());
+    Ok(())
+}

@@ -1,0 +1,406 @@
+//! `ddt-train train`: a run directory from a dataset, a model and settings.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use ddt_core::format::InputSpec;
+use ddt_train::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
+use ddt_train::model::{
+    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
+};
+use ddt_train::prefs::dataset::{PreferenceDataset, Split};
+use ddt_train::prefs::file::read_dataset;
+use ddt_train::presets;
+use ddt_train::progress::{ProgressMode, Reporter};
+use ddt_train::recipes::{self, GridworldDataConfig};
+use ddt_train::sources::mnist;
+use ddt_train::train::{model_features, train, GradientEngine, TrainConfig, TrainRequest};
+
+use super::args::*;
+use super::data::cache_dir;
+
+fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        (rem % 3600) / 60,
+        rem % 60
+    )
+}
+
+/// What `config.json` in a run directory holds: enough to resume the run.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RunConfig {
+    dataset: PathBuf,
+    model: ModelConfig,
+    train: TrainConfig,
+    #[serde(default)]
+    resample_train_pairs: Option<usize>,
+    #[serde(default)]
+    mnist_dir: Option<PathBuf>,
+}
+
+fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &presets::PresetValues) -> LeafConfig {
+    match a.leaves.or(file.leaves) {
+        None => p.leaves.clone(),
+        Some(LeavesArg::Il) => {
+            let (lo, hi) = match &p.leaves {
+                LeafConfig::Interpolation { r_min, r_max } => (*r_min, *r_max),
+                LeafConfig::Classes { rewards } => (
+                    rewards.iter().copied().fold(f32::INFINITY, f32::min),
+                    rewards.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+                ),
+            };
+            LeafConfig::Interpolation {
+                r_min: a.r_min.or(file.r_min).unwrap_or(lo),
+                r_max: a.r_max.or(file.r_max).unwrap_or(hi),
+            }
+        }
+        Some(LeavesArg::Crl) => {
+            let default = match &p.leaves {
+                LeafConfig::Classes { rewards } => rewards.clone(),
+                LeafConfig::Interpolation { r_min, r_max } => {
+                    let (lo, hi) = (r_min.round() as i64, r_max.round() as i64);
+                    (lo..=hi).map(|v| v as f32).collect()
+                }
+            };
+            LeafConfig::Classes {
+                rewards: a
+                    .rewards
+                    .clone()
+                    .or(file.rewards.clone())
+                    .unwrap_or(default),
+            }
+        }
+    }
+}
+
+/// The model and training settings of a new run, from the preset, the TOML file and the flags.
+fn new_run_config(
+    a: &TrainArgs,
+    data: &std::path::Path,
+    dataset: &PreferenceDataset,
+) -> Result<RunConfig> {
+    let file: TrainFile = match &a.config {
+        Some(p) => toml::from_str(
+            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        )
+        .with_context(|| format!("{}: not a valid training config", p.display()))?,
+        None => TrainFile::default(),
+    };
+    let which = a.model.or(file.model).unwrap_or(ModelArg::Ddt);
+    let p = presets::preset_values(
+        &dataset.meta.environment,
+        match a.preset {
+            Preset::Fast => presets::Preset::Fast,
+            Preset::Paper => presets::Preset::Paper,
+        },
+        match which {
+            ModelArg::Ddt => presets::ModelKind::Ddt,
+            ModelArg::Mlp => presets::ModelKind::Mlp,
+            ModelArg::Cnn => presets::ModelKind::Cnn,
+        },
+    );
+    let input = presets::input_spec(dataset);
+    let model = match which {
+        ModelArg::Ddt => ModelConfig::Ddt(RewardDdtConfig {
+            input,
+            depth: a.depth.or(file.depth).unwrap_or(p.depth),
+            beta: a.beta.or(file.beta).unwrap_or(1.0),
+            train_beta: a.train_beta || file.train_beta.unwrap_or(false),
+            // Frame stacks get the paper's sophisticated nodes unless told otherwise.
+            node: match a.node.or(file.node).unwrap_or(
+                if dataset.meta.environment.starts_with("atari-") {
+                    NodeArg::Sophisticated
+                } else {
+                    NodeArg::Simple
+                },
+            ) {
+                NodeArg::Simple => NodeConfig::Simple,
+                NodeArg::Sophisticated => NodeConfig::Sophisticated {
+                    out_channels: a.conv_channels,
+                    kernel: a.conv_kernel,
+                    stride: a.conv_stride,
+                    padding: 0,
+                    leaky_relu_slope: 0.01,
+                },
+            },
+            leaves: leaves_from_args(a, &file, &p),
+        }),
+        ModelArg::Mlp => ModelConfig::Mlp(MlpRewardConfig {
+            input: model_features(dataset).len(),
+            hidden: a
+                .hidden
+                .clone()
+                .or(file.hidden.clone())
+                .unwrap_or_else(|| vec![16, 16]),
+        }),
+        ModelArg::Cnn => {
+            let InputSpec::Image {
+                channels,
+                height,
+                width,
+                ..
+            } = input
+            else {
+                anyhow::bail!(
+                    "{}: --model cnn needs image observations, found features",
+                    data.display()
+                );
+            };
+            let arch = a.cnn.or(file.cnn).unwrap_or(if channels == 4 {
+                CnnArg::Trex
+            } else {
+                CnnArg::Mnist
+            });
+            let mut c = match arch {
+                CnnArg::Mnist => CnnRewardConfig::mnist(),
+                CnnArg::Trex => CnnRewardConfig::trex(),
+            };
+            (c.channels, c.height, c.width) = (channels, height, width);
+            c.shapes()?;
+            ModelConfig::Cnn(c)
+        }
+    };
+    let train = TrainConfig {
+        epochs: a.epochs.or(file.epochs).unwrap_or(p.epochs),
+        batch_pairs: a.batch_pairs.or(file.batch_pairs).unwrap_or(p.batch_pairs),
+        learning_rate: a
+            .learning_rate
+            .or(file.learning_rate)
+            .unwrap_or(p.learning_rate),
+        weight_decay: a
+            .weight_decay
+            .or(file.weight_decay)
+            .unwrap_or(p.weight_decay),
+        patience: a.patience.or(file.patience).unwrap_or(p.patience),
+        penalty_lambda: a.penalty.or(file.penalty).unwrap_or(0.0),
+        seed: a.seed.or(file.seed).unwrap_or(0),
+        gradient: match a.gradient {
+            GradientArg::Auto => GradientEngine::Auto,
+            GradientArg::Autodiff => GradientEngine::Autodiff,
+        },
+    };
+    Ok(RunConfig {
+        dataset: data.to_path_buf(),
+        model,
+        train,
+        resample_train_pairs: a.resample_train_pairs,
+        mnist_dir: a.mnist_dir.clone(),
+    })
+}
+
+#[allow(deprecated)] // burn's wgpu constructor is current; only the feature gate matters here
+fn device(arg: DeviceArg) -> Result<burn::tensor::Device> {
+    match arg {
+        DeviceArg::Cpu => Ok(ddt_train::train::cpu_device()),
+        #[cfg(feature = "wgpu")]
+        DeviceArg::Wgpu => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+        #[cfg(not(feature = "wgpu"))]
+        DeviceArg::Wgpu => anyhow::bail!(
+            "--device wgpu: this ddt-train was built without the GPU backend; rebuild with `cargo build --release -p ddt-train --features wgpu`"
+        ),
+    }
+}
+
+pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
+    // A new run: settings from the flags, a fresh directory. A resumed one: the run's own.
+    let (cfg, run, resume) = match &a.resume {
+        Some(dir) => {
+            let path = dir.join("config.json");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let mut cfg: RunConfig = serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{}: not a run config written by `ddt-train train`",
+                    path.display()
+                )
+            })?;
+            let checkpoint = Checkpoint::read(&dir.join("checkpoint.json"))?;
+            if let Some(e) = a.epochs {
+                cfg.train.epochs = e;
+            }
+            (cfg, dir.clone(), Some(checkpoint))
+        }
+        None => {
+            let data = a.data.clone().context("--data is required")?;
+            let dataset = read_dataset(&data)?;
+            let cfg = new_run_config(&a, &data, &dataset)?;
+            let run = a.runs.join(format!(
+                "{}__{}__{}__{}",
+                dataset.meta.environment,
+                cfg.model.short_name(),
+                cfg.train.seed,
+                utc_stamp()
+            ));
+            (cfg, run, None)
+        }
+    };
+    let dataset = read_dataset(&cfg.dataset)?;
+    let device = device(a.device)?;
+    // Checked before the run directory is made, so a bad request leaves nothing behind.
+    let resampler = match cfg.resample_train_pairs {
+        None => None,
+        Some(n) => {
+            let mut recipe: GridworldDataConfig = dataset
+                .meta
+                .extra
+                .get("config")
+                .and_then(|c| serde_json::from_value(c.clone()).ok())
+                .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", cfg.dataset.display()))?;
+            recipe.train_pairs = n;
+            recipe.validation_pairs = 0;
+            let images = match &cfg.mnist_dir {
+                Some(dir) => mnist::load_idx_dir(dir)?,
+                None => mnist::load_default(&cache_dir(None).join("npm"))?,
+            };
+            let seed = dataset.meta.seed.unwrap_or(0);
+            Some(move |epoch: usize| {
+                recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
+            })
+        }
+    };
+    std::fs::create_dir_all(&run).with_context(|| format!("creating {}", run.display()))?;
+    if resume.is_none() {
+        ddt_core::io::write_atomic(
+            &run.join("config.json"),
+            serde_json::to_string_pretty(&cfg)?.as_bytes(),
+        )?;
+    }
+    let mut metadata = serde_json::Map::new();
+    metadata.insert(
+        "environment".into(),
+        dataset.meta.environment.clone().into(),
+    );
+    metadata.insert("dataset".into(), serde_json::json!({ "file": cfg.dataset, "source": dataset.meta.source, "seed": dataset.meta.seed }));
+    metadata.insert("training".into(), serde_json::to_value(&cfg.train)?);
+    metadata.insert("created".into(), utc_stamp().into());
+    let mode = match a.progress {
+        ProgressArg::Bar => ProgressMode::Bar,
+        ProgressArg::Json => ProgressMode::Json,
+        ProgressArg::None => ProgressMode::Silent,
+    };
+    let name = cfg.model.short_name();
+    if mode == ProgressMode::Bar {
+        eprintln!(
+            "{} {name} on {} ({} train / {} validation pairs) -> {}",
+            if resume.is_some() {
+                "resuming"
+            } else {
+                "training"
+            },
+            cfg.dataset.display(),
+            dataset.pair_indices(Split::Train).len(),
+            dataset.pair_indices(Split::Validation).len(),
+            run.display()
+        );
+    }
+    let t0 = Instant::now();
+    let checkpoint_path = run.join("checkpoint.json");
+    let mut request = TrainRequest::new(&dataset, &cfg.model, &cfg.train);
+    request.metadata = metadata.clone();
+    request.checkpoint = Some(checkpoint_path.clone());
+    request.resume = resume;
+    request.device = device;
+    let resample_fn;
+    if let Some(r) = &resampler {
+        resample_fn = r;
+        request.resample = Some(resample_fn);
+    }
+    let outcome = train(request, &mut Reporter::new(mode))
+        .with_context(|| format!("training {name} (run directory {})", run.display()))?;
+    let best = &outcome.history[outcome.best_epoch - 1];
+    let metrics = serde_json::json!({
+        "best_epoch": outcome.best_epoch,
+        "validation_accuracy_soft": best.accuracy_soft,
+        "validation_accuracy_argmax": best.accuracy_argmax,
+        "validation_loss": best.validation_loss,
+        "train_seconds": t0.elapsed().as_secs_f64(),
+    });
+    let mut jsonl = String::new();
+    let mut csv = String::from("epoch,train_loss,validation_loss,accuracy_soft,accuracy_argmax,tie_rate_soft,tie_rate_argmax,seconds\n");
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    for m in &outcome.history {
+        jsonl.push_str(&serde_json::to_string(m)?);
+        jsonl.push('\n');
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            m.epoch,
+            m.train_loss,
+            m.validation_loss,
+            m.accuracy_soft,
+            opt(m.accuracy_argmax),
+            m.tie_rate_soft,
+            opt(m.tie_rate_argmax),
+            m.seconds
+        ));
+    }
+    ddt_core::io::write_atomic(&run.join("metrics.jsonl"), jsonl.as_bytes())?;
+    ddt_core::io::write_atomic(&run.join("metrics.csv"), csv.as_bytes())?;
+    let argmax = best
+        .accuracy_argmax
+        .map_or(String::new(), |a| format!(", {:.1}% argmax", 100.0 * a));
+    match outcome.best_tree {
+        Some(mut tree) => {
+            tree.metadata_mut().insert("metrics".into(), metrics);
+            ddt_core::io::write_tree_file(&run.join("tree.json"), &tree)?;
+            if let Some(out) = &a.out {
+                if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)?;
+                }
+                ddt_core::io::write_tree_file(out, &tree)?;
+            }
+            let title = format!(
+                "{} {name}: validation accuracy {:.1}% soft{argmax}",
+                dataset.meta.environment,
+                100.0 * best.accuracy_soft,
+            );
+            ddt_train::figures::explain(&tree, Some(&dataset), &run.join("explain"), &title)?;
+        }
+        None => {
+            metadata.insert("metrics".into(), metrics);
+            let file = ModelFile {
+                format: MODEL_FORMAT.into(),
+                version: 1,
+                model: outcome.best,
+                metadata,
+            };
+            file.write(&run.join("model.json"))?;
+            if let Some(out) = &a.out {
+                file.write(out)?;
+            }
+        }
+    }
+    println!(
+        "best epoch {} of {}: validation accuracy soft {:.2}%{}{}; {:.1} s; run {}",
+        outcome.best_epoch,
+        outcome.history.len(),
+        100.0 * best.accuracy_soft,
+        best.accuracy_argmax
+            .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a)),
+        best.tie_rate_argmax.map_or(String::new(), |t| format!(
+            " (argmax ties {:.1}%)",
+            100.0 * t
+        )),
+        t0.elapsed().as_secs_f64(),
+        run.display()
+    );
+    Ok(())
+}
