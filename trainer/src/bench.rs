@@ -8,6 +8,7 @@
 //! case (sophisticated nodes) and the CNN baselines time the hand-derived path on one thread
 //! and on all cores.
 
+use std::ops::Range;
 use std::time::{Duration, Instant};
 
 use burn::optim::{AdamConfig, GradientsParams};
@@ -174,6 +175,39 @@ pub fn run(min_time: Duration) -> Vec<BenchResult> {
     ]
 }
 
+/// States [M * f], each pair's (a, b) rows, labels.
+type RandomPairs = (Vec<f32>, Vec<(Range<usize>, Range<usize>)>, Vec<f32>);
+
+/// `pairs` pairs of `snippet`-state snippets of `f` values each, uniform in [0, 1), stored
+/// pair by pair (a's states, then b's), with random 0/1 labels.
+fn random_pairs(rng: &mut Rng, pairs: usize, snippet: usize, f: usize) -> RandomPairs {
+    let pixels = (0..pairs * 2 * snippet * f)
+        .map(|_| rng.uniform() as f32)
+        .collect();
+    let ranges = (0..pairs)
+        .map(|k| {
+            let a = 2 * k * snippet;
+            (a..a + snippet, a + snippet..a + 2 * snippet)
+        })
+        .collect();
+    let labels = (0..pairs)
+        .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
+        .collect();
+    (pixels, ranges, labels)
+}
+
+/// States per second of `step` (which handles `states` states), after one warm-up call, over at
+/// least `min` and at least one call.
+fn states_per_second(states: usize, min: Duration, step: &mut dyn FnMut()) -> f64 {
+    step();
+    let (t0, mut steps) = (Instant::now(), 0);
+    while steps == 0 || t0.elapsed() < min {
+        step();
+        steps += 1;
+    }
+    (steps * states) as f64 / t0.elapsed().as_secs_f64()
+}
+
 /// The Atari case: what one sophisticated-node step costs.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ConvBenchResult {
@@ -225,31 +259,14 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
     let snippet = 25;
     let m = pairs * 2 * snippet;
     let f = 4 * 84 * 84;
-    let pixels: Vec<f32> = (0..m * f).map(|_| rng.uniform() as f32).collect();
-    let ranges: Vec<_> = (0..pairs)
-        .map(|k| {
-            let a = 2 * k * snippet;
-            (a..a + snippet, a + snippet..a + 2 * snippet)
-        })
-        .collect();
-    let labels: Vec<f32> = (0..pairs)
-        .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
-        .collect();
+    let (pixels, ranges, labels) = random_pairs(&mut rng, pairs, snippet, f);
     let batch = || PairStates {
         states: ndarray::Array2::from_shape_vec((m, f), pixels.clone())
             .unwrap_or_else(|e| panic!("{e}")),
         ranges: ranges.clone(),
         labels: labels.clone(),
     };
-    let timed = |min: Duration, step: &mut dyn FnMut()| {
-        step(); // warm-up
-        let (t0, mut steps) = (Instant::now(), 0);
-        while steps == 0 || t0.elapsed() < min {
-            step();
-            steps += 1;
-        }
-        (steps * m) as f64 / t0.elapsed().as_secs_f64()
-    };
+    let timed = |min: Duration, step: &mut dyn FnMut()| states_per_second(m, min, step);
     let mut optim = AdamConfig::new().init();
     let burn = timed(min_time, &mut || {
         let ps = batch();
@@ -337,16 +354,7 @@ pub fn bench_cnn(
     let mut rng = Rng::new(4);
     let m = pairs * 2 * snippet;
     let f = config.input_len();
-    let pixels: Vec<f32> = (0..m * f).map(|_| rng.uniform() as f32).collect();
-    let ranges: Vec<_> = (0..pairs)
-        .map(|k| {
-            let a = 2 * k * snippet;
-            (a..a + snippet, a + snippet..a + 2 * snippet)
-        })
-        .collect();
-    let labels: Vec<f32> = (0..pairs)
-        .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
-        .collect();
+    let (pixels, ranges, labels) = random_pairs(&mut rng, pairs, snippet, f);
     // The batch's states are copied into a fresh array every step, as training gathers them.
     let batch = || PairStates {
         states: ndarray::Array2::from_shape_vec((m, f), pixels.clone())
@@ -354,15 +362,7 @@ pub fn bench_cnn(
         ranges: ranges.clone(),
         labels: labels.clone(),
     };
-    let timed = |min: Duration, step: &mut dyn FnMut()| {
-        step(); // warm-up
-        let (t0, mut steps) = (Instant::now(), 0);
-        while steps == 0 || t0.elapsed() < min {
-            step();
-            steps += 1;
-        }
-        (steps * m) as f64 / t0.elapsed().as_secs_f64()
-    };
+    let timed = |min: Duration, step: &mut dyn FnMut()| states_per_second(m, min, step);
     let mut model = config
         .init(&device, &mut Rng::new(5))
         .unwrap_or_else(|e| panic!("bench config: {e}"));

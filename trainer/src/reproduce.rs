@@ -146,6 +146,9 @@ struct Run<'a> {
     images: &'a DigitImages,
     sizes: Sizes,
     log: &'a mut dyn FnMut(&str),
+    /// Per cell, in order of first use: its compute time when it ran (loaded cells: the time
+    /// they store).
+    timings: Vec<(String, f64)>,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
@@ -163,9 +166,15 @@ impl Run<'_> {
     ) -> Result<T, DataError> {
         let path = self.out.join("cells").join(format!("{name}.json"));
         if let Ok(text) = std::fs::read_to_string(&path) {
-            if let Ok(v) = serde_json::from_str(&text) {
+            let value: Option<serde_json::Value> = serde_json::from_str(&text).ok();
+            if let Some((value, v)) =
+                value.and_then(|j| Some((j.clone(), serde_json::from_value::<T>(j).ok()?)))
+            {
                 if self.seen.insert(name.to_string()) {
                     (self.log)(&format!("{name}: done earlier (cells/{name}.json)"));
+                    if let Some(seconds) = value.get("seconds").and_then(|s| s.as_f64()) {
+                        self.timings.push((name.to_string(), seconds));
+                    }
                 }
                 return Ok(v);
             }
@@ -178,10 +187,9 @@ impl Run<'_> {
         let text = serde_json::to_vec_pretty(&v)
             .map_err(|e| DataError::parameter(name, "serialisable", e))?;
         ddt_core::io::write_atomic(&path, &text).map_err(io(&path))?;
-        (self.log)(&format!(
-            "{name}: finished in {:.1} s",
-            t0.elapsed().as_secs_f64()
-        ));
+        let seconds = t0.elapsed().as_secs_f64();
+        (self.log)(&format!("{name}: finished in {seconds:.1} s"));
+        self.timings.push((name.to_string(), seconds));
         Ok(v)
     }
 
@@ -654,6 +662,7 @@ pub fn reproduce(
         images,
         sizes: sizes(scale),
         log,
+        timings: Vec::new(),
     };
     let mut md = format!("# Reproduction of Kalra & Brown (RLC 2024), scale `{scale:?}`\n\nWritten by `ddt-train reproduce`. Each number is ours beside the paper's (in parentheses). Cells are in `cells/`, trained models in `runs/`, figures in `figures/`, curves in `curves/` (PNG and SVG).\n\n");
 
@@ -826,7 +835,7 @@ pub fn reproduce(
                 curve_files.push(format!("{file}.png"));
             }
         }
-        md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; those settings may be why the paper's CRL numbers are far lower (not tested here). At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\n");
+        md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; those settings may be why the paper's CRL numbers are far lower (not tested here). At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train for the preset's epochs (20 for 0/1, 30 otherwise) at Adam lr 1e-4 on the fixed training pairs; when their validation loss is still falling at the last epoch (see their curves), they are under-trained next to the reference, which ran 100 epochs on 150,000 freshly sampled pairs each.\n\n");
 
         // Validation accuracy.
         md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
@@ -916,6 +925,18 @@ pub fn reproduce(
             }
         }
     }
+    md.push_str("\n## Compute time per cell\n\nAs measured when each cell ran (a cell loaded from an earlier run keeps the time it took then), on the machine that ran it. Cells under 1 s are left out.\n\n| cell | seconds |\n|---|---|\n");
+    let mut total = 0.0;
+    for (name, seconds) in &run.timings {
+        total += seconds;
+        if *seconds >= 1.0 {
+            md.push_str(&format!("| {name} | {seconds:.1} |\n"));
+        }
+    }
+    md.push_str(&format!(
+        "| all cells | {total:.1} ({:.1} min) |\n",
+        total / 60.0
+    ));
     md.push_str(&format!("\nTotal wall time of this invocation: {:.1} s (cells done earlier are loaded, not rerun).\n", t0.elapsed().as_secs_f64()));
     let report = out.join("report.md");
     write_text(&report, &md)?;
