@@ -237,6 +237,25 @@ fn baselines_train_and_evaluate_from_the_cli() {
         out.contains("validation accuracy soft") && !out.contains("argmax"),
         "{out}"
     );
+    // A GPU device with a model whose default gradient is the CPU's is refused, not ignored.
+    let gpu = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
+        .args([
+            "train",
+            "--data",
+            "cp.safetensors",
+            "--preset",
+            "fast",
+            "--device",
+            "wgpu",
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&gpu.stderr);
+    assert!(
+        !gpu.status.success() && err.contains("--gradient autodiff") && !err.contains("panicked"),
+        "{err}"
+    );
     let run = run_dir(&dir.join("mlp-runs"));
     assert!(run
         .file_name()

@@ -352,7 +352,7 @@ pub(crate) struct TrainArgs {
     /// CNN architecture (default: by the input shape).
     #[arg(long, value_enum)]
     pub(crate) cnn: Option<CnnArg>,
-    /// Where burn models run.
+    /// Where burn models run (trees and CNNs are burn models only with --gradient autodiff).
     #[arg(long, value_enum, default_value = "cpu")]
     pub(crate) device: DeviceArg,
     /// How gradients are computed.

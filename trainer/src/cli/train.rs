@@ -253,6 +253,14 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
             (cfg, run, None)
         }
     };
+    // The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
+    anyhow::ensure!(
+        a.device == DeviceArg::Cpu
+            || cfg.train.gradient == GradientEngine::Autodiff
+            || matches!(cfg.model, ModelConfig::Mlp(_)),
+        "--device wgpu: trees and CNNs train on hand-derived CPU gradients by default; add --gradient autodiff to train this {} on burn's GPU backend",
+        cfg.model.short_name()
+    );
     let dataset = read_dataset(&cfg.dataset)?;
     let device = device(a.device)?;
     // Checked before the run directory is made, so a bad request leaves nothing behind.
