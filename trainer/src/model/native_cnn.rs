@@ -211,7 +211,7 @@ impl NativeCnn {
     /// The forward of `x`'s states, keeping what the backward needs.
     ///
     /// # Shapes
-    /// - `x`: [n, C H W] (standard layout) -> rewards [n]
+    /// - `x`: [n, C H W]; every kept array has n (dense) or n P (convolution) rows; rewards [n]
     fn forward_chunk(&self, x: ArrayView2<'_, f32>) -> ChunkForward {
         let n = x.nrows();
         let slope = self.config.leaky_relu_slope;
