@@ -450,6 +450,9 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "| MLP 2-16-16-1, seed 0 |",
         "| CRL tree seed 0, cart-position weights negated |",
         "| (+0.1, +0.5] |",
+        "### CRL trees with the reference code's settings",
+        "| mnist-0-3 | the reference code's settings | 1 |",
+        "| mnist-0-9 | the paper | — | 72.71 / 68.46 | — | 79.6 / 79.6 |",
     ] {
         assert!(report.contains(table), "missing {table:?} in\n{report}");
     }
@@ -458,6 +461,7 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "curves/mnist-0-3__il.svg",
         "figures/train__cartpole__crl/tree.svg",
         "figures/train__mnist-0-3__il/tree.svg",
+        "runs/crl-reference__mnist-0-9/tree-seed0.json",
     ] {
         assert!(dir.join("rep").join(f).is_file(), "missing {f}");
     }

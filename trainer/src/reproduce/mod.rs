@@ -7,6 +7,9 @@
 //! resumes from its per-epoch checkpoint, so an interrupted reproduction continues where it
 //! stopped.
 
+mod crl_reference;
+mod edge_study;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -15,25 +18,25 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
 use crate::env::cartpole::StartDistribution;
-use crate::env::cartpole::X_THRESHOLD;
 use crate::error::DataError;
 use crate::evaluate::{evaluate_rewards, StateRewards};
 use crate::model::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
 };
-use crate::parallel::{cores, map_on_threads};
+use crate::parallel::cores;
 use crate::plot::{line_chart, line_chart_png, Series};
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::prefs::file::{read_dataset, write_dataset};
 use crate::presets::{input_spec, preset_values, ModelKind, Preset};
 use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use crate::rl::gridworld_score::{gridworld_scores, GridworldRlConfig, GridworldScores};
-use crate::rl::ppo::{evaluate_policy, run_seeds, train_ppo, PpoConfig, ReturnStats, RewardSource};
-use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
+use crate::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
 use crate::sources::mnist::DigitImages;
 use crate::train::{
     model_features, train, EpochMetrics, Progress, Silent, TrainConfig, TrainRequest,
 };
+use crl_reference::crl_reference_study;
+use edge_study::edge_study;
 
 /// The scale of a reproduction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -80,6 +83,8 @@ struct Sizes {
     /// CartPole trees (seeds 0..n) whose out-of-distribution RL is compared with what the tree
     /// asks of the pole at the track's edge (one PPO seed each).
     tree_seeds: u64,
+    /// MNIST CRL trees (seeds 0..n) trained with the reference code's CRL settings.
+    reference_seeds: u64,
 }
 
 fn sizes(scale: Scale) -> Sizes {
@@ -94,6 +99,7 @@ fn sizes(scale: Scale) -> Sizes {
             episodes: 10,
             grids: 5,
             tree_seeds: 2,
+            reference_seeds: 1,
         },
         Scale::Fast => Sizes {
             data_fast: true,
@@ -105,6 +111,7 @@ fn sizes(scale: Scale) -> Sizes {
             episodes: 100,
             grids: 100,
             tree_seeds: 3,
+            reference_seeds: 3,
         },
         Scale::Paper => Sizes {
             data_fast: false,
@@ -116,6 +123,7 @@ fn sizes(scale: Scale) -> Sizes {
             episodes: 100,
             grids: 100,
             tree_seeds: 10,
+            reference_seeds: 5,
         },
     }
 }
@@ -194,11 +202,22 @@ impl Run<'_> {
     }
 
     fn dataset(&mut self, env: &str) -> Result<PreferenceDataset, DataError> {
-        let path = self.out.join("data").join(format!("{env}.safetensors"));
+        let (fast, pairs) = (self.sizes.data_fast, self.sizes.pairs);
+        self.dataset_file(env, env, fast, pairs)
+    }
+
+    /// `data/<stem>.safetensors`, created from `env`'s recipe (its fast or paper sizes, with
+    /// `pairs` = (train, validation) instead if given) unless it exists.
+    fn dataset_file(
+        &mut self,
+        env: &str,
+        stem: &str,
+        fast: bool,
+        pairs: Option<(usize, usize)>,
+    ) -> Result<PreferenceDataset, DataError> {
+        let path = self.out.join("data").join(format!("{stem}.safetensors"));
         if !path.exists() {
             std::fs::create_dir_all(self.out.join("data")).map_err(io(&self.out))?;
-            let fast = self.sizes.data_fast;
-            let pairs = self.sizes.pairs;
             let d = if env == "cartpole" {
                 let mut c = if fast {
                     CartPoleDataConfig::fast()
@@ -369,24 +388,33 @@ impl Run<'_> {
     fn gridworld(&mut self, env: &str, kind: &str) -> Result<GridworldScores, DataError> {
         let trained = self.trained(env, kind)?;
         self.cell(&format!("gridworld__{env}__{kind}"), |run| {
-            let (size, digits): (usize, Vec<u8>) = match env {
-                "mnist-0-1" => (5, vec![0, 1]),
-                "mnist-0-3" => (5, (0..4).collect()),
-                _ => (10, (0..10).collect()),
-            };
-            let config = GridworldRlConfig {
-                size,
-                digits,
-                grids: run.sizes.grids,
-                seed: 1,
-            };
-            gridworld_scores(
-                run.scorer(&trained)?.as_ref(),
-                run.images,
-                &run.images.split(0).validation,
-                &config,
-            )
+            run.gridworld_scores(env, run.scorer(&trained)?.as_ref())
         })
+    }
+
+    /// The paper's RL score of `model` on `env`'s grids (the same grids for every model).
+    fn gridworld_scores(
+        &self,
+        env: &str,
+        model: &dyn StateRewards,
+    ) -> Result<GridworldScores, DataError> {
+        let (size, digits): (usize, Vec<u8>) = match env {
+            "mnist-0-1" => (5, vec![0, 1]),
+            "mnist-0-3" => (5, (0..4).collect()),
+            _ => (10, (0..10).collect()),
+        };
+        let config = GridworldRlConfig {
+            size,
+            digits,
+            grids: self.sizes.grids,
+            seed: 1,
+        };
+        gridworld_scores(
+            model,
+            self.images,
+            &self.images.split(0).validation,
+            &config,
+        )
     }
 
     /// The seed-0 CartPole tree with every cart-position weight negated: the mirror image of
@@ -492,133 +520,6 @@ impl Run<'_> {
             })
         })
     }
-}
-
-/// Out-of-distribution PPO (seed 0) on the soft reward of each CartPole tree seed.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct EdgeCell {
-    /// Per tree seed, in order.
-    stats: Vec<ReturnStats>,
-    seconds: f64,
-}
-
-/// The CartPole section on why a learned reward does or does not drive the cart off the track:
-/// the pole angle each model's reward prefers at the centre and at the edge (read off the model,
-/// before RL), the out-of-distribution return PPO reaches on it, and the data's angle by cart
-/// position.
-fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
-    let deg = |rad: f64| rad.to_degrees();
-    let n = run.sizes.tree_seeds;
-    md.push_str(&format!("## CartPole out of distribution: what each reward asks of the pole at the track's edge
-
-A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the policy to hold the pole tilted, and an inverted pendulum is held tilted only by accelerating the cart towards the tilt. At the out-of-distribution start (x = 2.4) theta* < 0 therefore pulls the cart back onto the track and theta* > 0 pushes it off. theta* is the argmax of the soft reward over [-12, 12] degrees (0.01 degree grid), read off the model before any RL. {n} CartPole trees trained on the same data with initialisation seeds 0 to {}, each with one PPO run ({} steps, {} episodes) from the out-of-distribution start on its soft reward:\n\n| reward model | validation acc. soft / argmax (%) | theta* at x = 0 | theta* at x = 2.4 | out-of-distribution return mean (std) |\n|---|---|---|---|---|\n", n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
-    let trees: Vec<TrainedCell> = (0..n)
-        .map(|seed| run.trained_with_seed("cartpole", "crl", seed))
-        .collect::<Result<_, _>>()?;
-    let out = StartDistribution::OutOfDistribution;
-    // One cell for all trees, so their PPO runs share the cores.
-    let edge: EdgeCell = run.cell(&format!("edge__crl__soft__out__{n}trees"), |run| {
-        let t0 = Instant::now();
-        let scorers: Vec<Box<dyn StateRewards>> = trees
-            .iter()
-            .map(|t| run.scorer(t))
-            .collect::<Result<_, _>>()?;
-        let config = PpoConfig {
-            seed: 0,
-            ..run.ppo_config()
-        };
-        let episodes = run.sizes.episodes;
-        let stats = map_on_threads(&scorers, cores(), |model| {
-            let source = RewardSource::Learned {
-                model: model.as_ref(),
-                argmax: false,
-            };
-            let policy = train_ppo(&config, out, &source)?;
-            Ok(ReturnStats::of(&evaluate_policy(
-                &policy, out, episodes, 1_000,
-            )))
-        })?;
-        Ok(EdgeCell {
-            stats,
-            seconds: t0.elapsed().as_secs_f64(),
-        })
-    })?;
-    let (mut leaning_left, mut returns_left) = (0usize, Vec::new());
-    for ((seed, trained), stats) in (0..n).zip(&trees).zip(&edge.stats) {
-        let scorer = run.scorer(trained)?;
-        let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
-        let (edge_angle, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
-        if edge_angle < 0.0 {
-            leaning_left += 1;
-            returns_left.push(stats.mean);
-        }
-        md.push_str(&format!(
-            "| CRL tree, seed {seed} | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}) |\n",
-            pct(Some(trained.accuracy_soft)),
-            pct(trained.accuracy_argmax),
-            deg(centre),
-            deg(edge_angle),
-            stats.mean,
-            stats.std
-        ));
-    }
-    let mlp = run.trained("cartpole", "mlp")?;
-    let scorer = run.scorer(&mlp)?;
-    let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
-    let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
-    let mlp_out = run.ppo("mlp", "soft", StartDistribution::OutOfDistribution)?;
-    md.push_str(&format!(
-        "| MLP 2-16-16-1, seed 0 | {} / — | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}); PPO seeds: {} (table above) |\n",
-        pct(Some(mlp.accuracy_soft)),
-        deg(centre),
-        deg(edge),
-        mlp_out.stats.mean,
-        mlp_out.stats.std,
-        run.sizes.ppo_seeds
-    ));
-    // The causal check: the seed-0 tree mirrored in x asks for the opposite tilt.
-    let mirrored = run.mirrored_tree()?;
-    let scorer = run.scorer(&mirrored)?;
-    let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
-    let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
-    let mirrored_out = run.ppo("crl-mirrored", "soft", StartDistribution::OutOfDistribution)?;
-    md.push_str(&format!(
-        "| CRL tree seed 0, cart-position weights negated | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}), IQM {:.1}; PPO seeds: {} |\n\n",
-        pct(Some(mirrored.accuracy_soft)),
-        pct(mirrored.accuracy_argmax),
-        deg(centre),
-        deg(edge),
-        mirrored_out.stats.mean,
-        mirrored_out.stats.std,
-        mirrored_out.stats.iqm,
-        run.sizes.ppo_seeds
-    ));
-    let mean_left = returns_left.iter().sum::<f64>() / returns_left.len().max(1) as f64;
-    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}). The last row is the causal check: the seed-0 tree with every cart-position weight negated keeps its pole-angle splits and mirrors the tilt.\n\nWhere the tilt comes from: the training data's in-bounds states (|x| <= 2.4, |theta| <= 12 degrees) by cart position. Pushing the cart one way tips the pole the other, so in random play the upright states right of centre lean left, and a linear split on (x, theta) follows them:\n\n| cart position | in-bounds states | their mean pole angle |\n|---|---|---|\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
-    let dataset = run.dataset("cartpole")?;
-    let store = &dataset.observations;
-    let mut states = ndarray::Array2::<f32>::zeros((store.len(), store.row_len()));
-    for (i, mut row) in states.rows_mut().into_iter().enumerate() {
-        if let Some(row) = row.as_slice_mut() {
-            store.row_into(i, row);
-        }
-    }
-    let bands = angle_by_position(states.view(), &[-2.4, -0.5, -0.1, 0.1, 0.5, 2.4]);
-    for b in bands {
-        md.push_str(&format!(
-            "| ({:+.1}, {:+.1}] | {} | {} |\n",
-            b.x_range.0,
-            b.x_range.1,
-            b.states,
-            if b.states == 0 {
-                "—".to_string()
-            } else {
-                format!("{:+.2} deg", deg(b.mean_angle))
-            }
-        ));
-    }
-    md.push('\n');
-    Ok(())
 }
 
 /// Validation accuracy per epoch, soft and (for trees) argmax, in percent.
@@ -835,7 +736,8 @@ pub fn reproduce(
                 curve_files.push(format!("{file}.png"));
             }
         }
-        md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; those settings may be why the paper's CRL numbers are far lower (not tested here). At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train for the preset's epochs (20 for 0/1, 30 otherwise) at Adam lr 1e-4 on the fixed training pairs; when their validation loss is still falling at the last epoch (see their curves), they are under-trained next to the reference, which ran 100 epochs on 150,000 freshly sampled pairs each.\n\n");
+        md.push_str("\nThe random policy's score is the mean value of the uniformly random policy over the optimal one, computed the same way. With rewards 0..9 and no terminal states it is far above the paper's 7.6-7.9%; the paper's random baseline must be defined otherwise (see the project notes).\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; the section after this table trains them with those settings. At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train for the preset's epochs (20 for 0/1, 30 otherwise) at Adam lr 1e-4 on the fixed training pairs; when their validation loss is still falling at the last epoch (see their curves), they are under-trained next to the reference, which ran 100 epochs on 150,000 freshly sampled pairs each.\n\n");
+        crl_reference_study(&mut run, &mut md)?;
 
         // Validation accuracy.
         md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");

@@ -1,0 +1,209 @@
+//! The MNIST CRL trees again, with the reference code's CRL settings instead of this project's:
+//! how much of the gap between our CRL rows and the paper's those settings explain.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::{io, pct, Run};
+use crate::error::DataError;
+use crate::evaluate::evaluate_rewards;
+use crate::prefs::dataset::Split;
+use crate::train::{model_features, train, Silent, TrainRequest};
+
+/// The reference code's CRL training: 1,000 training and 100 validation pairs, batches of 50,
+/// 100 epochs without early stopping.
+const REFERENCE_PAIRS: (usize, usize) = (1_000, 100);
+const REFERENCE_BATCH_PAIRS: usize = 50;
+const REFERENCE_EPOCHS: usize = 100;
+
+/// The reference code's CRL optimiser per task: Adam (learning rate, weight decay). It also
+/// never zeroed the gradients between steps, a bug not copied here. It gives none for 0/1.
+fn reference_optimiser(env: &str) -> Option<(f64, f32)> {
+    match env {
+        "mnist-0-3" => Some((0.5, 0.09)),
+        "mnist-0-9" => Some((1e-3, 1e-3)),
+        _ => None,
+    }
+}
+
+/// The paper's CRL numbers: validation accuracy soft / argmax (%), RL soft / argmax (% of
+/// optimal).
+fn paper_crl(env: &str) -> Option<([f64; 2], [f64; 2])> {
+    match env {
+        "mnist-0-3" => Some(([77.57, 77.10], [71.7, 71.7])),
+        "mnist-0-9" => Some(([72.71, 68.46], [79.6, 79.6])),
+        _ => None,
+    }
+}
+
+/// One tree trained with the reference's settings; fractions in [0, 1].
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SeedResult {
+    seed: u64,
+    best_epoch: usize,
+    /// Soft / argmax accuracy on the reference-sized dataset's own validation pairs.
+    own_validation: [f64; 2],
+    /// Soft / argmax accuracy on the main dataset's validation pairs (the tables' pairs).
+    validation: [f64; 2],
+    /// Soft / argmax RL score on the tables' grids.
+    rl: [f64; 2],
+}
+
+/// Every seed of one task.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct CrlReferenceCell {
+    train_pairs: usize,
+    validation_pairs: usize,
+    seeds: Vec<SeedResult>,
+    seconds: f64,
+}
+
+/// "mean (min-max)" of `values` in percent.
+fn spread(values: impl Iterator<Item = f64>) -> String {
+    let v: Vec<f64> = values.map(|x| 100.0 * x).collect();
+    if v.is_empty() {
+        return "—".into();
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    if v.len() == 1 {
+        return format!("{mean:.2}");
+    }
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
+    format!("{mean:.2} ({lo:.2}-{hi:.2})")
+}
+
+/// Trains `run.sizes.reference_seeds` CRL trees per task with the reference code's settings and
+/// writes the section comparing them with this project's CRL trees and the paper's.
+pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+    let n = run.sizes.reference_seeds;
+    let pairs = run.sizes.pairs.unwrap_or(REFERENCE_PAIRS);
+    let epochs = run.sizes.epochs.unwrap_or(REFERENCE_EPOCHS);
+    md.push_str(&format!("### CRL trees with the reference code's settings\n\nThe reference trained its CRL trees on {} training and {} validation pairs, in batches of {REFERENCE_BATCH_PAIRS} for {epochs} epochs without early stopping, at Adam lr 0.5 / weight decay 0.09 (0-3) and lr 1e-3 / weight decay 1e-3 (0-9); it gives no CRL settings for 0/1 (and it never zeroed the gradients, which is not copied). The same here, initialisation seeds 0 to {}, the best epoch chosen by the small validation set's loss as in every cell; accuracy on the small set and on the tables' validation pairs, RL on the tables' grids; mean (min-max) over seeds, in %:\n\n| task | CRL trees | seeds | val. acc. soft / argmax, own {} pairs | val. acc. soft / argmax, tables' pairs | RL soft / argmax |\n|---|---|---|---|---|---|\n", pairs.0, pairs.1, n.saturating_sub(1), pairs.1));
+    let mut findings = Vec::new();
+    for env in ["mnist-0-3", "mnist-0-9"] {
+        let (Some((lr, wd)), Some((paper_acc, paper_rl))) =
+            (reference_optimiser(env), paper_crl(env))
+        else {
+            continue;
+        };
+        let ours_trained = run.trained(env, "crl")?;
+        let ours_rl = run.gridworld(env, "crl")?;
+        let cell: CrlReferenceCell =
+            run.cell(&format!("crl-reference__{env}__{n}seeds"), |run| {
+                let t0 = Instant::now();
+                let small =
+                    run.dataset_file(env, &format!("{env}-reference"), false, Some(pairs))?;
+                let main = run.dataset(env)?;
+                let features = model_features(&main);
+                let main_validation = main.pair_indices(Split::Validation);
+                let (model, mut config) = run.model_config(&small, "crl");
+                (config.epochs, config.patience) = (epochs, epochs);
+                config.batch_pairs = REFERENCE_BATCH_PAIRS;
+                (config.learning_rate, config.weight_decay) = (lr, wd);
+                let dir = run.out.join("runs").join(format!("crl-reference__{env}"));
+                std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+                let mut seeds = Vec::new();
+                for seed in 0..n {
+                    config.seed = seed;
+                    let out = train(
+                        TrainRequest::new(&small, &model, &config),
+                        &mut Silent as &mut dyn crate::train::Progress,
+                    )?;
+                    let tree = out.best_tree.ok_or_else(|| {
+                        DataError::parameter("CRL reference model", "a tree", "no tree exported")
+                    })?;
+                    let path = dir.join(format!("tree-seed{seed}.json"));
+                    ddt_core::io::write_tree_file(&path, &tree)
+                        .map_err(|e| DataError::parameter("tree file", "writable", e))?;
+                    // A tree always has an argmax reward.
+                    let argmax = |v: Option<f64>| {
+                        v.ok_or_else(|| {
+                            DataError::parameter("CRL reference tree", "an argmax reward", "none")
+                        })
+                    };
+                    let best = &out.history[out.best_epoch - 1];
+                    let scores = evaluate_rewards(&tree, &main, &main_validation, &features)?;
+                    let rl = run.gridworld_scores(env, &tree)?;
+                    seeds.push(SeedResult {
+                        seed,
+                        best_epoch: out.best_epoch,
+                        own_validation: [best.accuracy_soft, argmax(best.accuracy_argmax)?],
+                        validation: [
+                            scores.soft.accuracy,
+                            argmax(scores.argmax.map(|a| a.accuracy))?,
+                        ],
+                        rl: [rl.soft, argmax(rl.argmax)?],
+                    });
+                }
+                Ok(CrlReferenceCell {
+                    train_pairs: pairs.0,
+                    validation_pairs: pairs.1,
+                    seeds,
+                    seconds: t0.elapsed().as_secs_f64(),
+                })
+            })?;
+        let s = &cell.seeds;
+        let both = |f: &dyn Fn(&SeedResult) -> [f64; 2]| {
+            format!(
+                "{} / {}",
+                spread(s.iter().map(|r| f(r)[0])),
+                spread(s.iter().map(|r| f(r)[1]))
+            )
+        };
+        md.push_str(&format!(
+            "| {env} | this project's settings (tables above) | 1 | — | {} / {} | {} / {} |\n",
+            pct(Some(ours_trained.accuracy_soft)),
+            pct(ours_trained.accuracy_argmax),
+            pct(Some(ours_rl.soft)),
+            pct(ours_rl.argmax)
+        ));
+        md.push_str(&format!(
+            "| {env} | the reference code's settings | {} | {} | {} | {} |\n",
+            s.len(),
+            both(&|r| r.own_validation),
+            both(&|r| r.validation),
+            both(&|r| r.rl)
+        ));
+        md.push_str(&format!(
+            "| {env} | the paper | — | {} / {} | — | {} / {} |\n",
+            paper_acc[0], paper_acc[1], paper_rl[0], paper_rl[1]
+        ));
+        // How far the reference's settings move our soft RL score towards the paper's.
+        let mean_rl = s.iter().map(|r| r.rl[0]).sum::<f64>() / s.len().max(1) as f64;
+        let gap = 100.0 * ours_rl.soft - paper_rl[0];
+        if gap.abs() >= 1.0 {
+            findings.push(format!(
+                "{env}: {:.0}% of the soft RL gap ({:.2} -> {:.2}, paper {})",
+                100.0 * (100.0 * ours_rl.soft - 100.0 * mean_rl) / gap,
+                100.0 * ours_rl.soft,
+                100.0 * mean_rl,
+                paper_rl[0]
+            ));
+        }
+    }
+    if !findings.is_empty() {
+        md.push_str(&format!(
+            "\nThe reference's settings account for {}; the rest is not explained here.\n",
+            findings.join("; ")
+        ));
+    }
+    md.push('\n');
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::spread;
+
+    #[test]
+    fn spread_is_the_mean_and_range_in_percent() {
+        assert_eq!(spread([0.5, 0.7, 0.6].into_iter()), "60.00 (50.00-70.00)");
+        assert_eq!(spread([0.25].into_iter()), "25.00");
+        assert_eq!(spread(std::iter::empty()), "—");
+    }
+}

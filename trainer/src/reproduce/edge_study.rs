@@ -1,0 +1,141 @@
+//! The CartPole section on why a learned reward does or does not drive the cart off the track
+//! out of distribution.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::{pct, Run, TrainedCell};
+use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
+use crate::error::DataError;
+use crate::evaluate::StateRewards;
+use crate::parallel::{cores, map_on_threads};
+use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
+use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
+
+/// Out-of-distribution PPO (seed 0) on the soft reward of each CartPole tree seed.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct EdgeCell {
+    /// Per tree seed, in order.
+    stats: Vec<ReturnStats>,
+    seconds: f64,
+}
+
+/// The CartPole section on why a learned reward does or does not drive the cart off the track:
+/// the pole angle each model's reward prefers at the centre and at the edge (read off the model,
+/// before RL), the out-of-distribution return PPO reaches on it, and the data's angle by cart
+/// position.
+pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+    let deg = |rad: f64| rad.to_degrees();
+    let n = run.sizes.tree_seeds;
+    md.push_str(&format!("## CartPole out of distribution: what each reward asks of the pole at the track's edge
+
+A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the policy to hold the pole tilted, and an inverted pendulum is held tilted only by accelerating the cart towards the tilt. At the out-of-distribution start (x = 2.4) theta* < 0 therefore pulls the cart back onto the track and theta* > 0 pushes it off. theta* is the argmax of the soft reward over [-12, 12] degrees (0.01 degree grid), read off the model before any RL. {n} CartPole trees trained on the same data with initialisation seeds 0 to {}, each with one PPO run ({} steps, {} episodes) from the out-of-distribution start on its soft reward:\n\n| reward model | validation acc. soft / argmax (%) | theta* at x = 0 | theta* at x = 2.4 | out-of-distribution return mean (std) |\n|---|---|---|---|---|\n", n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
+    let trees: Vec<TrainedCell> = (0..n)
+        .map(|seed| run.trained_with_seed("cartpole", "crl", seed))
+        .collect::<Result<_, _>>()?;
+    let out = StartDistribution::OutOfDistribution;
+    // One cell for all trees, so their PPO runs share the cores.
+    let edge: EdgeCell = run.cell(&format!("edge__crl__soft__out__{n}trees"), |run| {
+        let t0 = Instant::now();
+        let scorers: Vec<Box<dyn StateRewards>> = trees
+            .iter()
+            .map(|t| run.scorer(t))
+            .collect::<Result<_, _>>()?;
+        let config = PpoConfig {
+            seed: 0,
+            ..run.ppo_config()
+        };
+        let episodes = run.sizes.episodes;
+        let stats = map_on_threads(&scorers, cores(), |model| {
+            let source = RewardSource::Learned {
+                model: model.as_ref(),
+                argmax: false,
+            };
+            let policy = train_ppo(&config, out, &source)?;
+            Ok(ReturnStats::of(&evaluate_policy(
+                &policy, out, episodes, 1_000,
+            )))
+        })?;
+        Ok(EdgeCell {
+            stats,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    })?;
+    let (mut leaning_left, mut returns_left) = (0usize, Vec::new());
+    for ((seed, trained), stats) in (0..n).zip(&trees).zip(&edge.stats) {
+        let scorer = run.scorer(trained)?;
+        let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
+        let (edge_angle, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
+        if edge_angle < 0.0 {
+            leaning_left += 1;
+            returns_left.push(stats.mean);
+        }
+        md.push_str(&format!(
+            "| CRL tree, seed {seed} | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}) |\n",
+            pct(Some(trained.accuracy_soft)),
+            pct(trained.accuracy_argmax),
+            deg(centre),
+            deg(edge_angle),
+            stats.mean,
+            stats.std
+        ));
+    }
+    let mlp = run.trained("cartpole", "mlp")?;
+    let scorer = run.scorer(&mlp)?;
+    let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
+    let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
+    let mlp_out = run.ppo("mlp", "soft", StartDistribution::OutOfDistribution)?;
+    md.push_str(&format!(
+        "| MLP 2-16-16-1, seed 0 | {} / — | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}); PPO seeds: {} (table above) |\n",
+        pct(Some(mlp.accuracy_soft)),
+        deg(centre),
+        deg(edge),
+        mlp_out.stats.mean,
+        mlp_out.stats.std,
+        run.sizes.ppo_seeds
+    ));
+    // The causal check: the seed-0 tree mirrored in x asks for the opposite tilt.
+    let mirrored = run.mirrored_tree()?;
+    let scorer = run.scorer(&mirrored)?;
+    let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
+    let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;
+    let mirrored_out = run.ppo("crl-mirrored", "soft", StartDistribution::OutOfDistribution)?;
+    md.push_str(&format!(
+        "| CRL tree seed 0, cart-position weights negated | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} ({:.1}), IQM {:.1}; PPO seeds: {} |\n\n",
+        pct(Some(mirrored.accuracy_soft)),
+        pct(mirrored.accuracy_argmax),
+        deg(centre),
+        deg(edge),
+        mirrored_out.stats.mean,
+        mirrored_out.stats.std,
+        mirrored_out.stats.iqm,
+        run.sizes.ppo_seeds
+    ));
+    let mean_left = returns_left.iter().sum::<f64>() / returns_left.len().max(1) as f64;
+    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}). The last row is the causal check: the seed-0 tree with every cart-position weight negated keeps its pole-angle splits and mirrors the tilt.\n\nWhere the tilt comes from: the training data's in-bounds states (|x| <= 2.4, |theta| <= 12 degrees) by cart position. Pushing the cart one way tips the pole the other, so in random play the upright states right of centre lean left, and a linear split on (x, theta) follows them:\n\n| cart position | in-bounds states | their mean pole angle |\n|---|---|---|\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
+    let dataset = run.dataset("cartpole")?;
+    let store = &dataset.observations;
+    let mut states = ndarray::Array2::<f32>::zeros((store.len(), store.row_len()));
+    for (i, mut row) in states.rows_mut().into_iter().enumerate() {
+        if let Some(row) = row.as_slice_mut() {
+            store.row_into(i, row);
+        }
+    }
+    let bands = angle_by_position(states.view(), &[-2.4, -0.5, -0.1, 0.1, 0.5, 2.4]);
+    for b in bands {
+        md.push_str(&format!(
+            "| ({:+.1}, {:+.1}] | {} | {} |\n",
+            b.x_range.0,
+            b.x_range.1,
+            b.states,
+            if b.states == 0 {
+                "—".to_string()
+            } else {
+                format!("{:+.2} deg", deg(b.mean_angle))
+            }
+        ));
+    }
+    md.push('\n');
+    Ok(())
+}
