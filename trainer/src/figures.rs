@@ -315,13 +315,15 @@ pub fn explain(
                     continue;
                 }
                 let rows: Vec<usize> = picks.iter().map(|e| e.state).collect();
-                let (w, h, rgba) = trace_strip(states.view(), &rows, (channels, height, width));
+                let probs: Vec<String> = picks.iter().map(|e| format!("{:.3}", e.p_left)).collect();
+                let labels: Vec<String> = probs.iter().map(|p| format!("p={p}")).collect();
+                let (w, h, rgba) =
+                    trace_strip(states.view(), &rows, (channels, height, width), &labels);
                 put(
                     &format!("trace-node-{}.png", t.node),
                     &png_bytes(w, h, &rgba)?,
                     &mut files,
                 )?;
-                let probs: Vec<String> = picks.iter().map(|e| format!("{:.3}", e.p_left)).collect();
                 put(&format!("trace-node-{}.txt", t.node), format!("states nearest p(left) = 1, .75, .5, .25, 0 (of {} reaching node {}): p = {}\n", t.entries.len(), t.node, probs.join(", ")).as_bytes(), &mut files)?;
             }
         }
@@ -329,13 +331,19 @@ pub fn explain(
     Ok(files)
 }
 
+/// Height of the label band under each row of a trace strip: 7-pixel glyphs at 2x, and a gap.
+const LABEL_BAND: usize = 7 * LABEL_PX + 8;
+const LABEL_PX: usize = 2;
+
 /// The picked states of a trace as one image: for single-channel inputs the states side by side
 /// (ink dark on white, 4x), for stacks one row per state with its channels (frames) left to right
-/// as the emulator shows them. Returns (width, height, RGBA).
+/// as the emulator shows them. `labels[i]` (the state's p(left)) is written under state i's
+/// image (single channel) or under its row (stacks). Returns (width, height, RGBA).
 pub fn trace_strip(
     states: ndarray::ArrayView2<'_, f32>,
     rows: &[usize],
     (channels, height, width): (usize, usize, usize),
+    labels: &[String],
 ) -> (usize, usize, Vec<u8>) {
     let k = (112 / height.max(1)).max(1);
     let gap = 6;
@@ -346,11 +354,14 @@ pub fn trace_strip(
     } else {
         (channels, rows.len())
     };
-    let (w, h) = (cols * (cw + gap), grid_rows * (ch + gap));
+    let band = if labels.is_empty() { 0 } else { LABEL_BAND };
+    let row_height = ch + band + gap;
+    let (w, h) = (cols * (cw + gap), grid_rows * row_height);
     let mut rgba = vec![255u8; w * h * 4];
     for (slot, &state) in rows.iter().enumerate() {
+        let (gx, gy) = if channels == 1 { (slot, 0) } else { (0, slot) };
         for c in 0..channels {
-            let (gx, gy) = if channels == 1 { (slot, 0) } else { (c, slot) };
+            let gx = if channels == 1 { gx } else { c };
             for y in 0..ch {
                 for x in 0..cw {
                     let v = states[[state, c * height * width + (y / k) * width + x / k]]
@@ -360,11 +371,21 @@ pub fn trace_strip(
                     } else {
                         255.0 * v
                     } as u8;
-                    let px = gy * (ch + gap) + y;
-                    let py = gx * (cw + gap) + x;
-                    rgba[(px * w + py) * 4..][..3].copy_from_slice(&[g, g, g]);
+                    let py = gy * row_height + y;
+                    let px = gx * (cw + gap) + x;
+                    rgba[(py * w + px) * 4..][..3].copy_from_slice(&[g, g, g]);
                 }
             }
+        }
+        if let Some(label) = labels.get(slot) {
+            let baseline = gy * row_height + ch + 4 + 7 * LABEL_PX;
+            crate::plot::draw_label(
+                &mut rgba,
+                (w, h),
+                (gx * (cw + gap) + 2, baseline),
+                label,
+                LABEL_PX,
+            );
         }
     }
     (w, h, rgba)
@@ -378,7 +399,7 @@ mod tests {
     fn trace_strips_lay_out_states_and_frames() {
         // Two states of a 2-channel 2x2 input (k = 56): a row per state, a column per channel.
         let states = ndarray::array![[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5], [0.0; 8]];
-        let (w, h, rgba) = trace_strip(states.view(), &[0, 1], (2, 2, 2));
+        let (w, h, rgba) = trace_strip(states.view(), &[0, 1], (2, 2, 2), &[]);
         assert_eq!((w, h), (2 * (112 + 6), 2 * (112 + 6)));
         let at = |x: usize, y: usize| rgba[(y * w + x) * 4];
         assert_eq!(
@@ -391,9 +412,25 @@ mod tests {
         assert_eq!(at(0, 118), 0, "state 1 is black");
         // Single channel: states side by side, ink dark.
         let one = ndarray::array![[1.0, 0.0, 0.0, 0.0]];
-        let (w1, h1, px) = trace_strip(one.view(), &[0], (1, 2, 2));
+        let (w1, h1, px) = trace_strip(one.view(), &[0], (1, 2, 2), &[]);
         assert_eq!((w1, h1), (118, 118));
         assert_eq!(px[0], 0);
+    }
+
+    #[test]
+    fn trace_strip_labels_go_in_a_band_under_each_state() {
+        // One 2x2 state (k = 56, a 112-pixel image), labelled "1": the band adds 7 * 2 + 8 rows;
+        // the glyph's top row is its middle column (x = 2 + 2 * 2, 2 pixels wide), 4 pixels
+        // below the image.
+        let one = ndarray::array![[0.0, 0.0, 0.0, 0.0]];
+        let (w, h, rgba) = trace_strip(one.view(), &[0], (1, 2, 2), &["1".to_string()]);
+        assert_eq!((w, h), (118, 112 + 22 + 6));
+        let at = |x: usize, y: usize| rgba[(y * w + x) * 4];
+        assert_eq!(at(6, 116), 0x22, "the 1's stem");
+        assert_eq!(at(7, 117), 0x22, "2x2 font pixels");
+        assert_eq!(at(5, 116), 255, "left of the stem");
+        assert_eq!(at(6, 115), 255, "above the glyph");
+        assert_eq!(at(6, 111), 255, "the white image above");
     }
 
     #[test]

@@ -530,6 +530,34 @@ impl Canvas {
     }
 }
 
+/// Writes `text` into an RGBA image of `width` x `height` (dark grey 5x7 glyphs, `px` pixels
+/// per font pixel, baseline at `(x, y)`, starting at x): labels on raster figures.
+pub(crate) fn draw_label(
+    rgba: &mut Vec<u8>,
+    (width, height): (usize, usize),
+    (x, y): (usize, usize),
+    text: &str,
+    px: usize,
+) {
+    let mut canvas = Canvas {
+        w: width,
+        h: height,
+        rgba: std::mem::take(rgba),
+    };
+    canvas.text(
+        &Mark::Text {
+            at: (x as f64, y as f64),
+            text: text.to_string(),
+            size: 12.0 * px as f64,
+            anchor: Anchor::Start,
+            vertical: false,
+            bold: false,
+        },
+        1.0,
+    );
+    *rgba = canvas.rgba;
+}
+
 /// Draws `scene` at `scale` pixels per unit; returns (width, height, RGBA).
 fn raster(scene: &Scene, scale: f64) -> (usize, usize, Vec<u8>) {
     let (w, h) = (
