@@ -110,7 +110,7 @@ pub fn TracesView() -> impl IntoView {
             })
             .collect_view();
         Some(view! {
-            <section class="traces"><h2>{format!("synthetic traces over the {} sample states (p(left) ≈ 1, .75, .5, .25, 0)", samples.samples.len())}</h2>{rows}</section>
+            <section class="traces"><h2>{format!("synthetic traces over the {} sample states (p(left) ≈ 1, .75, .5, .25, 0)", samples.samples.len())}</h2><div class="trace-grid">{rows}</div></section>
         })
     }
 }

@@ -10,10 +10,23 @@ use ddt_core::explain::picture::routing_map_spec;
 use crate::images::data_url;
 use crate::state::AppState;
 
-const NODE_W: f64 = 92.0;
+/// Width of a node box in SVG units.
+pub const NODE_W: f64 = 92.0;
 const NODE_H: f64 = 104.0;
 const THUMB: f64 = 64.0;
-const LEAF_R: f64 = 30.0;
+/// Radius of a leaf circle in SVG units.
+pub const LEAF_R: f64 = 30.0;
+
+/// Distance between leaf centres. From depth 4 on, the leaves are packed closer (a leaf is
+/// 2 LEAF_R wide, the nodes above them are 2 leaf gaps apart) so a 16-leaf tree is drawn at about
+/// 80% of its natural size in the panel instead of 50%.
+pub fn leaf_gap(depth: usize) -> f64 {
+    if depth >= 4 {
+        2.0 * LEAF_R + 12.0
+    } else {
+        118.0
+    }
+}
 
 /// The SVG diagram of the current tree, live on the current input.
 #[component]
@@ -31,7 +44,7 @@ pub fn TreeView() -> impl IntoView {
         let eval = state.evaluation.get()?.ok()?;
         let depth = tree.depth();
         let n = tree.n_nodes();
-        let layout = TreeLayout::new(depth, 118.0, 150.0, 64.0);
+        let layout = TreeLayout::new(depth, leaf_gap(depth), 150.0, 64.0);
         let on_path = TreeLayout::path_to_leaf(depth, eval.argmax_leaf);
         let urls = urls.get();
         let map_spec = routing_map_spec(&tree);

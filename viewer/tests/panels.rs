@@ -103,3 +103,28 @@ fn frames_are_drawn_side_by_side_black_to_white() {
     assert_eq!(grey, vec![0, 255, 255, 255, 255, 128, 255]);
     assert!(p.rgba.chunks(4).all(|px| px[3] == 255));
 }
+
+#[test]
+fn tree_layouts_keep_nodes_and_leaves_apart_at_every_depth() {
+    use ddt_core::explain::layout::TreeLayout;
+    use ddt_viewer::tree_view::{leaf_gap, LEAF_R, NODE_W};
+    // Depth 4 is packed (72 units between leaves), shallower trees keep 118.
+    assert_eq!(leaf_gap(2), 118.0);
+    assert_eq!(leaf_gap(4), 72.0);
+    for depth in 1..=6 {
+        let layout = TreeLayout::new(depth, leaf_gap(depth), 150.0, 64.0);
+        for level in 0..=depth {
+            let first = (1usize << level) - 1;
+            let xs: Vec<f64> = (first..2 * first + 1).map(|i| layout.points[i].x).collect();
+            let room = if level == depth { 2.0 * LEAF_R } else { NODE_W };
+            for pair in xs.windows(2) {
+                assert!(
+                    pair[1] - pair[0] > room,
+                    "depth {depth}, level {level}: centres {pair:?} closer than {room}"
+                );
+            }
+        }
+    }
+    // The 16-leaf tree is 1,208 units wide instead of 1,898.
+    assert_eq!(TreeLayout::new(4, leaf_gap(4), 150.0, 64.0).width, 1208.0);
+}
