@@ -209,6 +209,39 @@ mod tests {
         }
     }
 
+    /// Under the uniformly random policy every direction is taken with probability
+    /// (0.8 + 0.1 + 0.1) / 4 = 1/4, so the transition matrix is symmetric (a move off the grid
+    /// stays put) and hence doubly stochastic: 1^T P = 1^T, so
+    /// mean_s V^rand(s) = 1^T (I - g P)^-1 r / n = mean(r) / (1 - g), exactly. With V* <=
+    /// max(r) / (1 - g), the paper's score of the random policy is at least mean(r) / max(r),
+    /// 1/2 in expectation for digits drawn uniformly from 0..=k.
+    #[test]
+    fn random_policy_mean_value_is_the_mean_reward_over_one_minus_gamma() {
+        let mut rng = crate::rng::Rng::new(7);
+        for (size, k) in [(2, 1u8), (5, 3), (10, 9)] {
+            let digits: Vec<u8> = (0..size * size)
+                .map(|_| rng.below(usize::from(k) + 1) as u8)
+                .collect();
+            let r: Vec<f64> = digits.iter().map(|&d| f64::from(d)).collect();
+            let mdp = TabularMdp::gridworld(&grid(size, digits), 0.9);
+            let n = r.len() as f64;
+            let mean_r = r.iter().sum::<f64>() / n;
+            let v_rand = mdp.evaluate(&r, &Policy::UniformRandom);
+            let mean_rand = v_rand.iter().sum::<f64>() / n;
+            assert!(
+                (mean_rand - mean_r / 0.1).abs() < 1e-9 * mean_r.max(1.0),
+                "{size}x{size}: {mean_rand} vs {}",
+                mean_r / 0.1
+            );
+            let (v_star, _) = mdp.value_iteration(&r, 1e-12, 100_000).unwrap();
+            let optimal = mdp.evaluate(&r, &Policy::Deterministic(mdp.greedy(&v_star)));
+            let mean_star = optimal.iter().sum::<f64>() / n;
+            let max_r = r.iter().copied().fold(0.0, f64::max);
+            assert!(mean_star <= max_r / 0.1 + 1e-9);
+            assert!(mean_rand / mean_star >= mean_r / max_r - 1e-12);
+        }
+    }
+
     #[test]
     fn unconverged_iteration_is_an_error() {
         let mdp = TabularMdp::gridworld(&grid(2, vec![1, 0, 0, 0]), 0.9);
