@@ -105,8 +105,8 @@ pub(crate) enum RlCommand {
         /// A tree, a baseline's model.json, or a run directory.
         #[arg(long)]
         model: PathBuf,
-        /// Cart positions to probe.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, default_values_t = [-2.4, -1.2, 0.0, 1.2, 2.4])]
+        /// Cart positions to probe, comma separated [default: -2.4,-1.2,0,1.2,2.4].
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, hide_default_value = true, default_values_t = [-2.4, -1.2, 0.0, 1.2, 2.4])]
         x: Vec<f64>,
     },
     /// PPO on CartPole with the true or a learned reward, each policy evaluated on the true

@@ -97,7 +97,7 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
             run.cell(&format!("crl-reference__{env}__{n}seeds"), |run| {
                 let t0 = Instant::now();
                 let small =
-                    run.dataset_file(env, &format!("{env}-reference"), false, Some(pairs))?;
+                    run.dataset_file(env, &format!("{env}-reference"), false, Some(pairs), 0)?;
                 let main = run.dataset(env)?;
                 let features = model_features(&main);
                 let main_validation = main.pair_indices(Split::Validation);

@@ -11,7 +11,7 @@ use crate::error::DataError;
 use crate::evaluate::StateRewards;
 use crate::parallel::{cores, map_on_threads};
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
-use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
+use crate::rl::reward_probe::preferred_pole_angle;
 
 /// Out-of-distribution PPO (seed 0) on the soft reward of each CartPole tree seed.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -113,29 +113,7 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
         run.sizes.ppo_seeds
     ));
     let mean_left = returns_left.iter().sum::<f64>() / returns_left.len().max(1) as f64;
-    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}). The last row is the causal check: the seed-0 tree with every cart-position weight negated keeps its pole-angle splits and mirrors the tilt.\n\nWhere the tilt comes from: the training data's in-bounds states (|x| <= 2.4, |theta| <= 12 degrees) by cart position. Pushing the cart one way tips the pole the other, so in random play the upright states right of centre lean left, and a linear split on (x, theta) follows them:\n\n| cart position | in-bounds states | their mean pole angle |\n|---|---|---|\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
-    let dataset = run.dataset("cartpole")?;
-    let store = &dataset.observations;
-    let mut states = ndarray::Array2::<f32>::zeros((store.len(), store.row_len()));
-    for (i, mut row) in states.rows_mut().into_iter().enumerate() {
-        if let Some(row) = row.as_slice_mut() {
-            store.row_into(i, row);
-        }
-    }
-    let bands = angle_by_position(states.view(), &[-2.4, -0.5, -0.1, 0.1, 0.5, 2.4]);
-    for b in bands {
-        md.push_str(&format!(
-            "| ({:+.1}, {:+.1}] | {} | {} |\n",
-            b.x_range.0,
-            b.x_range.1,
-            b.states,
-            if b.states == 0 {
-                "—".to_string()
-            } else {
-                format!("{:+.2} deg", deg(b.mean_angle))
-            }
-        ));
-    }
+    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}). The last row is the causal check: the seed-0 tree with every cart-position weight negated keeps its pole-angle splits and mirrors the tilt. On one dataset the initialisation seed hardly changes which way the trees lean; the dataset does (the section above).\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
     md.push('\n');
     Ok(())
 }

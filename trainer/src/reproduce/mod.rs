@@ -8,6 +8,7 @@
 //! stopped.
 
 mod crl_reference;
+mod datasets_study;
 mod edge_study;
 
 use std::path::{Path, PathBuf};
@@ -36,6 +37,7 @@ use crate::train::{
     model_features, train, EpochMetrics, Progress, Silent, TrainConfig, TrainRequest,
 };
 use crl_reference::crl_reference_study;
+use datasets_study::datasets_study;
 use edge_study::edge_study;
 
 /// The scale of a reproduction.
@@ -85,6 +87,9 @@ struct Sizes {
     tree_seeds: u64,
     /// MNIST CRL trees (seeds 0..n) trained with the reference code's CRL settings.
     reference_seeds: u64,
+    /// CartPole datasets (data seeds 0..n) whose trees' and MLPs' out-of-distribution RL is
+    /// compared (one PPO seed each).
+    data_seeds: u64,
 }
 
 fn sizes(scale: Scale) -> Sizes {
@@ -100,6 +105,7 @@ fn sizes(scale: Scale) -> Sizes {
             grids: 5,
             tree_seeds: 2,
             reference_seeds: 1,
+            data_seeds: 2,
         },
         Scale::Fast => Sizes {
             data_fast: true,
@@ -112,6 +118,7 @@ fn sizes(scale: Scale) -> Sizes {
             grids: 100,
             tree_seeds: 3,
             reference_seeds: 3,
+            data_seeds: 3,
         },
         Scale::Paper => Sizes {
             data_fast: false,
@@ -124,6 +131,7 @@ fn sizes(scale: Scale) -> Sizes {
             grids: 100,
             tree_seeds: 10,
             reference_seeds: 5,
+            data_seeds: 10,
         },
     }
 }
@@ -157,6 +165,16 @@ struct Run<'a> {
     /// Per cell, in order of first use: its compute time when it ran (loaded cells: the time
     /// they store).
     timings: Vec<(String, f64)>,
+}
+
+/// The file stem (and cell-name part) of `env`'s dataset with data seed `seed`: `env` itself for
+/// seed 0, so the tables' cells keep their names.
+fn data_stem(env: &str, seed: u64) -> String {
+    if seed == 0 {
+        env.to_string()
+    } else {
+        format!("{env}-data{seed}")
+    }
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
@@ -202,18 +220,25 @@ impl Run<'_> {
     }
 
     fn dataset(&mut self, env: &str) -> Result<PreferenceDataset, DataError> {
-        let (fast, pairs) = (self.sizes.data_fast, self.sizes.pairs);
-        self.dataset_file(env, env, fast, pairs)
+        self.dataset_with_seed(env, 0)
     }
 
-    /// `data/<stem>.safetensors`, created from `env`'s recipe (its fast or paper sizes, with
-    /// `pairs` = (train, validation) instead if given) unless it exists.
+    /// `env`'s dataset drawn with data seed `seed` (0: the tables' dataset).
+    fn dataset_with_seed(&mut self, env: &str, seed: u64) -> Result<PreferenceDataset, DataError> {
+        let (fast, pairs) = (self.sizes.data_fast, self.sizes.pairs);
+        let stem = data_stem(env, seed);
+        self.dataset_file(env, &stem, fast, pairs, seed)
+    }
+
+    /// `data/<stem>.safetensors`, created from `env`'s recipe with data seed `seed` (its fast
+    /// or paper sizes, with `pairs` = (train, validation) instead if given) unless it exists.
     fn dataset_file(
         &mut self,
         env: &str,
         stem: &str,
         fast: bool,
         pairs: Option<(usize, usize)>,
+        seed: u64,
     ) -> Result<PreferenceDataset, DataError> {
         let path = self.out.join("data").join(format!("{stem}.safetensors"));
         if !path.exists() {
@@ -227,7 +252,7 @@ impl Run<'_> {
                 if let Some((t, v)) = pairs {
                     (c.train_pairs, c.validation_pairs) = (t, v);
                 }
-                recipes::cartpole(&c, 0)?
+                recipes::cartpole(&c, seed)?
             } else {
                 let task = match env {
                     "mnist-0-1" => MnistTask::ZeroOne,
@@ -242,7 +267,7 @@ impl Run<'_> {
                 if let Some((t, v)) = pairs {
                     (c.train_pairs, c.validation_pairs) = (t, v);
                 }
-                recipes::gridworld(&c, self.images, 0)?
+                recipes::gridworld(&c, self.images, seed)?
             };
             write_dataset(&path, &d)?;
         }
@@ -309,13 +334,26 @@ impl Run<'_> {
         kind: &str,
         seed: u64,
     ) -> Result<TrainedCell, DataError> {
+        self.trained_on(env, 0, kind, seed)
+    }
+
+    /// A model trained on `env`'s dataset with data seed `data_seed`, with initialisation and
+    /// batch-order seed `seed`.
+    fn trained_on(
+        &mut self,
+        env: &str,
+        data_seed: u64,
+        kind: &str,
+        seed: u64,
+    ) -> Result<TrainedCell, DataError> {
+        let stem = data_stem(env, data_seed);
         let name = if seed == 0 {
-            format!("train__{env}__{kind}")
+            format!("train__{stem}__{kind}")
         } else {
-            format!("train__{env}__{kind}__seed{seed}")
+            format!("train__{stem}__{kind}__seed{seed}")
         };
         self.cell(&name.clone(), |run| {
-            let dataset = run.dataset(env)?;
+            let dataset = run.dataset_with_seed(env, data_seed)?;
             let (model, mut config) = run.model_config(&dataset, kind);
             config.seed = seed;
             let dir = run.out.join("runs").join(&name);
@@ -644,6 +682,7 @@ pub fn reproduce(
             }
         }
         md.push_str("\nThe CartPole tree's explanation (routing decided by pole angle, no boundary on cart position): [figures/train__cartpole__crl/tree.svg](figures/train__cartpole__crl/tree.svg), numerically in [routing-variation.txt](figures/train__cartpole__crl/routing-variation.txt).\n\n");
+        datasets_study(&mut run, &mut md)?;
         edge_study(&mut run, &mut md)?;
     }
 

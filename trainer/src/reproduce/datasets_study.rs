@@ -1,0 +1,210 @@
+//! CartPole out of distribution across datasets: the same recipe on different random-play
+//! samples. The pole angle a tree's reward prefers at the track's edge, and so whether PPO on it
+//! leaves the track from there, is set by the sample the tree was trained on.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::{pct, Run, TrainedCell};
+use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
+use crate::error::DataError;
+use crate::evaluate::StateRewards;
+use crate::parallel::{cores, map_on_threads};
+use crate::prefs::dataset::PreferenceDataset;
+use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
+use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
+
+/// The rewards trained per dataset, in the order their PPO runs are stored.
+const SOURCES: [(&str, bool); 3] = [("crl", false), ("crl", true), ("mlp", false)];
+
+/// Out-of-distribution returns (one PPO seed) of each dataset's rewards.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct DatasetsCell {
+    /// Per dataset, per [`SOURCES`] entry: every evaluation episode's true return.
+    returns: Vec<[Vec<f64>; 3]>,
+    seconds: f64,
+}
+
+/// Mean pole angle (radians) of `dataset`'s in-bounds states with the cart in (+0.1, +0.5].
+fn right_of_centre_angle(dataset: &PreferenceDataset) -> Option<f64> {
+    let store = &dataset.observations;
+    let mut states = ndarray::Array2::<f32>::zeros((store.len(), store.row_len()));
+    for (i, mut row) in states.rows_mut().into_iter().enumerate() {
+        if let Some(row) = row.as_slice_mut() {
+            store.row_into(i, row);
+        }
+    }
+    let band = angle_by_position(states.view(), &[0.1, 0.5])
+        .into_iter()
+        .next()?;
+    (band.states > 0).then_some(band.mean_angle)
+}
+
+/// Trains the CRL tree and the MLP on each of `run.sizes.data_seeds` datasets, runs PPO from
+/// the out-of-distribution start on each reward, and writes the section.
+pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+    let n = run.sizes.data_seeds;
+    let trees: Vec<TrainedCell> = (0..n)
+        .map(|d| run.trained_on("cartpole", d, "crl", 0))
+        .collect::<Result<_, _>>()?;
+    let mlps: Vec<TrainedCell> = (0..n)
+        .map(|d| run.trained_on("cartpole", d, "mlp", 0))
+        .collect::<Result<_, _>>()?;
+    let out = StartDistribution::OutOfDistribution;
+    let truth = run.ppo("none", "true", out)?;
+    // One cell for every run, so they share the cores.
+    let cell: DatasetsCell = run.cell(&format!("datasets__out__{n}datasets"), |run| {
+        let t0 = Instant::now();
+        let mut jobs: Vec<(Box<dyn StateRewards>, bool)> = Vec::new();
+        for (tree, mlp) in trees.iter().zip(&mlps) {
+            for (kind, argmax) in SOURCES {
+                let model = if kind == "crl" { tree } else { mlp };
+                jobs.push((run.scorer(model)?, argmax));
+            }
+        }
+        let config = PpoConfig {
+            seed: 0,
+            ..run.ppo_config()
+        };
+        let episodes = run.sizes.episodes;
+        let returns = map_on_threads(&jobs, cores(), |(model, argmax)| {
+            let source = RewardSource::Learned {
+                model: model.as_ref(),
+                argmax: *argmax,
+            };
+            let policy = train_ppo(&config, out, &source)?;
+            Ok(evaluate_policy(&policy, out, episodes, 1_000))
+        })?;
+        let mut per_dataset = Vec::new();
+        let mut it = returns.into_iter();
+        while let (Some(a), Some(b), Some(c)) = (it.next(), it.next(), it.next()) {
+            per_dataset.push([a, b, c]);
+        }
+        Ok(DatasetsCell {
+            returns: per_dataset,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    })?;
+
+    md.push_str(&format!("## CartPole out of distribution across datasets
+
+The tables above use one dataset (data seed 0), as the paper used one. Here the same recipe draws {n} datasets (data seeds 0 to {}: different random-play episodes, the same sizes), a CRL tree and an MLP are trained on each as above, and PPO ({} steps, one seed, {} episodes) runs from the out-of-distribution start on each reward. theta* is the pole angle the reward prefers at the track's edge (x = 2.4, read off the model before RL): theta* > 0 asks the policy to hold the pole leaning outwards, which an inverted pendulum does only while the cart accelerates off the track. The last column is the dataset's mean pole angle over its in-bounds states with the cart in (+0.1, +0.5].\n\n| data seed (tree) | tree val. acc. soft / argmax (%) | tree theta* at x = 2.4 | MLP theta* at x = 2.4 | OOD return: CRL soft | CRL argmax | MLP | data: pole angle right of centre |\n|---|---|---|---|---|---|---|---|\n",
+        n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
+    let deg = |rad: f64| rad.to_degrees();
+    let (mut outwards, mut agree) = (Vec::new(), 0usize);
+    let mut inwards = Vec::new();
+    let mut all: [Vec<f64>; 3] = Default::default();
+    for (d, ((tree, mlp), returns)) in trees.iter().zip(&mlps).zip(&cell.returns).enumerate() {
+        let (tree_edge, _) = preferred_pole_angle(run.scorer(tree)?.as_ref(), X_THRESHOLD)?;
+        let (mlp_edge, _) = preferred_pole_angle(run.scorer(mlp)?.as_ref(), X_THRESHOLD)?;
+        let stats = returns.each_ref().map(|r| ReturnStats::of(r));
+        for (a, r) in all.iter_mut().zip(returns) {
+            a.extend_from_slice(r);
+        }
+        if tree_edge > 0.0 {
+            outwards.push(stats[0].mean);
+        } else {
+            inwards.push(stats[0].mean);
+        }
+        let data_angle = right_of_centre_angle(&run.dataset_with_seed("cartpole", d as u64)?);
+        if data_angle.is_some_and(|a| (a > 0.0) == (tree_edge > 0.0)) {
+            agree += 1;
+        }
+        md.push_str(&format!(
+            "| [{d}]({}) | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} | {:.1} | {:.1} | {} |\n",
+            tree_figure(&tree.model_file),
+            pct(Some(tree.accuracy_soft)),
+            pct(tree.accuracy_argmax),
+            deg(tree_edge),
+            deg(mlp_edge),
+            stats[0].mean,
+            stats[1].mean,
+            stats[2].mean,
+            data_angle.map_or("—".into(), |a| format!("{:+.2} deg", deg(a)))
+        ));
+    }
+    let total = all.each_ref().map(|r| ReturnStats::of(r));
+    md.push_str(&format!(
+        "| all {n} datasets: mean (std), IQM | | | | {} | {} | {} | |\n\n",
+        summary(&total[0]),
+        summary(&total[1]),
+        summary(&total[2])
+    ));
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            "—".to_string()
+        } else {
+            format!("{:.1}", v.iter().sum::<f64>() / v.len() as f64)
+        }
+    };
+    md.push_str(&format!(
+        "The ground truth's out-of-distribution return is {:.1} (IQM {:.1}; the first table). {} of {n} trees prefer an outward-leaning pole at the edge (mean CRL soft return of those: {}); {} lean inwards (mean: {}). {} {}\n\n",
+        truth.stats.mean,
+        truth.stats.iqm,
+        outwards.len(),
+        mean(&outwards),
+        inwards.len(),
+        mean(&inwards),
+        verdict(&outwards, &inwards),
+        if 2 * agree > n as usize {
+            format!("On {agree} of {n} datasets the tree's theta* has the sign of the data's mean pole angle right of centre.")
+        } else {
+            format!("The data's mean pole angle right of centre does not explain the lean: it has the sign of the tree's theta* on only {agree} of {n} datasets.")
+        },
+    ));
+    if let Some(first) = trees.first() {
+        let (edge, _) = preferred_pole_angle(run.scorer(first)?.as_ref(), X_THRESHOLD)?;
+        if edge <= 0.0 && !outwards.is_empty() {
+            md.push_str(&format!("The tables' dataset (data seed 0) gives one of the {} trees that lean inwards, which is why its out-of-distribution row above does not show the paper's failure; {} of {n} datasets do.\n\n", inwards.len(), outwards.len()));
+        }
+    }
+    Ok(())
+}
+
+/// The explanation SVG of the tree in `runs/<cell>/tree.json`: `figures/<cell>/tree.svg`.
+fn tree_figure(model_file: &std::path::Path) -> String {
+    let cell = model_file
+        .parent()
+        .and_then(|p| p.file_name())
+        .map_or_else(String::new, |c| c.to_string_lossy().into_owned());
+    format!("figures/{cell}/tree.svg")
+}
+
+/// Whether the lean read off the trees separates their out-of-distribution returns (by more
+/// than a quarter of the 200-step maximum, both groups non-empty).
+fn verdict(outwards: &[f64], inwards: &[f64]) -> &'static str {
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    if outwards.is_empty() || inwards.is_empty() {
+        "All trees lean the same way here, so the lean cannot be compared with the outcome."
+    } else if mean(outwards) + 50.0 < mean(inwards) {
+        "The lean, read off each tree before any RL, separates the trees whose policies leave the track from those that stay: it is set by the random-play sample the tree was trained on."
+    } else {
+        "The lean does not separate the outcomes at this scale."
+    }
+}
+
+fn summary(s: &ReturnStats) -> String {
+    format!("{:.1} ({:.1}), {:.1}", s.mean, s.std, s.iqm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{tree_figure, verdict};
+
+    #[test]
+    fn the_verdict_needs_both_leans_and_a_quarter_of_the_maximum_between_them() {
+        assert!(verdict(&[20.0, 30.0], &[180.0]).starts_with("The lean, read off"));
+        assert!(verdict(&[140.0], &[180.0]).starts_with("The lean does not"));
+        assert!(verdict(&[], &[180.0]).starts_with("All trees lean"));
+    }
+
+    #[test]
+    fn a_trees_figure_sits_under_its_cells_name() {
+        let file = std::path::Path::new("runs/train__cartpole-data3__crl/tree.json");
+        assert_eq!(
+            tree_figure(file),
+            "figures/train__cartpole-data3__crl/tree.svg"
+        );
+    }
+}
