@@ -86,6 +86,18 @@ try {
   check("argmax reward is the golden -1.0000", argmax.trim() === "-1.0000", argmax);
   const p2 = await page.textContent("#p-left-2");
   check("node 2 routing is the golden 0.731", p2.includes("0.731"), p2);
+  // The edge probe: the preferred pole angle at x = -2.4, the current x (0) and +2.4, the same
+  // numbers as the native `ddt-train rl cartpole-probe`.
+  const probe = await page.$$eval("#edge-probe li", (els) => els.map((e) => e.textContent));
+  check("the edge probe lists both edges and the current x", probe.length === 3 && probe[0].startsWith("x = -2.40:") && probe[2].startsWith("x = +2.40:"), probe.join(" | "));
+  if (existsSync(ddtTrain)) {
+    const out = execFileSync(ddtTrain, ["rl", "cartpole-probe", "--model", join(fixtures, "cartpole_depth2_crl.json"), "--x", "-2.4,0,2.4"]).toString();
+    const nativeDeg = [...out.matchAll(/x = [+-][0-9.]+: ([+-][0-9.]+) deg/g)].map((m) => m[1]);
+    const shownDeg = probe.map((l) => (l.match(/: ([+-][0-9.]+)°/) ?? [])[1]);
+    check("edge probe angles equal native ddt-train's", nativeDeg.length === 3 && nativeDeg.every((d, i) => d === shownDeg[i]), `${shownDeg} vs ${nativeDeg}`);
+  } else {
+    check("native ddt-train available for the probe comparison", false, ddtTrain);
+  }
   await page.screenshot({ path: join(shots, "smoke-cartpole.png"), fullPage: true });
 
   // Move the pole-angle slider to ln(3)/10 = 0.10986: p(left) at the root becomes 0.75.

@@ -55,7 +55,21 @@ pub fn InputPanel() -> impl IntoView {
                         })
                         .collect_view()
                 });
-                view! { <div class="features"><h2>"input"</h2>{sliders}<div class="presets">{presets}</div></div> }.into_any()
+                let probe = is_cartpole.then_some(move || {
+                    let x = f64::from(state.input.with(|v| v.first().copied().unwrap_or(0.0)));
+                    let probes = state
+                        .tree
+                        .with(|t| t.as_ref().and_then(|t| crate::edge_probe::cartpole_probes(&t.tree, x)))?;
+                    let lines = probes.iter().map(|p| view! { <li>{p.line()}</li> }).collect_view();
+                    Some(view! {
+                        <div class="probe" id="edge-probe">
+                            <h3>"preferred pole angle"</h3>
+                            <ul>{lines}</ul>
+                            <p class="hint">"The argmax of the soft reward over ±12° at the track's edges and at the current cart position. Holding the pole tilted means accelerating towards the tilt, so at an edge this says, before any RL, whether a policy trained on this reward is pulled back onto the track or pushed off it."</p>
+                        </div>
+                    })
+                });
+                view! { <div class="features"><h2>"input"</h2>{sliders}<div class="presets">{presets}</div>{probe}</div> }.into_any()
             }
             InputSpec::Image { channels: 1, height, width, value_range, .. } => {
                 view! { <DrawPad width=width height=height white=value_range[1] /> }.into_any()

@@ -14,6 +14,7 @@
 
 pub mod atari;
 pub mod brush;
+pub mod edge_probe;
 pub mod evaluation;
 pub mod images;
 pub mod input_panel;

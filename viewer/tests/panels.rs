@@ -128,3 +128,60 @@ fn tree_layouts_keep_nodes_and_leaves_apart_at_every_depth() {
     // The 16-leaf tree is 1,208 units wide instead of 1,898.
     assert_eq!(TreeLayout::new(4, leaf_gap(4), 150.0, 64.0).width, 1208.0);
 }
+
+/// A depth-2 CartPole tree whose soft reward is sigmoid(10 (u + 0.05)) sigmoid(10 (0.05 - u))
+/// with u = theta - k x (left-left leaf 1, every other leaf 0): symmetric in u, so the preferred
+/// pole angle is theta* = k x exactly.
+fn window_tree(k: f32) -> RewardTree {
+    let node = |w: [f32; 2], b: f32| {
+        format!(
+            r#"{{"kind":"simple","weights":[{},{}],"bias":{b}}}"#,
+            w[0], w[1]
+        )
+    };
+    RewardTree::from_json(&format!(
+        r#"{{"format":"ddt-reward-tree","version":1,"depth":2,"beta":1.0,
+        "input":{{"kind":"features","names":["cart_position","pole_angle"]}},
+        "nodes":[{},{},{}],
+        "leaves":{{"kind":"interpolation","r_min":0.0,"r_max":1.0,
+            "logits":[[-30.0,30.0],[30.0,-30.0],[30.0,-30.0],[30.0,-30.0]]}},"metadata":{{}}}}"#,
+        node([-10.0 * k, 10.0], 0.5),
+        node([10.0 * k, -10.0], 0.5),
+        node([0.0, 0.0], 0.0),
+    ))
+    .unwrap()
+}
+
+#[test]
+fn the_edge_probe_finds_the_window_centre_and_says_which_way_it_pushes() {
+    use ddt_viewer::edge_probe::{cartpole_probes, THETA_LIMIT};
+    let step = 2.0 * THETA_LIMIT / 2400.0;
+    // theta* = 0.05 x: at x = +-2.4 the pole should lean outwards by 0.12 rad (6.9 degrees).
+    let probes = cartpole_probes(&window_tree(0.05), 1.0).unwrap();
+    let xs: Vec<f64> = probes.iter().map(|p| p.x).collect();
+    assert_eq!(xs, [-2.4, 1.0, 2.4]);
+    for p in &probes {
+        assert!(
+            (p.angle - 0.05 * p.x).abs() <= 3.0 * step,
+            "x = {}: {} vs {}",
+            p.x,
+            p.angle,
+            0.05 * p.x
+        );
+    }
+    assert!(
+        probes[2].line().starts_with("x = +2.40: +6.8"),
+        "{}",
+        probes[2].line()
+    );
+    assert!(probes[2].lean().starts_with("leans outwards"));
+    assert!(probes[0].lean().starts_with("leans outwards"));
+    // The mirror image (theta* = -0.05 x) pulls the cart back from both edges.
+    let mirrored = cartpole_probes(&window_tree(-0.05), 0.0).unwrap();
+    assert!(mirrored[2].lean().starts_with("leans towards the centre"));
+    assert!(mirrored[0].lean().starts_with("leans towards the centre"));
+    assert_eq!(mirrored[1].lean(), "at the centre");
+    // Not a CartPole tree: no probe.
+    let image = RewardTree::from_json(IMAGE_TREE).unwrap();
+    assert!(cartpole_probes(&image, 0.0).is_none());
+}

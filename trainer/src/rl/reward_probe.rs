@@ -1,5 +1,6 @@
 //! What a learned CartPole reward asks of the pole at a given cart position, read off the model
-//! before any RL, and the correlation in the data that put it there.
+//! before any RL, and the data's pole angle by cart position (which, across datasets, does not
+//! predict it: see the reproduction report).
 //!
 //! A reward on (x, theta) that is largest at a pole angle theta*(x) != 0 asks PPO to hold the
 //! pole tilted, and holding an inverted pendulum tilted means accelerating the cart towards the
@@ -7,6 +8,7 @@
 //! trained from the out-of-distribution start is pulled back onto the track (theta* < 0: lean
 //! left, accelerate left) or pushed off it (theta* > 0), whatever the model's validation accuracy.
 
+use ddt_core::explain::probe::probe_values;
 use ndarray::{Array2, ArrayView2};
 
 use crate::env::cartpole::{THETA_THRESHOLD, X_THRESHOLD};
@@ -14,15 +16,16 @@ use crate::error::DataError;
 use crate::evaluate::StateRewards;
 
 /// Pole angles probed by [`preferred_pole_angle`]: [-12, 12] degrees in steps of 0.01 degrees.
-const ANGLES: usize = 2401;
+pub const ANGLES: usize = 2401;
 
 /// The pole angle (radians, within the true reward's 12 degrees) at which `model`'s soft reward
 /// on (x, theta) is largest at cart position `x`, and that reward. Ties go to the smallest angle.
 ///
 /// `model` reads rows of (cart position, pole angle).
 pub fn preferred_pole_angle(model: &dyn StateRewards, x: f64) -> Result<(f64, f64), DataError> {
-    let angle =
-        |i: usize| -THETA_THRESHOLD + 2.0 * THETA_THRESHOLD * i as f64 / (ANGLES - 1) as f64;
+    // The grid ddt-core's probe (and so the explorer) uses, so trees get the same answer there.
+    let angles = probe_values(-THETA_THRESHOLD, THETA_THRESHOLD, ANGLES);
+    let angle = |i: usize| angles[i];
     let states =
         Array2::from_shape_fn(
             (ANGLES, 2),
@@ -126,6 +129,21 @@ mod tests {
                     .collect(),
                 None,
             ))
+        }
+    }
+
+    #[test]
+    fn a_trees_preferred_angle_equals_ddt_cores_probe_the_explorer_shows() {
+        let tree =
+            ddt_core::RewardTree::from_json(include_str!("../../../www/trees/cartpole.json"))
+                .unwrap();
+        let angles = probe_values(-THETA_THRESHOLD, THETA_THRESHOLD, ANGLES);
+        for x in [-2.4, -1.0, 0.0, 0.7, 2.4] {
+            let ours = preferred_pole_angle(&tree, x).unwrap();
+            let core =
+                ddt_core::explain::probe::preferred_value(&tree, &[x as f32, 0.0], 1, &angles)
+                    .unwrap();
+            assert_eq!(ours, (core.0, f64::from(core.1)), "x = {x}");
         }
     }
 
