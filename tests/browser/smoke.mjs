@@ -89,7 +89,7 @@ try {
   // The edge probe: the preferred pole angle at x = -2.4, the current x (0) and +2.4, the same
   // numbers as the native `ddt-train rl cartpole-probe`.
   const probe = await page.$$eval("#edge-probe li", (els) => els.map((e) => e.textContent));
-  check("the edge probe lists both edges and the current x", probe.length === 3 && probe[0].startsWith("x = -2.40:") && probe[2].startsWith("x = +2.40:"), probe.join(" | "));
+  check("the edge probe lists both edges and the current x", probe.length === 3 && probe[0].startsWith("left edge, x = -2.40:") && probe[1].startsWith("now, x = +0.00:") && probe[2].startsWith("right edge, x = +2.40:"), probe.join(" | "));
   if (existsSync(ddtTrain)) {
     const out = execFileSync(ddtTrain, ["rl", "cartpole-probe", "--model", join(fixtures, "cartpole_depth2_crl.json"), "--x", "-2.4,0,2.4"]).toString();
     const nativeDeg = [...out.matchAll(/x = [+-][0-9.]+: ([+-][0-9.]+) deg/g)].map((m) => m[1]);

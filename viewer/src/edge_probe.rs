@@ -18,6 +18,8 @@ pub const PROBE_STEPS: usize = 2401;
 /// The preferred pole angle at one cart position.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EdgeProbe {
+    /// Which position: "left edge", "now" (the current cart position) or "right edge".
+    pub label: &'static str,
     /// Cart position.
     pub x: f64,
     /// Pole angle (radians) maximising the soft reward over [-12, 12] degrees.
@@ -40,10 +42,12 @@ impl EdgeProbe {
         }
     }
 
-    /// One display line, e.g. `x = +2.40: +9.18°, leans outwards: pushes the cart away from the centre`.
+    /// One display line, e.g.
+    /// `right edge, x = +2.40: +9.18°, leans outwards: pushes the cart away from the centre`.
     pub fn line(&self) -> String {
         format!(
-            "x = {:+.2}: {:+.2}°, {}",
+            "{}, x = {:+.2}: {:+.2}°, {}",
+            self.label,
             self.x,
             self.angle.to_degrees(),
             self.lean()
@@ -63,11 +67,20 @@ pub fn cartpole_probes(tree: &RewardTree, current_x: f64) -> Option<Vec<EdgeProb
         return None;
     }
     let angles = probe_values(-THETA_LIMIT, THETA_LIMIT, PROBE_STEPS);
-    [-X_EDGE, current_x, X_EDGE]
-        .into_iter()
-        .map(|x| {
-            let (angle, reward) = preferred_value(tree, &[x as f32, 0.0], 1, &angles).ok()?;
-            Some(EdgeProbe { x, angle, reward })
+    [
+        ("left edge", -X_EDGE),
+        ("now", current_x),
+        ("right edge", X_EDGE),
+    ]
+    .into_iter()
+    .map(|(label, x)| {
+        let (angle, reward) = preferred_value(tree, &[x as f32, 0.0], 1, &angles).ok()?;
+        Some(EdgeProbe {
+            label,
+            x,
+            angle,
+            reward,
         })
-        .collect()
+    })
+    .collect()
 }

@@ -36,11 +36,18 @@ pub const SAMPLES_URL: &str = "samples/mnist-digits.json";
 
 /// The example trees bundled under `www/trees/` (trained by `scripts/bundle-trees.sh`, the Atari
 /// ones on real emulator recordings by `scripts/bundle-atari.sh`).
-pub const BUNDLED_TREES: [(&str, &str); 8] = [
+pub const BUNDLED_TREES: [(&str, &str); 9] = [
     ("MNIST 0-3 (depth 2, IL)", "trees/mnist-0-3.json"),
     ("MNIST 0-9 (depth 4, IL)", "trees/mnist-0-9.json"),
     ("MNIST 0/1 (depth 1, IL)", "trees/mnist-0-1.json"),
-    ("CartPole (depth 2, CRL)", "trees/cartpole.json"),
+    (
+        "CartPole (depth 2, CRL; data seed 0: leans inwards at the edge)",
+        "trees/cartpole.json",
+    ),
+    (
+        "CartPole (data seed 1: leans outwards at the edge)",
+        "trees/cartpole-data1.json",
+    ),
     (
         "Breakout (depth 2, conv nodes, penalty)",
         "trees/atari-breakout.json",

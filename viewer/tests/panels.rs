@@ -170,9 +170,14 @@ fn the_edge_probe_finds_the_window_centre_and_says_which_way_it_pushes() {
         );
     }
     assert!(
-        probes[2].line().starts_with("x = +2.40: +6.8"),
+        probes[2].line().starts_with("right edge, x = +2.40: +6.8"),
         "{}",
         probes[2].line()
+    );
+    assert!(
+        probes[1].line().starts_with("now, x = +1.00: +2.8"),
+        "{}",
+        probes[1].line()
     );
     assert!(probes[2].lean().starts_with("leans outwards"));
     assert!(probes[0].lean().starts_with("leans outwards"));
