@@ -6,6 +6,11 @@
 //! when it finishes; a rerun loads finished cells instead of recomputing them, and training
 //! resumes from its per-epoch checkpoint, so an interrupted reproduction continues where it
 //! stopped.
+//!
+//! Beyond the paper's tables: CartPole out of distribution across datasets
+//! (`datasets_study.rs`), the preferred pole angle at the track's edge across initialisation
+//! seeds and a mirrored tree (`edge_study.rs`), and the MNIST CRL trees with the reference code's
+//! settings (`crl_reference.rs`).
 
 mod crl_reference;
 mod datasets_study;
