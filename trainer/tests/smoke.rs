@@ -451,6 +451,7 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "| CRL tree seed 0, cart-position weights negated |",
         "## CartPole out of distribution across datasets",
         "| all 2 datasets: mean (std), IQM |",
+        "| in-distribution return: CRL soft | OOD return: CRL soft |",
         "### CRL trees with the reference code's settings",
         "| mnist-0-3 | the reference code's settings | 1 |",
         "| mnist-0-9 | the paper | — | 72.71 / 68.46 | — | 79.6 / 79.6 |",

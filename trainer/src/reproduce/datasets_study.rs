@@ -26,6 +26,14 @@ struct DatasetsCell {
     seconds: f64,
 }
 
+/// In-distribution returns (one PPO seed) of each dataset's tree, soft reward.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct InDistributionCell {
+    /// Per dataset: every evaluation episode's true return.
+    returns: Vec<Vec<f64>>,
+    seconds: f64,
+}
+
 /// Mean pole angle (radians) of `dataset`'s in-bounds states with the cart in (+0.1, +0.5].
 fn right_of_centre_angle(dataset: &PreferenceDataset) -> Option<f64> {
     let store = &dataset.observations;
@@ -87,15 +95,51 @@ pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), D
         })
     })?;
 
+    let inside = StartDistribution::InDistribution;
+    let in_cell: InDistributionCell = run.cell(&format!("datasets__in__{n}datasets"), |run| {
+        let t0 = Instant::now();
+        let scorers: Vec<Box<dyn StateRewards>> = trees
+            .iter()
+            .map(|t| run.scorer(t))
+            .collect::<Result<_, _>>()?;
+        let config = PpoConfig {
+            seed: 0,
+            ..run.ppo_config()
+        };
+        let episodes = run.sizes.episodes;
+        let returns = map_on_threads(&scorers, cores(), |model| {
+            let source = RewardSource::Learned {
+                model: model.as_ref(),
+                argmax: false,
+            };
+            let policy = train_ppo(&config, inside, &source)?;
+            Ok(evaluate_policy(&policy, inside, episodes, 1_000))
+        })?;
+        Ok(InDistributionCell {
+            returns,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    })?;
+
     md.push_str(&format!("## CartPole out of distribution across datasets
 
-The tables above use one dataset (data seed 0), as the paper used one. Here the same recipe draws {n} datasets (data seeds 0 to {}: different random-play episodes, the same sizes), a CRL tree and an MLP are trained on each as above, and PPO ({} steps, one seed, {} episodes) runs from the out-of-distribution start on each reward. theta* is the pole angle the reward prefers at the track's edge (x = 2.4, read off the model before RL): theta* > 0 asks the policy to hold the pole leaning outwards, which an inverted pendulum does only while the cart accelerates off the track. The last column is the dataset's mean pole angle over its in-bounds states with the cart in (+0.1, +0.5].\n\n| data seed (tree) | tree val. acc. soft / argmax (%) | tree theta* at x = 2.4 | MLP theta* at x = 2.4 | OOD return: CRL soft | CRL argmax | MLP | data: pole angle right of centre |\n|---|---|---|---|---|---|---|---|\n",
+The tables above use one dataset (data seed 0), as the paper used one. Here the same recipe draws {n} datasets (data seeds 0 to {}: different random-play episodes, the same sizes), a CRL tree and an MLP are trained on each as above, and PPO ({} steps, one seed, {} episodes) runs from the out-of-distribution start on each reward, and from the usual start on each tree's soft reward. theta* is the pole angle the reward prefers at the track's edge (x = 2.4, read off the model before RL): theta* > 0 asks the policy to hold the pole leaning outwards, which an inverted pendulum does only while the cart accelerates off the track. The last column is the dataset's mean pole angle over its in-bounds states with the cart in (+0.1, +0.5].\n\n| data seed (tree) | tree val. acc. soft / argmax (%) | tree theta* at x = 2.4 | MLP theta* at x = 2.4 | in-distribution return: CRL soft | OOD return: CRL soft | CRL argmax | MLP | data: pole angle right of centre |\n|---|---|---|---|---|---|---|---|---|\n",
         n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
     let deg = |rad: f64| rad.to_degrees();
     let (mut outwards, mut agree) = (Vec::new(), 0usize);
     let mut inwards = Vec::new();
     let mut all: [Vec<f64>; 3] = Default::default();
-    for (d, ((tree, mlp), returns)) in trees.iter().zip(&mlps).zip(&cell.returns).enumerate() {
+    let (mut all_in, mut in_means) = (Vec::new(), Vec::new());
+    for (d, (((tree, mlp), returns), in_returns)) in trees
+        .iter()
+        .zip(&mlps)
+        .zip(&cell.returns)
+        .zip(&in_cell.returns)
+        .enumerate()
+    {
+        let in_stats = ReturnStats::of(in_returns);
+        all_in.extend_from_slice(in_returns);
+        in_means.push(in_stats.mean);
         let (tree_edge, _) = preferred_pole_angle(run.scorer(tree)?.as_ref(), X_THRESHOLD)?;
         let (mlp_edge, _) = preferred_pole_angle(run.scorer(mlp)?.as_ref(), X_THRESHOLD)?;
         let stats = returns.each_ref().map(|r| ReturnStats::of(r));
@@ -112,12 +156,13 @@ The tables above use one dataset (data seed 0), as the paper used one. Here the 
             agree += 1;
         }
         md.push_str(&format!(
-            "| [{d}]({}) | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} | {:.1} | {:.1} | {} |\n",
+            "| [{d}]({}) | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} | {:.1} | {:.1} | {:.1} | {} |\n",
             tree_figure(&tree.model_file),
             pct(Some(tree.accuracy_soft)),
             pct(tree.accuracy_argmax),
             deg(tree_edge),
             deg(mlp_edge),
+            in_stats.mean,
             stats[0].mean,
             stats[1].mean,
             stats[2].mean,
@@ -126,7 +171,8 @@ The tables above use one dataset (data seed 0), as the paper used one. Here the 
     }
     let total = all.each_ref().map(|r| ReturnStats::of(r));
     md.push_str(&format!(
-        "| all {n} datasets: mean (std), IQM | | | | {} | {} | {} | |\n\n",
+        "| all {n} datasets: mean (std), IQM | | | | {} | {} | {} | {} | |\n\n",
+        summary(&ReturnStats::of(&all_in)),
         summary(&total[0]),
         summary(&total[1]),
         summary(&total[2])
@@ -139,9 +185,10 @@ The tables above use one dataset (data seed 0), as the paper used one. Here the 
         }
     };
     md.push_str(&format!(
-        "The ground truth's out-of-distribution return is {:.1} (IQM {:.1}; the first table). {} of {n} trees prefer an outward-leaning pole at the edge (mean CRL soft return of those: {}); {} lean inwards (mean: {}). {} {}\n\n",
+        "The ground truth's out-of-distribution return is {:.1} (IQM {:.1}; the first table). {} {} of {n} trees prefer an outward-leaning pole at the edge (mean CRL soft return of those: {}); {} lean inwards (mean: {}). {} {}\n\n",
         truth.stats.mean,
         truth.stats.iqm,
+        in_distribution_sentence(&in_means),
         outwards.len(),
         mean(&outwards),
         inwards.len(),
@@ -171,6 +218,23 @@ fn tree_figure(model_file: &std::path::Path) -> String {
     format!("figures/{cell}/tree.svg")
 }
 
+/// The range of the trees' in-distribution returns (per dataset), and whether the lean is silent
+/// there (every tree at 190 or more, the issue's bar).
+fn in_distribution_sentence(means: &[f64]) -> String {
+    let (lo, hi) = means
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &m| {
+            (lo.min(m), hi.max(m))
+        });
+    if means.is_empty() {
+        String::new()
+    } else if lo >= 190.0 {
+        format!("From the usual start every tree's soft reward gives PPO {lo:.1}-{hi:.1}: in distribution the lean is silent.")
+    } else {
+        format!("From the usual start the trees' soft rewards give PPO {lo:.1}-{hi:.1}.")
+    }
+}
+
 /// Whether the lean read off the trees separates their out-of-distribution returns (by more
 /// than a quarter of the 200-step maximum, both groups non-empty).
 fn verdict(outwards: &[f64], inwards: &[f64]) -> &'static str {
@@ -197,6 +261,15 @@ mod tests {
         assert!(verdict(&[20.0, 30.0], &[180.0]).starts_with("The lean, read off"));
         assert!(verdict(&[140.0], &[180.0]).starts_with("The lean does not"));
         assert!(verdict(&[], &[180.0]).starts_with("All trees lean"));
+    }
+
+    #[test]
+    fn the_lean_is_called_silent_only_when_every_tree_reaches_190_in_distribution() {
+        use super::in_distribution_sentence;
+        assert!(in_distribution_sentence(&[200.0, 190.0])
+            .ends_with("190.0-200.0: in distribution the lean is silent."));
+        assert!(in_distribution_sentence(&[200.0, 189.9]).ends_with("189.9-200.0."));
+        assert_eq!(in_distribution_sentence(&[]), "");
     }
 
     #[test]
