@@ -39,8 +39,9 @@ step() { # name, then the command
 step "fmt" cargo fmt --all -- --check
 step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
 step "native tests" cargo test --workspace --locked
-step "wasm32 check of ddt-core" cargo check -p ddt-core --target wasm32-unknown-unknown --locked
+step "wasm32 check of ddt-core and ddt-learn" cargo check -p ddt-core -p ddt-learn --target wasm32-unknown-unknown --locked
 step "wasm tests ddt-core (headless Chromium, release: it prints single-state timings)" cargo test --release -p ddt-core --target wasm32-unknown-unknown --locked -- --nocapture
+step "wasm tests ddt-learn (headless Chromium: training follows the native trajectory)" cargo test -p ddt-learn --target wasm32-unknown-unknown --locked -- --nocapture
 step "wasm tests ddt-viewer (headless Chromium)" cargo test -p ddt-viewer --target wasm32-unknown-unknown --locked
 step "trunk build --release" bash -c 'cd www && trunk build --release'
 wasm=$(ls -S www/dist/*_bg.wasm | head -1)

@@ -6,9 +6,9 @@
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Tensor, TensorData};
 use ddt_core::format::InputSpec;
+use ddt_learn::rng::Rng;
 use ddt_train::model::ddt::values;
-use ddt_train::model::{LeafConfig, NodeConfig, RewardDdt, RewardDdtConfig};
-use ddt_train::rng::Rng;
+use ddt_train::model::{BurnInit, LeafConfig, NodeConfig, RewardDdt, RewardDdtConfig};
 use ddt_train::train::bradley_terry_loss;
 
 fn random_states(rng: &mut Rng, n: usize, d: usize) -> Vec<f32> {
@@ -17,7 +17,7 @@ fn random_states(rng: &mut Rng, n: usize, d: usize) -> Vec<f32> {
 
 /// A few Adam steps on random preference batches, so the weights are not the initial ones.
 fn trained(config: &RewardDdtConfig, d: usize, seed: u64) -> RewardDdt {
-    let device = ddt_train::train::cpu_device().autodiff();
+    let device = ddt_train::model::cpu_device().autodiff();
     let mut rng = Rng::new(seed);
     let mut model = config.init(&device, &mut rng).unwrap();
     let mut optim = AdamConfig::new().init();
@@ -44,7 +44,7 @@ fn trained(config: &RewardDdtConfig, d: usize, seed: u64) -> RewardDdt {
 fn check_parity(config: RewardDdtConfig, d: usize) {
     let model = trained(&config, d, 11);
     let tree = model.export(Default::default()).unwrap();
-    let device = ddt_train::train::cpu_device();
+    let device = ddt_train::model::cpu_device();
     let model = RewardDdt::from_tree(&tree, false, &device).unwrap();
     let mut rng = Rng::new(99);
     let n = 16;

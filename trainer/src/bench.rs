@@ -15,12 +15,14 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Tensor, TensorData};
 use ddt_core::format::InputSpec;
 
-use crate::evaluate::PairStates;
-use crate::model::simple_tree::PairBatch;
-use crate::model::{ConvTree, LeafConfig, NodeConfig, RewardDdtConfig, SimpleTree};
-use crate::optim::{Adam, AdamSettings};
-use crate::rng::Rng;
-use crate::train::{bradley_terry_loss, cpu_device};
+use ddt_learn::adam::{Adam, AdamSettings};
+use ddt_learn::baselines::NativeCnn;
+use ddt_learn::pairs::PairStates;
+use ddt_learn::rng::Rng;
+use ddt_learn::tree::{PairBatch, SimpleTree, SophisticatedTree};
+
+use crate::model::{cpu_device, params, BurnInit, LeafConfig, NodeConfig, RewardDdtConfig};
+use crate::train::{bradley_terry_loss, PairTensors};
 
 /// One measured case.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -282,7 +284,7 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
         .unwrap_or_else(|e| panic!("export: {e}"));
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let native = |threads: usize| {
-        let mut conv = ConvTree::from_tree(&tree, false).unwrap_or_else(|e| panic!("{e}"));
+        let mut conv = SophisticatedTree::from_tree(&tree, false).unwrap_or_else(|e| panic!("{e}"));
         let mut adam = Adam::new(AdamSettings::new(1e-4, 0.0), &conv.slot_lengths());
         timed(min_time, &mut || {
             let ps = batch();
@@ -367,7 +369,7 @@ pub fn bench_cnn(
         .init(&device, &mut Rng::new(5))
         .unwrap_or_else(|e| panic!("bench config: {e}"));
     let native_model =
-        crate::model::NativeCnn::from_module(&model).unwrap_or_else(|e| panic!("{e}"));
+        NativeCnn::new(config, params::flatten(&model)).unwrap_or_else(|e| panic!("{e}"));
     let mut optim = AdamConfig::new().init();
     let burn = timed(min_time, &mut || {
         let ps = batch();

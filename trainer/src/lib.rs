@@ -17,14 +17,10 @@
 //! Trees are exported in `ddt-core`'s format (`shared/FORMAT.md`).
 
 pub mod bench;
-pub mod checkpoint;
 pub mod env;
 pub mod error;
-pub mod evaluate;
 pub mod figures;
 pub mod model;
-pub mod optim;
-pub mod parallel;
 pub mod plot;
 pub mod prefs;
 pub mod presets;
@@ -32,7 +28,6 @@ pub mod progress;
 pub mod recipes;
 pub mod reproduce;
 pub mod rl;
-pub mod rng;
 pub mod sources;
 pub mod train;
 

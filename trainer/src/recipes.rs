@@ -10,8 +10,8 @@ use crate::prefs::fragmenter::random_snippet_pairs;
 use crate::prefs::gatherer::SyntheticLabeler;
 use crate::prefs::store::{ObservationData, ObservationStore};
 use crate::prefs::trajectory::{rollout, RandomPolicy, Trajectory};
-use crate::rng::Rng;
 use crate::sources::mnist::DigitImages;
+use ddt_learn::rng::Rng;
 
 /// Give up after this many labelled-pair draws per requested pair (all ties, say).
 const MAX_DRAWS_PER_PAIR: usize = 1000;

@@ -1,113 +1,29 @@
-//! Training reward models on preference datasets: the Bradley-Terry loss on summed snippet
-//! rewards, the optional routing penalty, Adam with weight decay, validation every epoch and
-//! early stopping on the validation loss.
+//! Training reward models: ddt-learn's one training loop ([`ddt_learn::TrainSession`]) with a
+//! checkpoint written atomically after every epoch, on ddt-learn's hand-derived models (trees,
+//! CNNs) or on burn's autodiff (the MLP, and every model under `--gradient autodiff`).
 //!
-//! Trees are validated on the exported tree through ddt-core (the code the browser runs), so the
-//! accuracy reported is the accuracy of the file that is written. Trees train on the
-//! hand-derived gradients ([`crate::model::simple_tree`], [`crate::model::conv_tree`]), as do
-//! the CNN baselines ([`crate::model::native_cnn`]); the MLP (and `--gradient autodiff`) on
-//! burn's autodiff.
-//! After every epoch a checkpoint is written atomically; [`TrainRequest::resume`] continues
-//! from one and reaches the same result as an uninterrupted run (per-epoch randomness is
-//! derived from the seed and the epoch number alone).
+//! [`TrainRequest::resume`] continues from a checkpoint and reaches the same result as an
+//! uninterrupted run (per-epoch randomness is derived from the seed and the epoch number alone).
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use burn::tensor::activation::log_softmax;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 use ddt_core::RewardTree;
-use serde::{Deserialize, Serialize};
+use ddt_learn::adam::Adam;
+use ddt_learn::pairs::PairStates;
+use ddt_learn::snapshot::Snapshot;
+pub use ddt_learn::training::{
+    model_features, EpochMetrics, GradientEngine, Progress, Resampler, Silent, TrainConfig,
+    TrainOutcome,
+};
+use ddt_learn::training::{Checkpoint, Learner, NativeLearner, Step};
+use ddt_learn::{LearnError, TrainSession};
 
-use crate::checkpoint::{BestModel, Checkpoint, DatasetFingerprint, Snapshot, CHECKPOINT_FORMAT};
 use crate::error::DataError;
-use crate::evaluate::{evaluate_rewards, PairStates};
-use crate::model::ddt::{values, NodeConfig, RewardDdtConfig};
-use crate::model::simple_tree::PairBatch;
-use crate::model::{params, ConvTree, ModelConfig, NativeCnn, RewardModel, SimpleTree};
-use crate::optim::{Adam, AdamSettings};
-use crate::prefs::dataset::{PreferenceDataset, Split};
-use crate::rng::Rng;
-
-/// How gradients are computed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GradientEngine {
-    /// The hand-derived gradients for trees (simple and sophisticated nodes) and the CNN
-    /// baselines, burn's autodiff for the MLP.
-    #[default]
-    Auto,
-    /// burn's autodiff for every model (slower on small trees; the reference for tests).
-    Autodiff,
-}
-
-/// Optimisation settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainConfig {
-    /// Passes over the training pairs.
-    pub epochs: usize,
-    /// Pairs per gradient step.
-    pub batch_pairs: usize,
-    /// Adam learning rate.
-    pub learning_rate: f64,
-    /// L2 weight decay (Adam's, as PyTorch's `weight_decay`).
-    pub weight_decay: f32,
-    /// Stop after this many epochs without a better validation loss.
-    pub patience: usize,
-    /// Routing penalty strength lambda (0 = off).
-    pub penalty_lambda: f32,
-    /// Seed of initialisation and shuffling.
-    pub seed: u64,
-    /// How gradients are computed.
-    #[serde(default)]
-    pub gradient: GradientEngine,
-}
-
-/// The features a model reads from a dataset's observations (all, unless the dataset says).
-pub fn model_features(dataset: &PreferenceDataset) -> Vec<usize> {
-    dataset
-        .meta
-        .reward_features
-        .clone()
-        .unwrap_or_else(|| (0..dataset.observations.row_len()).collect())
-}
-
-/// One epoch's numbers.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EpochMetrics {
-    /// Epoch, from 1.
-    pub epoch: usize,
-    /// Mean training loss (Bradley-Terry + penalty) over the epoch's batches.
-    pub train_loss: f64,
-    /// Validation Bradley-Terry loss with the soft reward.
-    pub validation_loss: f64,
-    /// Validation preference accuracy with the soft reward (ties count half).
-    pub accuracy_soft: f64,
-    /// ... with the argmax reward (trees only).
-    pub accuracy_argmax: Option<f64>,
-    /// Fraction of validation pairs the soft reward scores equal.
-    pub tie_rate_soft: f64,
-    /// ... the argmax reward scores equal (common: few distinct leaf values; trees only).
-    pub tie_rate_argmax: Option<f64>,
-    /// Wall time of the epoch.
-    pub seconds: f64,
-}
-
-/// Where training reports progress.
-pub trait Progress {
-    /// Called after every batch with the running mean loss.
-    fn batch(&mut self, epoch: usize, done: usize, total: usize, loss: f64);
-    /// Called after every epoch.
-    fn epoch(&mut self, metrics: &EpochMetrics);
-}
-
-/// No output.
-pub struct Silent;
-
-impl Progress for Silent {
-    fn batch(&mut self, _: usize, _: usize, _: usize, _: f64) {}
-    fn epoch(&mut self, _: &EpochMetrics) {}
-}
+use crate::model::ddt::{values, RewardDdtConfig};
+use crate::model::{cpu_device, params, BurnInit, ModelConfig, RewardModel};
+use crate::prefs::dataset::PreferenceDataset;
 
 /// Mean Bradley-Terry loss of a batch from per-state rewards.
 ///
@@ -129,27 +45,34 @@ pub fn bradley_terry_loss(
     per_pair.mean()
 }
 
-/// The default CPU device: burn's ndarray backend (deprecated in burn 0.22 in favour of flex,
-/// but the one this project pins and measures).
-#[allow(deprecated)]
-pub fn cpu_device() -> Device {
-    Device::ndarray()
+/// A batch of pairs as burn tensors.
+pub trait PairTensors {
+    /// States [M, F], selection [M, 2B] (1 where row m belongs to pair k's snippet a (column
+    /// 2k) or b (2k + 1)), labels [B].
+    fn tensors(&self, device: &Device) -> (Tensor<2>, Tensor<2>, Tensor<1>);
 }
 
-/// Fresh training pairs for an epoch (the reference code resampled MNIST pairs every epoch):
-/// called with the epoch number, returns a dataset whose training pairs replace the stored ones.
-pub type Resampler<'a> = &'a dyn Fn(usize) -> Result<PreferenceDataset, DataError>;
-
-/// The result of a training run.
-pub struct TrainOutcome {
-    /// The model with the best validation loss.
-    pub best: Snapshot,
-    /// It, exported, for tree models.
-    pub best_tree: Option<RewardTree>,
-    /// Every epoch's metrics.
-    pub history: Vec<EpochMetrics>,
-    /// The epoch of the best model.
-    pub best_epoch: usize,
+impl PairTensors for PairStates {
+    fn tensors(&self, device: &Device) -> (Tensor<2>, Tensor<2>, Tensor<1>) {
+        let (m, f) = self.states.dim();
+        let b = self.labels.len();
+        let mut sel = vec![0.0f32; m * 2 * b];
+        for (k, (ra, rb)) in self.ranges.iter().enumerate() {
+            for r in ra.clone() {
+                sel[r * 2 * b + 2 * k] = 1.0;
+            }
+            for r in rb.clone() {
+                sel[r * 2 * b + 2 * k + 1] = 1.0;
+            }
+        }
+        let states = Tensor::from_data(
+            TensorData::new(self.states.iter().copied().collect::<Vec<f32>>(), [m, f]),
+            device,
+        );
+        let selection = Tensor::from_data(TensorData::new(sel, [m, 2 * b]), device);
+        let labels = Tensor::from_data(TensorData::new(self.labels.clone(), [b]), device);
+        (states, selection, labels)
+    }
 }
 
 /// What to train, on what, and where to keep checkpoints.
@@ -192,273 +115,160 @@ impl<'a> TrainRequest<'a> {
     }
 }
 
-/// The model being trained (one per run: variant sizes do not matter).
-#[allow(clippy::large_enum_variant)]
-enum Learner {
-    Simple(SimpleTree),
-    Conv(ConvTree),
-    Cnn(NativeCnn),
-    Burn(RewardModel),
+/// A burn module trained on burn's autodiff, with Adam on its flat parameters.
+struct BurnLearner {
+    model: Option<RewardModel>,
+    config: ModelConfig,
+    device: Device,
 }
 
-impl Learner {
-    fn new(
-        model: &ModelConfig,
-        config: &TrainConfig,
-        device: &Device,
-        rng: &mut Rng,
-    ) -> Result<Self, DataError> {
-        let module = model.init(device, rng)?;
-        match (module, model, config.gradient) {
-            (RewardModel::Ddt(m), ModelConfig::Ddt(c), GradientEngine::Auto)
-                if c.node == NodeConfig::Simple =>
-            {
-                // Initialised exactly as the burn module (the same draws), then exported.
-                let tree = m
-                    .export(Default::default())
-                    .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
-                Ok(Self::Simple(SimpleTree::from_tree(&tree, c.train_beta)?))
-            }
-            (RewardModel::Ddt(m), ModelConfig::Ddt(c), GradientEngine::Auto) => {
-                let tree = m
-                    .export(Default::default())
-                    .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
-                Ok(Self::Conv(ConvTree::from_tree(&tree, c.train_beta)?))
-            }
-            (RewardModel::Cnn(m), _, GradientEngine::Auto) => {
-                Ok(Self::Cnn(NativeCnn::from_module(&m)?))
-            }
-            (m, _, _) => Ok(Self::Burn(m)),
-        }
-    }
-
-    fn from_snapshot(
-        s: &Snapshot,
-        gradient: GradientEngine,
-        device: &Device,
-    ) -> Result<Self, DataError> {
-        Ok(match s {
-            Snapshot::SimpleTree(t) => Self::Simple(t.clone()),
-            Snapshot::ConvTree(t) => Self::Conv(t.clone()),
-            Snapshot::Burn {
-                config: ModelConfig::Cnn(c),
-                params,
-            } if gradient == GradientEngine::Auto => Self::Cnn(NativeCnn::new(c, params.clone())?),
-            Snapshot::Burn { .. } => Self::Burn(s.module(device)?),
-        })
-    }
-
-    fn snapshot(&self, model: &ModelConfig) -> Snapshot {
-        match self {
-            Self::Simple(t) => Snapshot::SimpleTree(t.clone()),
-            Self::Conv(t) => Snapshot::ConvTree(t.clone()),
-            Self::Cnn(t) => Snapshot::Burn {
-                config: model.clone(),
-                params: t.params().to_vec(),
-            },
-            Self::Burn(m) => Snapshot::Burn {
-                config: model.clone(),
-                params: params::flatten(m),
-            },
-        }
-    }
-
+impl Learner for BurnLearner {
     fn slot_lengths(&self) -> Vec<usize> {
-        match self {
-            Self::Simple(t) => t.slot_lengths(),
-            Self::Conv(t) => t.slot_lengths(),
-            Self::Cnn(t) => t.slot_lengths(),
-            Self::Burn(m) => params::slot_lengths(m),
-        }
+        self.model
+            .as_ref()
+            .map_or_else(Vec::new, params::slot_lengths)
     }
 
-    /// One optimiser step on a batch; returns the loss before the step (no step if it is not
-    /// finite).
     fn step(
-        self,
+        &mut self,
         batch: &PairStates,
         adam: &mut Adam,
         lambda: f32,
-        device: &Device,
-    ) -> Result<(Self, f64), DataError> {
-        Ok(match self {
-            Self::Simple(mut t) => {
-                let (loss, grads) = t.loss_and_grads(
-                    &PairBatch {
-                        states: batch.states.view(),
-                        ranges: &batch.ranges,
-                        labels: &batch.labels,
-                    },
-                    lambda,
-                );
-                let total = loss.total();
-                if total.is_finite() {
-                    t.apply(adam, &grads);
-                }
-                (Self::Simple(t), total)
+    ) -> Result<f64, LearnError> {
+        let Some(m) = self.model.take() else {
+            unreachable!("the module is put back after every step")
+        };
+        let (x, sel, y) = batch.tensors(&self.device);
+        let (rewards, tree) = m.forward(x);
+        let mut loss = bradley_terry_loss(rewards, sel, y);
+        if let (Some(out), RewardModel::Ddt(d)) = (&tree, &m) {
+            if lambda > 0.0 {
+                loss = loss + d.routing_penalty(out, lambda);
             }
-            Self::Conv(mut t) => {
-                let batch = PairBatch {
-                    states: batch.states.view(),
-                    ranges: &batch.ranges,
-                    labels: &batch.labels,
-                };
-                let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-                let (loss, grads) = t.loss_and_grads(&batch, lambda, threads)?;
-                let total = loss.total();
-                if total.is_finite() {
-                    t.apply(adam, &grads);
-                }
-                (Self::Conv(t), total)
-            }
-            Self::Cnn(mut t) => {
-                let batch = PairBatch {
-                    states: batch.states.view(),
-                    ranges: &batch.ranges,
-                    labels: &batch.labels,
-                };
-                let (loss, grads) = t.loss_and_grads(&batch, crate::parallel::cores())?;
-                let total = loss.total();
-                if total.is_finite() {
-                    t.apply(adam, &grads);
-                }
-                (Self::Cnn(t), total)
-            }
-            Self::Burn(m) => {
-                let (x, sel, y) = batch.tensors(device);
-                let (rewards, tree) = m.forward(x);
-                let mut loss = bradley_terry_loss(rewards, sel, y);
-                if let (Some(out), RewardModel::Ddt(d)) = (&tree, &m) {
-                    if lambda > 0.0 {
-                        loss = loss + d.routing_penalty(out, lambda);
-                    }
-                }
-                let value = f64::from(values(loss.clone())[0]);
-                if !value.is_finite() {
-                    return Ok((Self::Burn(m), value));
-                }
-                (Self::Burn(params::adam_step(m, adam, loss)), value)
-            }
-        })
+        }
+        let value = f64::from(values(loss.clone())[0]);
+        self.model = Some(if value.is_finite() {
+            params::adam_step(m, adam, loss)
+        } else {
+            m
+        });
+        Ok(value)
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot::Burn {
+            config: self.config.clone(),
+            params: self.model.as_ref().map_or_else(Vec::new, params::flatten),
+        }
     }
 }
 
-/// Trains a model; returns the best by validation loss.
+/// The model being trained: ddt-learn's hand-derived one, or a burn module.
+enum AnyLearner {
+    Native(NativeLearner),
+    Burn(BurnLearner),
+}
+
+impl AnyLearner {
+    fn new(request: &TrainRequest<'_>) -> Result<Self, DataError> {
+        let mut rng = TrainSession::<AnyLearner>::init_rng(request.config);
+        let (model, gradient) = (request.model, request.config.gradient);
+        if let Some(native) = NativeLearner::init(model, gradient, &mut rng)? {
+            return Ok(Self::Native(native));
+        }
+        let device = request.device.clone().autodiff();
+        Ok(Self::Burn(BurnLearner {
+            model: Some(model.init(&device, &mut rng)?),
+            config: model.clone(),
+            device,
+        }))
+    }
+
+    fn from_checkpoint(request: &TrainRequest<'_>, c: &Checkpoint) -> Result<Self, DataError> {
+        let gradient = request.config.gradient;
+        if let Some(native) = NativeLearner::from_snapshot(&c.model, gradient)? {
+            return Ok(Self::Native(native));
+        }
+        let device = request.device.clone().autodiff();
+        Ok(Self::Burn(BurnLearner {
+            model: Some(params::module_of(&c.model, &device)?),
+            config: c.model.config(),
+            device,
+        }))
+    }
+}
+
+impl Learner for AnyLearner {
+    fn slot_lengths(&self) -> Vec<usize> {
+        match self {
+            Self::Native(l) => l.slot_lengths(),
+            Self::Burn(l) => l.slot_lengths(),
+        }
+    }
+
+    fn step(
+        &mut self,
+        batch: &PairStates,
+        adam: &mut Adam,
+        lambda: f32,
+    ) -> Result<f64, LearnError> {
+        match self {
+            Self::Native(l) => l.step(batch, adam, lambda),
+            Self::Burn(l) => l.step(batch, adam, lambda),
+        }
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        match self {
+            Self::Native(l) => l.snapshot(),
+            Self::Burn(l) => l.snapshot(),
+        }
+    }
+}
+
+/// Trains a model; returns the best by validation loss. A checkpoint is written after every
+/// epoch when the request names a path.
 pub fn train(
     request: TrainRequest<'_>,
     progress: &mut dyn Progress,
 ) -> Result<TrainOutcome, DataError> {
-    let TrainRequest {
-        dataset,
-        model,
-        config,
-        metadata,
-        resample,
-        checkpoint,
-        resume,
-        device,
-    } = request;
-    if config.batch_pairs == 0 || config.epochs == 0 {
-        return Err(DataError::parameter(
-            "batch pairs and epochs",
-            ">= 1",
-            format!("{} and {}", config.batch_pairs, config.epochs),
-        ));
-    }
-    if !(config.learning_rate.is_finite() && config.learning_rate > 0.0) {
-        return Err(DataError::parameter(
-            "learning rate",
-            "a finite number > 0",
-            config.learning_rate,
-        ));
-    }
-    let features = model_features(dataset);
-    if model.input_len() != Some(features.len()) {
-        return Err(DataError::parameter(
-            "model input",
-            format!("{} values per state (the dataset's)", features.len()),
-            model
-                .input_len()
-                .map_or("an invalid size".to_string(), |n| n.to_string()),
-        ));
-    }
-    let train = dataset.pair_indices(Split::Train);
-    let val = dataset.pair_indices(Split::Validation);
-    if train.is_empty() || val.is_empty() {
-        return Err(DataError::parameter(
-            "dataset",
-            "training and validation pairs",
-            format!("{} train, {} validation", train.len(), val.len()),
-        ));
-    }
-    let ad = device.autodiff();
-    let root = Rng::new(config.seed);
-    let fingerprint = DatasetFingerprint::of(dataset);
-    let (mut learner, mut adam, mut history, mut best, first_epoch, mut stopped) = match resume {
+    request.config.check()?;
+    let mut session = match &request.resume {
         Some(c) => {
-            if c.dataset != fingerprint {
-                return Err(DataError::parameter(
-                    "resume: dataset",
-                    format!("the checkpoint's ({:?})", c.dataset),
-                    format!("{fingerprint:?}"),
-                ));
-            }
-            let same_settings = TrainConfig {
-                epochs: config.epochs,
-                ..c.train.clone()
-            } == *config;
-            if &c.model.config() != model || !same_settings {
-                return Err(DataError::parameter(
-                    "resume: model and training settings",
-                    "the checkpoint's (only the number of epochs may change)",
-                    "different ones",
-                ));
-            }
-            let learner = Learner::from_snapshot(&c.model, config.gradient, &ad)?;
-            if c.adam.slot_lengths() != learner.slot_lengths() {
-                return Err(DataError::parameter(
-                    "resume: optimiser state",
-                    "one slot per parameter",
-                    "a mismatch",
-                ));
-            }
-            (
+            let learner = AnyLearner::from_checkpoint(&request, c)?;
+            TrainSession::resume(
+                request.dataset,
+                request.model,
+                request.config,
+                c.clone(),
                 learner,
-                c.adam,
-                c.history,
-                c.best,
-                c.epochs_done + 1,
-                c.stopped,
-            )
+            )?
         }
         None => {
-            let learner = Learner::new(model, config, &ad, &mut root.fork(0))?;
-            let adam = Adam::new(
-                AdamSettings::new(config.learning_rate as f32, config.weight_decay),
-                &learner.slot_lengths(),
-            );
-            (learner, adam, Vec::new(), None, 1, false)
+            let learner = AnyLearner::new(&request)?;
+            TrainSession::new(request.dataset, request.model, request.config, learner)?
         }
-    };
-    for epoch in first_epoch..=config.epochs {
-        if stopped {
-            break;
-        }
-        let t0 = Instant::now();
-        let mut rng = root.fork(epoch as u64);
-        let fresh = resample.map(|r| r(epoch)).transpose()?;
-        let (source, train) = match &fresh {
-            Some(d) => (d, d.pair_indices(Split::Train)),
-            None => (dataset, train.clone()),
-        };
-        let batches = PreferenceDataset::batches(&train, config.batch_pairs, Some(&mut rng));
-        let mut total = 0.0;
-        for (k, batch) in batches.iter().enumerate() {
-            let states = PairStates::gather(source, batch, &features);
-            let (next, value) = learner.step(&states, &mut adam, config.penalty_lambda, &ad)?;
-            learner = next;
-            if !value.is_finite() {
-                let kept = match (&checkpoint, epoch > 1) {
+    }
+    .with_resampler(request.resample);
+    loop {
+        match session.step() {
+            Ok(Step::Batch {
+                epoch,
+                done,
+                total,
+                mean_loss,
+            }) => progress.batch(epoch, done, total, mean_loss),
+            Ok(Step::Epoch(m)) => {
+                progress.epoch(&m);
+                if let Some(path) = &request.checkpoint {
+                    session.checkpoint().write(path)?;
+                }
+            }
+            Ok(Step::Finished) => break,
+            Err(LearnError::Diverged {
+                epoch, batch, loss, ..
+            }) => {
+                let note = match (&request.checkpoint, epoch > 1) {
                     (Some(p), true) => format!(
                         "; the checkpoint of epoch {} is kept at {}",
                         epoch - 1,
@@ -466,67 +276,18 @@ pub fn train(
                     ),
                     _ => String::new(),
                 };
-                return Err(DataError::parameter(
-                    format!("training loss at epoch {epoch}, batch {}", k + 1),
-                    format!("a finite number (lower the learning rate?){kept}"),
-                    value,
-                ));
+                return Err(LearnError::Diverged {
+                    epoch,
+                    batch,
+                    loss,
+                    note,
+                }
+                .into());
             }
-            total += value;
-            progress.batch(epoch, k + 1, batches.len(), total / (k + 1) as f64);
-        }
-        let current = learner.snapshot(model);
-        let eval = evaluate_rewards(current.scorer()?.as_ref(), dataset, &val, &features)?;
-        let m = EpochMetrics {
-            epoch,
-            train_loss: total / batches.len().max(1) as f64,
-            validation_loss: eval.soft.loss,
-            accuracy_soft: eval.soft.accuracy,
-            accuracy_argmax: eval.argmax.map(|a| a.accuracy),
-            tie_rate_soft: eval.soft.tie_rate,
-            tie_rate_argmax: eval.argmax.map(|a| a.tie_rate),
-            seconds: t0.elapsed().as_secs_f64(),
-        };
-        progress.epoch(&m);
-        if best
-            .as_ref()
-            .is_none_or(|b: &BestModel| m.validation_loss < b.validation_loss)
-        {
-            best = Some(BestModel {
-                epoch,
-                validation_loss: m.validation_loss,
-                model: current.clone(),
-            });
-        } else if best
-            .as_ref()
-            .is_some_and(|b| epoch - b.epoch >= config.patience)
-        {
-            stopped = true;
-        }
-        history.push(m);
-        if let Some(path) = &checkpoint {
-            Checkpoint {
-                format: CHECKPOINT_FORMAT.into(),
-                version: 1,
-                train: config.clone(),
-                dataset: fingerprint.clone(),
-                epochs_done: epoch,
-                model: current,
-                adam: adam.clone(),
-                history: history.clone(),
-                best: best.clone(),
-                stopped,
-            }
-            .write(path)?;
+            Err(e) => return Err(e.into()),
         }
     }
-    let best = best.ok_or_else(|| DataError::parameter("epochs", ">= 1 finished", 0))?;
-    Ok(TrainOutcome {
-        best_tree: best.model.tree(metadata)?,
-        best: best.model,
-        history,
-        best_epoch: best.epoch,
-    })
+    Ok(session.finish(request.metadata)?)
 }
 
 /// The result of training a tree.

@@ -5,17 +5,17 @@
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsParams};
 use ddt_core::format::InputSpec;
-use ddt_train::evaluate::PairStates;
+use ddt_learn::adam::{Adam, AdamSettings};
+use ddt_learn::baselines::NativeCnn;
+use ddt_learn::pairs::PairStates;
+use ddt_learn::rng::Rng;
+use ddt_learn::tree::{PairBatch, SimpleTree, SophisticatedTree};
 use ddt_train::model::cnn::ConvLayerConfig;
 use ddt_train::model::ddt::values;
-use ddt_train::model::simple_tree::PairBatch;
 use ddt_train::model::{
-    params, CnnRewardConfig, ConvTree, LeafConfig, NativeCnn, NodeConfig, RewardDdtConfig,
-    SimpleTree,
+    cpu_device, params, BurnInit, CnnRewardConfig, LeafConfig, NodeConfig, RewardDdtConfig,
 };
-use ddt_train::optim::{Adam, AdamSettings};
-use ddt_train::rng::Rng;
-use ddt_train::train::{bradley_terry_loss, cpu_device};
+use ddt_train::train::{bradley_terry_loss, PairTensors};
 use ndarray::Array2;
 
 const FEATURES: usize = 7;
@@ -210,7 +210,7 @@ fn check_conv(depth: usize, leaves: LeafConfig, train_beta: bool, lambda: f32, s
     let cfg = conv_config(depth, leaves, train_beta);
     let model = cfg.init(&device, &mut Rng::new(seed)).unwrap();
     let tree = model.export(Default::default()).unwrap();
-    let conv = ConvTree::from_tree(&tree, train_beta).unwrap();
+    let conv = SophisticatedTree::from_tree(&tree, train_beta).unwrap();
     // 37 states: more than two chunks of 16, so the threaded sum is exercised.
     let mut rng = Rng::new(seed + 50);
     let mut ranges = Vec::new();
@@ -358,7 +358,7 @@ fn adam_steps_match_burns_optimiser() {
 fn check_cnn(config: &CnnRewardConfig, seed: u64) {
     let device = cpu_device().autodiff();
     let model = config.init(&device, &mut Rng::new(seed)).unwrap();
-    let native = NativeCnn::from_module(&model).unwrap();
+    let native = NativeCnn::new(&model.config, params::flatten(&model)).unwrap();
     let mut rng = Rng::new(seed + 50);
     let mut ranges = Vec::new();
     let mut at = 0;

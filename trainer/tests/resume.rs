@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use ddt_core::format::InputSpec;
-use ddt_train::checkpoint::Checkpoint;
+use ddt_learn::training::Checkpoint;
 use ddt_train::model::cnn::ConvLayerConfig;
 use ddt_train::model::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,

@@ -502,7 +502,7 @@ fn toy_atari_dataset(path: &Path) {
     use ddt_train::prefs::store::{ObservationData, ObservationStore};
     let n_obs = 50;
     let row = 4 * 84 * 84;
-    let mut rng = ddt_train::rng::Rng::new(3);
+    let mut rng = ddt_learn::rng::Rng::new(3);
     let mut data = vec![0u8; n_obs * row];
     for (k, obs) in data.chunks_mut(row).enumerate() {
         for v in obs.iter_mut() {

@@ -90,7 +90,8 @@ pub(crate) enum Command {
     Inspect {
         /// The tree file (.json).
         tree: PathBuf,
-        /// A JSON array of the state's values (as the tree reads them).
+        /// A file holding a JSON array of the state's values, raw: before the input spec's
+        /// scaling (image pixels in `value_range`, e.g. 0..1; no normalisation applied by you).
         #[arg(long)]
         state: Option<PathBuf>,
     },

@@ -224,12 +224,22 @@ pub(crate) fn run(command: DataCommand) -> Result<()> {
         }
         DataCommand::Validate { file } => {
             let d = read_dataset(&file)?;
+            // The split `train` will use: validation agrees with training on what is usable.
+            let (train, validation) = ddt_learn::training::training_split(&d)
+                .with_context(|| format!("{}: not trainable", file.display()))?;
+            let held_out = if d.pair_indices(Split::Validation).is_empty() {
+                " (no validation pairs in the file: the last tenth is held out)"
+            } else {
+                ""
+            };
             println!(
-                "{}: valid ({} pairs, {} snippets, {} observations)",
+                "{}: valid ({} pairs, {} snippets, {} observations); train uses {} training and {} validation pairs{held_out}",
                 file.display(),
                 d.pairs.len(),
                 d.snippets.len(),
-                d.observations.len()
+                d.observations.len(),
+                train.len(),
+                validation.len(),
             );
             Ok(())
         }

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
-use ddt_train::checkpoint::{ModelFile, MODEL_FORMAT};
-use ddt_train::evaluate::{evaluate_rewards, StateRewards};
+use ddt_learn::pairs::{evaluate_rewards, StateRewards};
+use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_train::prefs::dataset::Split;
 use ddt_train::prefs::file::read_dataset;
 use ddt_train::train::model_features;

@@ -49,7 +49,7 @@ pub(crate) fn run(command: RlCommand) -> Result<()> {
                 total_steps: steps,
                 ..PpoConfig::default()
             };
-            let threads = threads.unwrap_or_else(ddt_train::parallel::cores);
+            let threads = threads.unwrap_or_else(ddt_learn::parallel::cores);
             let seed_list: Vec<u64> = (0..seeds).collect();
             let report = |r: &ddt_train::rl::ppo::SeedRun| {
                 let s = ReturnStats::of(&r.returns);

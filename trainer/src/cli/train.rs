@@ -6,7 +6,9 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use ddt_core::format::InputSpec;
-use ddt_train::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
+use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
+use ddt_learn::training::Checkpoint;
+use ddt_train::error::DataError;
 use ddt_train::model::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
 };
@@ -210,7 +212,7 @@ fn new_run_config(
 #[allow(deprecated)] // burn's wgpu constructor is current; only the feature gate matters here
 fn device(arg: DeviceArg) -> Result<burn::tensor::Device> {
     match arg {
-        DeviceArg::Cpu => Ok(ddt_train::train::cpu_device()),
+        DeviceArg::Cpu => Ok(ddt_train::model::cpu_device()),
         #[cfg(feature = "wgpu")]
         DeviceArg::Wgpu => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
         #[cfg(not(feature = "wgpu"))]
@@ -282,6 +284,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
             let seed = dataset.meta.seed.unwrap_or(0);
             Some(move |epoch: usize| {
                 recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
+                    .map_err(DataError::into_learn)
             })
         }
     };
@@ -297,7 +300,12 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
         "environment".into(),
         dataset.meta.environment.clone().into(),
     );
-    metadata.insert("dataset".into(), serde_json::json!({ "file": cfg.dataset, "source": dataset.meta.source, "seed": dataset.meta.seed }));
+    let bytes = std::fs::read(&cfg.dataset)
+        .with_context(|| format!("reading {}", cfg.dataset.display()))?;
+    let mut record = ddt_learn::dataset::file::file_record(&cfg.dataset, &bytes);
+    record["source"] = dataset.meta.source.clone().into();
+    record["seed"] = serde_json::json!(dataset.meta.seed);
+    metadata.insert("dataset".into(), record);
     metadata.insert("training".into(), serde_json::to_value(&cfg.train)?);
     metadata.insert("created".into(), utc_stamp().into());
     let mode = match a.progress {

@@ -3,7 +3,7 @@
 //! |x| <= 2.4 and |theta| <= 12 degrees, else 0.
 
 use super::Environment;
-use crate::rng::Rng;
+use ddt_learn::rng::Rng;
 
 /// gymnasium's constants.
 pub const GRAVITY: f64 = 9.8;

@@ -7,8 +7,8 @@ use std::sync::Arc;
 
 use super::Environment;
 use crate::error::DataError;
-use crate::rng::Rng;
 use crate::sources::mnist::{DigitImages, PIXELS};
+use ddt_learn::rng::Rng;
 
 /// Probability of the intended move.
 pub const P_INTENDED: f64 = 0.8;

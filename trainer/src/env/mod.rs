@@ -4,7 +4,7 @@
 pub mod cartpole;
 pub mod gridworld;
 
-use crate::rng::Rng;
+use ddt_learn::rng::Rng;
 
 /// An environment with a discrete action space and a true per-state reward.
 ///

@@ -1,47 +1,18 @@
-//! The paper's convolutional reward baselines, as one configurable CNN: convolutions with
-//! LeakyReLU, flattened, then fully connected layers down to one reward.
-//!
-//! - MNIST: conv 1->5 k7, conv 5->1 k5, FC 324-10-1 ([`CnnRewardConfig::mnist`]);
-//! - T-REX (Atari, 84x84x4): convs of 16 filters k 7/5/3/3, strides 3/2/1/1, FC 784-64-1
-//!   ([`CnnRewardConfig::trex`]).
+//! The paper's convolutional reward baselines as a burn module: the autodiff reference for
+//! ddt-learn's hand-derived `NativeCnn` (configuration and initial draw: ddt-learn's
+//! [`CnnRewardConfig`]).
 
 use burn::module::{Module, Param};
 use burn::tensor::activation::leaky_relu;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
-use burn::tensor::{Device, Tensor, TensorData};
-use serde::{Deserialize, Serialize};
+use burn::tensor::{Device, Tensor};
+pub use ddt_learn::config::{CnnRewardConfig, ConvLayerConfig};
+use ddt_learn::rng::Rng;
 
 use crate::error::DataError;
-use crate::rng::Rng;
-
-/// One convolution.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ConvLayerConfig {
-    /// Output channels.
-    pub out_channels: usize,
-    /// Square kernel size.
-    pub kernel: usize,
-    /// Stride.
-    pub stride: usize,
-}
-
-/// A CNN reward on images of `channels` x `height` x `width`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CnnRewardConfig {
-    /// Input channels.
-    pub channels: usize,
-    /// Input height.
-    pub height: usize,
-    /// Input width.
-    pub width: usize,
-    /// Convolutions, in order (no padding).
-    pub convs: Vec<ConvLayerConfig>,
-    /// Hidden widths of the fully connected part (the last layer has one output).
-    pub hidden: Vec<usize>,
-    /// LeakyReLU slope after every layer but the last.
-    pub leaky_relu_slope: f32,
-}
+use crate::model::layers::{param, DenseLayer};
+use crate::model::BurnInit;
 
 /// A convolution's parameters.
 #[derive(Module, Debug)]
@@ -53,15 +24,6 @@ pub struct ConvLayer {
     /// Stride (not a parameter).
     #[module(skip)]
     pub stride: usize,
-}
-
-/// A dense layer's parameters.
-#[derive(Module, Debug)]
-pub struct DenseLayer {
-    /// [in, out].
-    pub weight: Param<Tensor<2>>,
-    /// [out].
-    pub bias: Param<Tensor<1>>,
 }
 
 /// The CNN reward model.
@@ -76,119 +38,30 @@ pub struct CnnReward {
     pub config: CnnRewardConfig,
 }
 
-/// Uniform +-1/sqrt(fan_in) weights and biases (PyTorch's default for Linear and Conv2d).
-pub(crate) fn uniform_param<const D: usize>(
-    shape: [usize; D],
-    fan_in: usize,
-    device: &Device,
-    rng: &mut Rng,
-) -> Param<Tensor<D>> {
-    let k = 1.0 / (fan_in.max(1) as f64).sqrt();
-    let n = shape.iter().product();
-    let v: Vec<f32> = (0..n).map(|_| rng.range(-k, k) as f32).collect();
-    Param::from_tensor(Tensor::from_data(TensorData::new(v, shape), device))
-}
+impl BurnInit for CnnRewardConfig {
+    type Module = CnnReward;
 
-impl CnnRewardConfig {
-    /// The paper's MNIST baseline on 28x28 digits.
-    pub fn mnist() -> Self {
-        Self {
-            channels: 1,
-            height: 28,
-            width: 28,
-            convs: vec![
-                ConvLayerConfig {
-                    out_channels: 5,
-                    kernel: 7,
-                    stride: 1,
-                },
-                ConvLayerConfig {
-                    out_channels: 1,
-                    kernel: 5,
-                    stride: 1,
-                },
-            ],
-            hidden: vec![10],
-            leaky_relu_slope: 0.01,
-        }
-    }
-
-    /// T-REX's Atari reward network on 84x84 stacks of 4 frames.
-    pub fn trex() -> Self {
-        let conv = |kernel, stride| ConvLayerConfig {
-            out_channels: 16,
-            kernel,
-            stride,
-        };
-        Self {
-            channels: 4,
-            height: 84,
-            width: 84,
-            convs: vec![conv(7, 3), conv(5, 2), conv(3, 1), conv(3, 1)],
-            hidden: vec![64],
-            leaky_relu_slope: 0.01,
-        }
-    }
-
-    /// Channels, height and width after each convolution; an error if a kernel does not fit.
-    pub fn shapes(&self) -> Result<Vec<(usize, usize, usize)>, DataError> {
-        let mut shape = (self.channels, self.height, self.width);
-        let mut out = vec![shape];
-        for (i, c) in self.convs.iter().enumerate() {
-            let (_, h, w) = shape;
-            if c.kernel == 0 || c.stride == 0 || c.out_channels == 0 || c.kernel > h || c.kernel > w
-            {
-                return Err(DataError::parameter(
-                    format!("convs[{i}]"),
-                    "kernel, stride, channels >= 1 and a kernel that fits",
-                    format!("kernel {} stride {} on {h}x{w}", c.kernel, c.stride),
-                ));
-            }
-            shape = (
-                c.out_channels,
-                (h - c.kernel) / c.stride + 1,
-                (w - c.kernel) / c.stride + 1,
-            );
-            out.push(shape);
-        }
-        Ok(out)
-    }
-
-    /// Input values per state.
-    pub fn input_len(&self) -> usize {
-        self.channels * self.height * self.width
-    }
-
-    /// The model, with weights drawn from `rng`.
-    pub fn init(&self, device: &Device, rng: &mut Rng) -> Result<CnnReward, DataError> {
+    /// The module holding ddt-learn's initial draw ([`CnnRewardConfig::draw`]).
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<CnnReward, DataError> {
         let shapes = self.shapes()?;
+        let mut values = self.draw(rng)?.into_iter();
+        let mut next = || values.next().unwrap_or_default();
         let convs = self
             .convs
             .iter()
             .zip(&shapes)
-            .map(|(c, &(ch, _, _))| {
-                let fan_in = ch * c.kernel * c.kernel;
-                ConvLayer {
-                    weight: uniform_param(
-                        [c.out_channels, ch, c.kernel, c.kernel],
-                        fan_in,
-                        device,
-                        rng,
-                    ),
-                    bias: uniform_param([c.out_channels], fan_in, device, rng),
-                    stride: c.stride,
-                }
+            .map(|(c, &(ch, _, _))| ConvLayer {
+                weight: param(next(), [c.out_channels, ch, c.kernel, c.kernel], device),
+                bias: param(next(), [c.out_channels], device),
+                stride: c.stride,
             })
             .collect();
-        let (c, h, w) = shapes[shapes.len() - 1];
-        let mut dims = vec![c * h * w];
-        dims.extend(&self.hidden);
-        dims.push(1);
-        let dense = dims
-            .windows(2)
-            .map(|d| DenseLayer {
-                weight: uniform_param([d[0], d[1]], d[0], device, rng),
-                bias: uniform_param([d[1]], d[0], device, rng),
+        let dense = self
+            .dense_layers()?
+            .into_iter()
+            .map(|(i, o)| DenseLayer {
+                weight: param(next(), [i, o], device),
+                bias: param(next(), [o], device),
             })
             .collect();
         Ok(CnnReward {

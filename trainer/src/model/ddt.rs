@@ -1,5 +1,7 @@
-//! The reward DDT in burn, with exactly ddt-core's maths (`shared/FORMAT.md`): the parity test
-//! in `tests/` pins this forward to ddt-core's inference on exported trees.
+//! The reward DDT as a burn module: the autodiff reference (`--gradient autodiff`, the gradient
+//! tests) for ddt-learn's hand-derived trees, with exactly ddt-core's maths (`shared/FORMAT.md`):
+//! the parity test in `tests/` pins this forward to ddt-core's inference on exported trees.
+//! Its configuration and initial draw are ddt-learn's ([`RewardDdtConfig`]).
 
 use burn::module::{Module, Param};
 use burn::tensor::activation::{leaky_relu, log_sigmoid, sigmoid, softmax};
@@ -10,109 +12,12 @@ use ddt_core::format::{
     Conv2dSpec, InputSpec, LeafSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION,
 };
 use ddt_core::RewardTree;
-use serde::{Deserialize, Serialize};
+pub use ddt_learn::config::{ConvOut, LeafConfig, NodeConfig, RewardDdtConfig};
+use ddt_learn::rng::Rng;
+use ddt_learn::tree::{SimpleTree, SophisticatedTree};
 
 use crate::error::DataError;
-use crate::rng::Rng;
-
-/// Internal node architecture.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum NodeConfig {
-    /// p = sigmoid(beta (w . x + b)).
-    Simple,
-    /// p = sigmoid(beta (w . flatten(LeakyReLU(conv(x))) + b)); image inputs only.
-    Sophisticated {
-        /// Output channels.
-        out_channels: usize,
-        /// Kernel size.
-        kernel: usize,
-        /// Stride.
-        stride: usize,
-        /// Zero padding.
-        padding: usize,
-        /// LeakyReLU slope (0.01 as PyTorch).
-        leaky_relu_slope: f32,
-    },
-}
-
-/// Leaf kind.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum LeafConfig {
-    /// CRL with the given reward values.
-    Classes {
-        /// R = (r_1 .. r_c).
-        rewards: Vec<f32>,
-    },
-    /// IL between r_min and r_max.
-    Interpolation {
-        /// R_min.
-        r_min: f32,
-        /// R_max.
-        r_max: f32,
-    },
-}
-
-impl LeafConfig {
-    /// The leaves in ddt-core's format with these logits (one row per leaf).
-    pub fn spec(&self, logits: Vec<Vec<f32>>) -> LeafSpec {
-        match self {
-            Self::Classes { rewards } => LeafSpec::Classes {
-                rewards: rewards.clone(),
-                logits,
-            },
-            Self::Interpolation { r_min, r_max } => LeafSpec::Interpolation {
-                r_min: *r_min,
-                r_max: *r_max,
-                logits,
-            },
-        }
-    }
-
-    /// The leaf kind of a tree file's leaves, and their logits.
-    pub fn from_spec(spec: &LeafSpec) -> (Self, &[Vec<f32>]) {
-        match spec {
-            LeafSpec::Classes { rewards, logits } => (
-                Self::Classes {
-                    rewards: rewards.clone(),
-                },
-                logits,
-            ),
-            LeafSpec::Interpolation {
-                r_min,
-                r_max,
-                logits,
-            } => (
-                Self::Interpolation {
-                    r_min: *r_min,
-                    r_max: *r_max,
-                },
-                logits,
-            ),
-        }
-    }
-}
-
-/// Configuration of a reward DDT (checked by [`RewardDdtConfig::init`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RewardDdtConfig {
-    /// The input (feature names or image shape), as the exported tree will declare it.
-    pub input: InputSpec,
-    /// Depth (1..=12).
-    pub depth: usize,
-    /// Inverse temperature (default 1).
-    pub beta: f32,
-    /// Train beta too (stored as log beta so it stays positive).
-    pub train_beta: bool,
-    /// Internal nodes.
-    pub node: NodeConfig,
-    /// Leaves.
-    pub leaves: LeafConfig,
-}
-
-/// (out channels, out height, out width) of a sophisticated node's convolution.
-pub type ConvOut = (usize, usize, usize);
+use crate::model::BurnInit;
 
 /// A sophisticated node's parameters.
 #[derive(Module, Debug)]
@@ -185,158 +90,23 @@ pub fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .unwrap_or_default()
 }
 
-impl RewardDdtConfig {
-    /// Checks the config; the returned error says which field is wrong.
-    pub fn check(&self) -> Result<(usize, Option<ConvOut>), DataError> {
-        if !(1..=ddt_core::format::MAX_DEPTH).contains(&self.depth) {
-            return Err(DataError::parameter("depth", "1..=12", self.depth));
-        }
-        if !(self.beta.is_finite() && self.beta > 0.0) {
-            return Err(DataError::parameter(
-                "beta",
-                "a finite number > 0",
-                self.beta,
-            ));
-        }
-        let input_len = self
-            .input
-            .len_checked()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| DataError::parameter("input", "a non-empty input", "empty"))?;
-        match &self.leaves {
-            LeafConfig::Classes { rewards } if rewards.is_empty() => {
-                return Err(DataError::parameter(
-                    "leaf rewards",
-                    "at least one value",
-                    "none",
-                ))
-            }
-            LeafConfig::Interpolation { r_min, r_max }
-                if r_min >= r_max || r_min.is_nan() || r_max.is_nan() =>
-            {
-                return Err(DataError::parameter(
-                    "leaf reward range",
-                    "r_min < r_max",
-                    format!("{r_min} .. {r_max}"),
-                ))
-            }
-            _ => {}
-        }
-        let conv_out = match (&self.node, &self.input) {
-            (NodeConfig::Simple, _) => None,
-            (
-                NodeConfig::Sophisticated {
-                    out_channels,
-                    kernel,
-                    stride,
-                    padding,
-                    ..
-                },
-                InputSpec::Image { height, width, .. },
-            ) => {
-                let out = |n: usize| {
-                    (n + 2 * padding)
-                        .checked_sub(*kernel)
-                        .map(|d| d / stride.max(&1) + 1)
-                };
-                match (out(*height), out(*width)) {
-                    (Some(h), Some(w)) if *out_channels > 0 && *stride > 0 => {
-                        Some((*out_channels, h, w))
-                    }
-                    _ => {
-                        return Err(DataError::parameter(
-                            "convolution",
-                            "a kernel that fits the padded input, stride and channels >= 1",
-                            format!("kernel {kernel} on {height}x{width}"),
-                        ))
-                    }
-                }
-            }
-            (NodeConfig::Sophisticated { .. }, InputSpec::Features { .. }) => {
-                return Err(DataError::parameter(
-                    "node",
-                    "simple nodes for feature inputs",
-                    "sophisticated",
-                ))
-            }
-        };
-        Ok((input_len, conv_out))
-    }
+impl BurnInit for RewardDdtConfig {
+    type Module = RewardDdt;
 
-    /// A tree with weights drawn from `rng` (uniform in +-1/sqrt(fan_in), as PyTorch's Linear
-    /// and Conv2d; leaf logits uniform in [-0.1, 0.1]).
-    pub fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardDdt, DataError> {
-        let (input_len, conv_out) = self.check()?;
-        let n_nodes = (1usize << self.depth) - 1;
-        let mut uniform =
-            |n: usize, k: f64| -> Vec<f32> { (0..n).map(|_| rng.range(-k, k) as f32).collect() };
-        let (node_weights, node_bias, conv_nodes) = match conv_out {
-            None => {
-                let k = 1.0 / (input_len as f64).sqrt();
-                (
-                    Some(Param::from_tensor(tensor2(
-                        uniform(input_len * n_nodes, k),
-                        [input_len, n_nodes],
-                        device,
-                    ))),
-                    Some(Param::from_tensor(tensor1(uniform(n_nodes, k), device))),
-                    Vec::new(),
-                )
+    /// The module holding ddt-learn's initial draw ([`SimpleTree::init`],
+    /// [`SophisticatedTree::init`]): the same numbers the hand-derived trees start from.
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardDdt, DataError> {
+        let tree = match self.node {
+            NodeConfig::Simple => SimpleTree::init(self, rng)?.export(Default::default()),
+            NodeConfig::Sophisticated { .. } => {
+                SophisticatedTree::init(self, rng)?.export(Default::default())
             }
-            Some((o, h, w)) => {
-                let (NodeConfig::Sophisticated { kernel, .. }, InputSpec::Image { channels, .. }) =
-                    (&self.node, &self.input)
-                else {
-                    return Err(DataError::parameter("node", "sophisticated", "simple"));
-                };
-                let kc = 1.0 / ((channels * kernel * kernel) as f64).sqrt();
-                let kl = 1.0 / ((o * h * w) as f64).sqrt();
-                let nodes = (0..n_nodes)
-                    .map(|_| ConvNode {
-                        conv_weight: Param::from_tensor(Tensor::from_data(
-                            TensorData::new(
-                                uniform(o * channels * kernel * kernel, kc),
-                                [o, *channels, *kernel, *kernel],
-                            ),
-                            device,
-                        )),
-                        conv_bias: Param::from_tensor(tensor1(uniform(o, kc), device)),
-                        linear_weight: Param::from_tensor(tensor2(
-                            uniform(o * h * w, kl),
-                            [o * h * w, 1],
-                            device,
-                        )),
-                        linear_bias: Param::from_tensor(tensor1(uniform(1, kl), device)),
-                    })
-                    .collect();
-                (None, None, nodes)
-            }
-        };
-        let rewards = match &self.leaves {
-            LeafConfig::Classes { rewards } => rewards.clone(),
-            LeafConfig::Interpolation { r_min, r_max } => vec![*r_min, *r_max],
-        };
-        let c = rewards.len();
-        let leaf_logits = Param::from_tensor(tensor2(
-            uniform((n_nodes + 1) * c, 0.1),
-            [n_nodes + 1, c],
-            device,
-        ));
-        let log_beta = self
-            .train_beta
-            .then(|| Param::from_tensor(tensor1(vec![self.beta.ln()], device)));
-        Ok(RewardDdt {
-            node_weights,
-            node_bias,
-            conv_nodes,
-            leaf_logits,
-            log_beta,
-            fixed: Fixed {
-                config: self.clone(),
-                rewards,
-                conv_out,
-            },
-        })
+        }
+        .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
+        let mut module = RewardDdt::from_tree(&tree, self.train_beta, device)?;
+        // The config as given (the exported tree's may differ in beta by a rounding of ln/exp).
+        module.fixed.config = self.clone();
+        Ok(module)
     }
 }
 
@@ -579,62 +349,76 @@ impl RewardDdt {
             node,
             leaves,
         };
-        let mut model = config.init(device, &mut Rng::new(0))?;
+        let (_, conv_out) = config.check()?;
         let input_len = tree.input_len();
-        match (&mut model.node_weights, &mut model.node_bias) {
-            (Some(w), Some(b)) => {
-                let mut wv = vec![0.0; input_len * n_nodes];
-                let mut bv = vec![0.0; n_nodes];
-                for (i, n) in spec.nodes.iter().enumerate() {
-                    let NodeSpec::Simple { weights, bias } = n else {
-                        return Err(DataError::parameter(
-                            "nodes",
-                            "all simple or all sophisticated",
-                            "a mix",
-                        ));
-                    };
-                    for (j, v) in weights.iter().enumerate() {
-                        wv[j * n_nodes + i] = *v;
-                    }
-                    bv[i] = *bias;
+        let mixed = || DataError::parameter("nodes", "all simple or all sophisticated", "a mix");
+        let (mut node_weights, mut node_bias, mut conv_nodes) = (None, None, Vec::new());
+        if config.node == NodeConfig::Simple {
+            let mut wv = vec![0.0; input_len * n_nodes];
+            let mut bv = vec![0.0; n_nodes];
+            for (i, n) in spec.nodes.iter().enumerate() {
+                let NodeSpec::Simple { weights, bias } = n else {
+                    return Err(mixed());
+                };
+                for (j, v) in weights.iter().enumerate() {
+                    wv[j * n_nodes + i] = *v;
                 }
-                *w = Param::from_tensor(tensor2(wv, [input_len, n_nodes], device));
-                *b = Param::from_tensor(tensor1(bv, device));
+                bv[i] = *bias;
             }
-            _ => {
-                for (node, n) in model.conv_nodes.iter_mut().zip(&spec.nodes) {
-                    let NodeSpec::Sophisticated {
-                        conv,
-                        weights,
-                        bias,
-                        ..
-                    } = n
-                    else {
-                        return Err(DataError::parameter(
-                            "nodes",
-                            "all simple or all sophisticated",
-                            "a mix",
-                        ));
-                    };
-                    let shape = node.conv_weight.val().dims();
-                    node.conv_weight = Param::from_tensor(Tensor::from_data(
+            node_weights = Some(Param::from_tensor(tensor2(
+                wv,
+                [input_len, n_nodes],
+                device,
+            )));
+            node_bias = Some(Param::from_tensor(tensor1(bv, device)));
+        } else {
+            let InputSpec::Image { channels, .. } = spec.input else {
+                return Err(mixed());
+            };
+            for n in &spec.nodes {
+                let NodeSpec::Sophisticated {
+                    conv,
+                    weights,
+                    bias,
+                    ..
+                } = n
+                else {
+                    return Err(mixed());
+                };
+                let shape = [conv.out_channels, channels, conv.kernel, conv.kernel];
+                conv_nodes.push(ConvNode {
+                    conv_weight: Param::from_tensor(Tensor::from_data(
                         TensorData::new(conv.weights.clone(), shape),
                         device,
-                    ));
-                    node.conv_bias = Param::from_tensor(tensor1(conv.bias.clone(), device));
-                    node.linear_weight =
-                        Param::from_tensor(tensor2(weights.clone(), [weights.len(), 1], device));
-                    node.linear_bias = Param::from_tensor(tensor1(vec![*bias], device));
-                }
+                    )),
+                    conv_bias: Param::from_tensor(tensor1(conv.bias.clone(), device)),
+                    linear_weight: Param::from_tensor(tensor2(
+                        weights.clone(),
+                        [weights.len(), 1],
+                        device,
+                    )),
+                    linear_bias: Param::from_tensor(tensor1(vec![*bias], device)),
+                });
             }
         }
-        let c = model.fixed.rewards.len();
+        let rewards = config.leaves.rewards();
+        let c = rewards.len();
         let logits: Vec<f32> = match &spec.leaves {
             LeafSpec::Classes { logits, .. } | LeafSpec::Interpolation { logits, .. } => {
                 logits.concat()
             }
         };
-        model.leaf_logits = Param::from_tensor(tensor2(logits, [n_nodes + 1, c], device));
-        Ok(model)
+        Ok(Self {
+            node_weights,
+            node_bias,
+            conv_nodes,
+            leaf_logits: Param::from_tensor(tensor2(logits, [n_nodes + 1, c], device)),
+            log_beta: train_beta.then(|| Param::from_tensor(tensor1(vec![spec.beta.ln()], device))),
+            fixed: Fixed {
+                config,
+                rewards,
+                conv_out,
+            },
+        })
     }
 }

@@ -1,22 +1,15 @@
-//! The paper's CartPole neural baseline: an MLP reward 2-16-16-1 (LeakyReLU).
+//! The paper's CartPole neural baseline, an MLP reward 2-16-16-1 (LeakyReLU), as a burn module:
+//! it trains on burn's autodiff; ddt-learn's `NativeMlp` evaluates it everywhere else.
 
 use burn::module::Module;
 use burn::tensor::activation::leaky_relu;
 use burn::tensor::{Device, Tensor};
-use serde::{Deserialize, Serialize};
+pub use ddt_learn::config::MlpRewardConfig;
+use ddt_learn::rng::Rng;
 
 use crate::error::DataError;
-use crate::model::cnn::{uniform_param, DenseLayer};
-use crate::rng::Rng;
-
-/// An MLP reward: input -> hidden... -> 1.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MlpRewardConfig {
-    /// Input dimension.
-    pub input: usize,
-    /// Hidden layer widths (the paper's CartPole baseline: [16, 16]).
-    pub hidden: Vec<usize>,
-}
+use crate::model::layers::{param, DenseLayer};
+use crate::model::BurnInit;
 
 /// The MLP reward model.
 #[derive(Module, Debug)]
@@ -25,41 +18,20 @@ pub struct MlpReward {
     pub layers: Vec<DenseLayer>,
 }
 
-impl MlpRewardConfig {
-    /// The parameter lengths in burn's visiting order (weight [in, out], bias [out] per
-    /// layer); sizes that overflow are an error.
-    pub fn parameter_lengths(&self) -> Result<Vec<usize>, DataError> {
-        let mut dims = vec![self.input];
-        dims.extend(&self.hidden);
-        dims.push(1);
-        let mut lengths = Vec::new();
-        for w in dims.windows(2) {
-            lengths.push(w[0].checked_mul(w[1]).ok_or_else(|| {
-                DataError::parameter("mlp widths", "sizes that fit in memory", "an overflow")
-            })?);
-            lengths.push(w[1]);
-        }
-        Ok(lengths)
-    }
+impl BurnInit for MlpRewardConfig {
+    type Module = MlpReward;
 
-    /// The layers, weights uniform in +-1/sqrt(fan_in) from `rng` (PyTorch's Linear default).
-    pub fn init(&self, device: &Device, rng: &mut Rng) -> Result<MlpReward, DataError> {
-        if self.input == 0 || self.hidden.contains(&0) {
-            return Err(DataError::parameter(
-                "mlp widths",
-                "input and hidden widths >= 1",
-                format!("input {}, hidden {:?}", self.input, self.hidden),
-            ));
-        }
-        let mut dims = vec![self.input];
-        dims.extend(&self.hidden);
-        dims.push(1);
+    /// The module holding ddt-learn's initial draw ([`MlpRewardConfig::draw`]).
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<MlpReward, DataError> {
+        let mut values = self.draw(rng)?.into_iter();
+        let mut next = || values.next().unwrap_or_default();
         Ok(MlpReward {
-            layers: dims
-                .windows(2)
-                .map(|w| DenseLayer {
-                    weight: uniform_param([w[0], w[1]], w[0], device, rng),
-                    bias: uniform_param([w[1]], w[0], device, rng),
+            layers: self
+                .layers()
+                .into_iter()
+                .map(|(i, o)| DenseLayer {
+                    weight: param(next(), [i, o], device),
+                    bias: param(next(), [o], device),
                 })
                 .collect(),
         })

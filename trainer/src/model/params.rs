@@ -1,6 +1,6 @@
 //! A burn module's float parameters as flat vectors, in the module's visiting order: read them
 //! (checkpoints, model files), write them back (resume, loading) and take an Adam step on them
-//! with [`crate::optim::Adam`], whose state is then part of the checkpoint.
+//! with [`ddt_learn::adam::Adam`], whose state is then part of the checkpoint.
 //!
 //! Keying by visiting order rather than by burn's `ParamId` is what lets a checkpoint be resumed
 //! by a new process: the order is fixed by the architecture, the ids are not.
@@ -9,7 +9,12 @@ use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, Parameter};
 use burn::optim::GradientsParams;
 use burn::tensor::{Tensor, TensorData};
 
-use crate::optim::{Adam, AdamStep};
+use ddt_learn::adam::{Adam, AdamStep};
+use ddt_learn::rng::Rng;
+use ddt_learn::snapshot::Snapshot;
+
+use crate::error::DataError;
+use crate::model::{BurnInit, RewardDdt, RewardModel};
 
 struct Collect(Vec<Vec<f32>>);
 
@@ -26,31 +31,31 @@ pub fn flatten<M: Module>(module: &M) -> Vec<Vec<f32>> {
     c.0
 }
 
-/// An error naming the first of `found`'s parameters whose length is not `expected`'s (`model`
-/// names the model in the message).
-pub fn check_lengths(
-    model: &str,
-    expected: &[usize],
-    found: &[Vec<f32>],
-) -> Result<(), crate::error::DataError> {
-    use crate::error::DataError;
-    if found.len() != expected.len() {
-        return Err(DataError::parameter(
-            format!("{model} parameters"),
-            format!("{} tensors", expected.len()),
-            found.len(),
-        ));
-    }
-    for (k, (p, &n)) in found.iter().zip(expected).enumerate() {
-        if p.len() != n {
-            return Err(DataError::parameter(
-                format!("{model} parameter {k}"),
-                format!("{n} values"),
-                p.len(),
-            ));
+pub use ddt_learn::snapshot::check_lengths;
+
+/// The burn module (on `device`) holding a snapshot's parameters; lengths are checked before
+/// anything is built, so a file's config cannot make init allocate more than the file holds.
+pub fn module_of(
+    snapshot: &Snapshot,
+    device: &burn::tensor::Device,
+) -> Result<RewardModel, DataError> {
+    let tree = |t: Result<ddt_core::RewardTree, ddt_core::FormatError>, train_beta| {
+        let tree = t.map_err(|e| DataError::parameter("snapshot", "a valid tree", e))?;
+        Ok(RewardModel::Ddt(RewardDdt::from_tree(
+            &tree, train_beta, device,
+        )?))
+    };
+    let (config, values) = match snapshot {
+        Snapshot::SimpleTree(t) => return tree(t.export(Default::default()), t.config.train_beta),
+        Snapshot::SophisticatedTree(t) => {
+            return tree(t.export(Default::default()), t.config.train_beta)
         }
-    }
-    Ok(())
+        Snapshot::Burn { config, params } => (config, params),
+    };
+    snapshot.check()?;
+    let module = config.init(device, &mut Rng::new(0))?;
+    load(module, values)
+        .map_err(|e| DataError::parameter("model parameters", "the model's shapes", e))
 }
 
 /// Lengths of the parameter slots, in visiting order.

@@ -1,59 +1,29 @@
-//! Any reward model ddt-train trains: its configuration (serialisable, stored in run
-//! directories and checkpoints) and the burn module it initialises.
+//! Any reward model as a burn module, initialised from its configuration (ddt-learn's
+//! [`ModelConfig`], stored in run directories and checkpoints).
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
-use serde::{Deserialize, Serialize};
+pub use ddt_learn::config::ModelConfig;
+use ddt_learn::rng::Rng;
 
 use crate::error::DataError;
-use crate::model::cnn::{CnnReward, CnnRewardConfig};
-use crate::model::ddt::{DdtOutput, NodeConfig, RewardDdt, RewardDdtConfig};
-use crate::model::mlp::{MlpReward, MlpRewardConfig};
-use crate::rng::Rng;
+use crate::model::cnn::CnnReward;
+use crate::model::ddt::{DdtOutput, RewardDdt};
+use crate::model::mlp::MlpReward;
 
-/// Which model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case")]
-pub enum ModelConfig {
-    /// A reward DDT.
-    Ddt(RewardDdtConfig),
-    /// An MLP reward (the CartPole baseline).
-    Mlp(MlpRewardConfig),
-    /// A CNN reward (the MNIST and T-REX Atari baselines).
-    Cnn(CnnRewardConfig),
+/// A configuration that builds a burn module from ddt-learn's seeded initial draw.
+pub trait BurnInit {
+    /// The module.
+    type Module;
+    /// The module with the parameters drawn from `rng`.
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<Self::Module, DataError>;
 }
 
-impl ModelConfig {
-    /// A short name for run directories: `ddt-il-d2`, `mlp`, `cnn`.
-    pub fn short_name(&self) -> String {
-        match self {
-            Self::Ddt(c) => {
-                let leaves = match c.leaves {
-                    crate::model::LeafConfig::Classes { .. } => "crl",
-                    crate::model::LeafConfig::Interpolation { .. } => "il",
-                };
-                let node = match c.node {
-                    NodeConfig::Simple => "",
-                    NodeConfig::Sophisticated { .. } => "-conv",
-                };
-                format!("ddt-{leaves}-d{}{node}", c.depth)
-            }
-            Self::Mlp(_) => "mlp".into(),
-            Self::Cnn(_) => "cnn".into(),
-        }
-    }
+impl BurnInit for ModelConfig {
+    type Module = RewardModel;
 
-    /// Input values per state the model reads.
-    pub fn input_len(&self) -> Option<usize> {
-        match self {
-            Self::Ddt(c) => c.input.len_checked(),
-            Self::Mlp(c) => Some(c.input),
-            Self::Cnn(c) => Some(c.input_len()),
-        }
-    }
-
-    /// The burn module, weights drawn from `rng`.
-    pub fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardModel, DataError> {
+    /// The burn module, weights drawn from `rng` (ddt-learn's draw).
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardModel, DataError> {
         Ok(match self {
             Self::Ddt(c) => RewardModel::Ddt(c.init(device, rng)?),
             Self::Mlp(c) => RewardModel::Mlp(c.init(device, rng)?),

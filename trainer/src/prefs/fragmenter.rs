@@ -2,7 +2,7 @@
 
 use crate::error::DataError;
 use crate::prefs::trajectory::Trajectory;
-use crate::rng::Rng;
+use ddt_learn::rng::Rng;
 
 /// A contiguous piece of a trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,7 +1,7 @@
 //! Gatherer: who labels a pair. The synthetic labeler prefers the snippet with the higher true
 //! return, optionally through Bradley-Terry noise; labels from people come in dataset files.
 
-use crate::rng::Rng;
+use ddt_learn::rng::Rng;
 
 /// What to do when both snippets have the same return.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

@@ -1,12 +1,12 @@
 //! The preference pipeline, as named stages (after `imitation`):
 //! trajectory source -> [`fragmenter`] (snippets) -> [`gatherer`] (labels) ->
-//! [`dataset::PreferenceDataset`] -> batches; [`file`] stores a dataset on disk.
+//! [`dataset::PreferenceDataset`] -> batches. The dataset, its observation [`store`] and its
+//! [`file`] are ddt-learn's (the browser and Python read the same files with the same code).
 
-pub mod dataset;
-pub mod file;
+pub use ddt_learn::dataset;
+pub use ddt_learn::dataset::{file, store};
 pub mod fragmenter;
 pub mod gatherer;
-pub mod store;
 pub mod trajectory;
 
 pub use dataset::{PairRecord, PreferenceDataset, SnippetRecord, Split};

@@ -3,7 +3,7 @@
 use crate::env::Environment;
 use crate::error::DataError;
 use crate::prefs::store::ObservationStore;
-use crate::rng::Rng;
+use ddt_learn::rng::Rng;
 
 /// A trajectory: the observation row of each state visited, and its true reward.
 #[derive(Debug, Clone, PartialEq)]

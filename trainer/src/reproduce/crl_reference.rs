@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use super::{io, pct, Run};
 use crate::error::DataError;
-use crate::evaluate::evaluate_rewards;
 use crate::prefs::dataset::Split;
 use crate::train::{model_features, train, Silent, TrainRequest};
+use ddt_learn::pairs::evaluate_rewards;
 
 /// The reference code's CRL training: 1,000 training and 100 validation pairs, batches of 50,
 /// 100 epochs without early stopping.

@@ -9,11 +9,11 @@ use serde::{Deserialize, Serialize};
 use super::{pct, Run, TrainedCell};
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::DataError;
-use crate::evaluate::StateRewards;
-use crate::parallel::{cores, map_on_threads};
 use crate::prefs::dataset::PreferenceDataset;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::parallel::{cores, map_on_threads};
 
 /// The rewards trained per dataset, in the order their PPO runs are stored.
 const SOURCES: [(&str, bool); 3] = [("crl", false), ("crl", true), ("mlp", false)];
@@ -82,7 +82,7 @@ pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), D
                 argmax: *argmax,
             };
             let policy = train_ppo(&config, out, &source)?;
-            Ok(evaluate_policy(&policy, out, episodes, 1_000))
+            Ok::<_, DataError>(evaluate_policy(&policy, out, episodes, 1_000))
         })?;
         let mut per_dataset = Vec::new();
         let mut it = returns.into_iter();
@@ -113,7 +113,7 @@ pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), D
                 argmax: false,
             };
             let policy = train_ppo(&config, inside, &source)?;
-            Ok(evaluate_policy(&policy, inside, episodes, 1_000))
+            Ok::<_, DataError>(evaluate_policy(&policy, inside, episodes, 1_000))
         })?;
         Ok(InDistributionCell {
             returns,

@@ -8,10 +8,10 @@ use serde::{Deserialize, Serialize};
 use super::{pct, Run, TrainedCell};
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::DataError;
-use crate::evaluate::StateRewards;
-use crate::parallel::{cores, map_on_threads};
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::preferred_pole_angle;
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::parallel::{cores, map_on_threads};
 
 /// Out-of-distribution PPO (seed 0) on the soft reward of each CartPole tree seed.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -53,7 +53,7 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
                 argmax: false,
             };
             let policy = train_ppo(&config, out, &source)?;
-            Ok(ReturnStats::of(&evaluate_policy(
+            Ok::<_, DataError>(ReturnStats::of(&evaluate_policy(
                 &policy, out, episodes, 1_000,
             )))
         })?;

@@ -22,14 +22,11 @@ use std::time::Instant;
 use ddt_core::RewardTree;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
-use crate::checkpoint::{Checkpoint, ModelFile, MODEL_FORMAT};
 use crate::env::cartpole::StartDistribution;
 use crate::error::DataError;
-use crate::evaluate::{evaluate_rewards, StateRewards};
 use crate::model::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
 };
-use crate::parallel::cores;
 use crate::plot::{line_chart, line_chart_png, Series};
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::prefs::file::{read_dataset, write_dataset};
@@ -43,6 +40,10 @@ use crate::train::{
 };
 use crl_reference::crl_reference_study;
 use datasets_study::datasets_study;
+use ddt_learn::pairs::{evaluate_rewards, StateRewards};
+use ddt_learn::parallel::cores;
+use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
+use ddt_learn::training::Checkpoint;
 use edge_study::edge_study;
 
 /// The scale of a reproduction.
@@ -183,10 +184,7 @@ fn data_stem(env: &str, seed: u64) -> String {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
-    move |source| DataError::Io {
-        file: path.to_path_buf(),
-        source,
-    }
+    move |source| DataError::from(crate::error::LearnError::io(path)(source))
 }
 
 impl Run<'_> {
@@ -276,7 +274,7 @@ impl Run<'_> {
             };
             write_dataset(&path, &d)?;
         }
-        read_dataset(&path)
+        Ok(read_dataset(&path)?)
     }
 
     fn model_config(&self, dataset: &PreferenceDataset, kind: &str) -> (ModelConfig, TrainConfig) {
@@ -420,7 +418,7 @@ impl Run<'_> {
         // An absolute path (cells of older reports) is kept as it is by `join`.
         let path = self.out.join(&cell.model_file);
         if path.ends_with("model.json") {
-            ModelFile::read(&path)?.model.scorer()
+            Ok(ModelFile::read(&path)?.model.scorer()?)
         } else {
             Ok(Box::new(ddt_core::io::read_tree_file(&path).map_err(
                 |e| DataError::parameter("tree file", "readable", e),

@@ -7,10 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::gridworld::Grid;
 use crate::error::DataError;
-use crate::evaluate::StateRewards;
 use crate::rl::value_iteration::{Policy, TabularMdp};
-use crate::rng::Rng;
 use crate::sources::mnist::{DigitImages, PIXELS};
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::rng::Rng;
 
 /// Discount of the paper's gridworlds.
 pub const GAMMA: f64 = 0.9;

@@ -22,12 +22,12 @@ use serde::{Deserialize, Serialize};
 use crate::env::cartpole::{CartPole, StartDistribution, HORIZON, REWARD_FEATURES};
 use crate::env::Environment;
 use crate::error::DataError;
-use crate::evaluate::StateRewards;
-use crate::model::cnn::{uniform_param, DenseLayer};
 use crate::model::ddt::values;
+use crate::model::layers::{uniform_param, DenseLayer};
 use crate::model::params;
-use crate::optim::{Adam, AdamSettings};
-use crate::rng::Rng;
+use ddt_learn::adam::{Adam, AdamSettings};
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::rng::Rng;
 
 /// PPO's hyperparameters (defaults: the paper's, via stable-baselines3 where it is silent).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -208,7 +208,7 @@ pub fn train_ppo(
             ),
         ));
     }
-    let device = crate::train::cpu_device().autodiff();
+    let device = crate::model::cpu_device().autodiff();
     let root = Rng::new(config.seed);
     let mut init = root.fork(0);
     let h = config.hidden;
@@ -419,7 +419,7 @@ pub fn run_seeds(
     threads: usize,
     on_done: &(dyn Fn(&SeedRun) + Sync),
 ) -> Result<Vec<SeedRun>, DataError> {
-    crate::parallel::map_on_threads(seeds, threads, |&seed| {
+    ddt_learn::parallel::map_on_threads(seeds, threads, |&seed| {
         let t0 = std::time::Instant::now();
         let policy = train_ppo(
             &PpoConfig {
@@ -550,7 +550,7 @@ mod tests {
 
     #[test]
     fn plain_forward_matches_burn() {
-        let device = crate::train::cpu_device();
+        let device = crate::model::cpu_device();
         let layers = mlp(&[4, 8, 8, 2], &device, &mut Rng::new(3));
         let x = [0.1f32, -0.2, 0.03, 0.5];
         let burn = values(forward(

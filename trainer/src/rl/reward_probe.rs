@@ -13,7 +13,7 @@ use ndarray::{Array2, ArrayView2};
 
 use crate::env::cartpole::{THETA_THRESHOLD, X_THRESHOLD};
 use crate::error::DataError;
-use crate::evaluate::StateRewards;
+use ddt_learn::pairs::StateRewards;
 
 /// Pole angles probed by [`preferred_pole_angle`]: [-12, 12] degrees in steps of 0.01 degrees.
 pub const ANGLES: usize = 2401;
@@ -120,7 +120,7 @@ mod tests {
         fn rewards(
             &self,
             states: ArrayView2<'_, f32>,
-        ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError> {
+        ) -> Result<(Vec<f32>, Option<Vec<f32>>), crate::error::LearnError> {
             Ok((
                 states
                     .rows()

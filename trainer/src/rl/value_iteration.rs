@@ -217,7 +217,7 @@ mod tests {
     /// 1/2 in expectation for digits drawn uniformly from 0..=k.
     #[test]
     fn random_policy_mean_value_is_the_mean_reward_over_one_minus_gamma() {
-        let mut rng = crate::rng::Rng::new(7);
+        let mut rng = ddt_learn::rng::Rng::new(7);
         for (size, k) in [(2, 1u8), (5, 3), (10, 9)] {
             let digits: Vec<u8> = (0..size * size)
                 .map(|_| rng.below(usize::from(k) + 1) as u8)

@@ -8,7 +8,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use crate::error::DataError;
-use crate::rng::Rng;
+use ddt_learn::rng::Rng;
 
 /// Pixels per image (28 x 28).
 pub const PIXELS: usize = 28 * 28;

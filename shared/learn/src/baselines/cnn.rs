@@ -1,5 +1,6 @@
-//! The CNN reward baseline ([`crate::model::CnnReward`]) with a hand-derived gradient: the
-//! training and evaluation fast path for the MNIST and T-REX baselines.
+//! The CNN reward baseline ([`crate::config::CnnRewardConfig`]) with a hand-derived gradient:
+//! how the MNIST and T-REX baselines train and are evaluated (ddt-train's burn module
+//! `CnnReward` is the reference it is tested against).
 //!
 //! burn's CPU convolution with autodiff spends most of a step on bookkeeping at these small
 //! shapes (`ddt-train bench --case cnn` prints the ratio), which made the paper-size MNIST
@@ -7,7 +8,7 @@
 //! pre [n P, O] = cols [n P, C K K] . W^T, with the patches of ddt-core's
 //! [`ddt_core::inference::patch_row`]. Backward: dW = dpre^T . cols, and for every layer but
 //! the first dcols = dpre . W, scattered back onto the input (col2im). The dense layers are the
-//! usual GEMMs. The maths is exactly [`crate::model::CnnReward`]'s (LeakyReLU after every layer
+//! usual GEMMs. The maths is exactly the burn module's (LeakyReLU after every layer
 //! but the last, no padding); a test checks the rewards, the loss and every gradient against
 //! burn's autodiff on the same parameters.
 //!
@@ -23,13 +24,14 @@ use std::ops::Range;
 use ddt_core::ConvGeometry;
 use ndarray::{s, Array2, ArrayView2, Axis};
 
-use crate::error::DataError;
-use crate::evaluate::StateRewards;
-use crate::model::cnn::{CnnReward, CnnRewardConfig};
-use crate::model::conv_tree::{leaky, patches};
-use crate::model::params;
-use crate::model::tree_grad::{bradley_terry_backward, BatchLoss, PairBatch};
+use crate::adam::Adam;
+use crate::config::CnnRewardConfig;
+use crate::error::LearnError;
+use crate::pairs::StateRewards;
 use crate::parallel::{cores, map_on_threads};
+use crate::snapshot::check_lengths;
+use crate::tree::routing::{bradley_terry_backward, BatchLoss, PairBatch};
+use crate::tree::sophisticated::{leaky, patches};
 
 /// States per work item.
 pub const CHUNK: usize = 16;
@@ -106,9 +108,9 @@ fn col2im(g: &ConvGeometry, dcols: &[f32], dx: &mut [f32]) {
 impl NativeCnn {
     /// The model `config` with `params` in burn's visiting order; an error names the first
     /// parameter whose length does not match.
-    pub fn new(config: &CnnRewardConfig, params: Vec<Vec<f32>>) -> Result<Self, DataError> {
+    pub fn new(config: &CnnRewardConfig, params: Vec<Vec<f32>>) -> Result<Self, LearnError> {
         let (geometries, dense, expected) = Self::layout(config)?;
-        params::check_lengths("CNN", &expected, &params)?;
+        check_lengths("CNN", &expected, &params)?;
         Ok(Self {
             config: config.clone(),
             params,
@@ -119,9 +121,9 @@ impl NativeCnn {
 
     /// Each convolution's geometry, each dense layer's (in, out), and the parameter lengths in
     /// burn's visiting order; sizes that overflow are an error (nothing is allocated for them).
-    fn layout(config: &CnnRewardConfig) -> Result<Layout, DataError> {
+    fn layout(config: &CnnRewardConfig) -> Result<Layout, LearnError> {
         let too_large =
-            || DataError::parameter("CNN shapes", "sizes that fit in memory", "an overflow");
+            || LearnError::config("CNN shapes", "sizes that fit in memory", "an overflow");
         let shapes = config.shapes()?;
         config
             .channels
@@ -173,13 +175,13 @@ impl NativeCnn {
     }
 
     /// Checks `params` against `config` without building anything.
-    pub fn check_params(config: &CnnRewardConfig, params: &[Vec<f32>]) -> Result<(), DataError> {
-        params::check_lengths("CNN", &Self::layout(config)?.2, params)
+    pub fn check_params(config: &CnnRewardConfig, params: &[Vec<f32>]) -> Result<(), LearnError> {
+        check_lengths("CNN", &Self::layout(config)?.2, params)
     }
 
-    /// The parameters of a burn module.
-    pub fn from_module(module: &CnnReward) -> Result<Self, DataError> {
-        Self::new(&module.config, params::flatten(module))
+    /// A network with weights drawn from `rng` ([`CnnRewardConfig::draw`]).
+    pub fn init(config: &CnnRewardConfig, rng: &mut crate::rng::Rng) -> Result<Self, LearnError> {
+        Self::new(config, config.draw(rng)?)
     }
 
     /// The configuration.
@@ -198,7 +200,7 @@ impl NativeCnn {
     }
 
     /// One Adam step with `grads` (in [`Self::params`]' layout).
-    pub fn apply(&mut self, adam: &mut crate::optim::Adam, grads: &[Vec<f32>]) {
+    pub fn apply(&mut self, adam: &mut Adam, grads: &[Vec<f32>]) {
         let mut params: Vec<&mut [f32]> = self.params.iter_mut().map(Vec::as_mut_slice).collect();
         let grads: Vec<&[f32]> = grads.iter().map(Vec::as_slice).collect();
         adam.step(&mut params, &grads);
@@ -337,12 +339,12 @@ impl NativeCnn {
         grads
     }
 
-    fn check_width(&self, f: usize) -> Result<(), DataError> {
+    fn check_width(&self, f: usize) -> Result<(), LearnError> {
         let n = self.input_len();
         if n == f {
             Ok(())
         } else {
-            Err(DataError::parameter(
+            Err(LearnError::input(
                 "states",
                 format!("{n} values per state (the network's input)"),
                 f,
@@ -374,7 +376,7 @@ impl NativeCnn {
         &self,
         states: ArrayView2<'_, f32>,
         threads: usize,
-    ) -> Result<Vec<f32>, DataError> {
+    ) -> Result<Vec<f32>, LearnError> {
         self.check_width(states.ncols())?;
         let states = states.as_standard_layout();
         let parts = map_on_threads(&Self::chunks(states.nrows()), threads, |r| {
@@ -393,7 +395,7 @@ impl NativeCnn {
         &self,
         batch: &PairBatch<'_>,
         threads: usize,
-    ) -> Result<(BatchLoss, Vec<Vec<f32>>), DataError> {
+    ) -> Result<(BatchLoss, Vec<Vec<f32>>), LearnError> {
         self.loss_and_grads_keeping(batch, threads, MAX_KEPT_VALUES)
     }
 
@@ -404,7 +406,7 @@ impl NativeCnn {
         batch: &PairBatch<'_>,
         threads: usize,
         max_kept: usize,
-    ) -> Result<(BatchLoss, Vec<Vec<f32>>), DataError> {
+    ) -> Result<(BatchLoss, Vec<Vec<f32>>), LearnError> {
         let loss;
         self.check_width(batch.states.ncols())?;
         let states = batch.states.as_standard_layout();
@@ -449,7 +451,7 @@ impl StateRewards for NativeCnn {
     fn rewards(
         &self,
         states: ArrayView2<'_, f32>,
-    ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError> {
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), LearnError> {
         // A few states (PPO's per-step call) are not worth a thread.
         let threads = if states.nrows() <= CHUNK { 1 } else { cores() };
         Ok((self.rewards_on(states, threads)?, None))
@@ -459,7 +461,7 @@ impl StateRewards for NativeCnn {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::cnn::ConvLayerConfig;
+    use crate::config::ConvLayerConfig;
 
     /// col2im is the adjoint of the patch extraction: <patches(x), c> = <x, col2im(c)>.
     #[test]
@@ -495,9 +497,7 @@ mod tests {
     #[test]
     fn kept_and_recomputed_forwards_agree() {
         let config = CnnRewardConfig::mnist();
-        let device = crate::train::cpu_device();
-        let model = config.init(&device, &mut crate::rng::Rng::new(3)).unwrap();
-        let cnn = NativeCnn::from_module(&model).unwrap();
+        let cnn = NativeCnn::init(&config, &mut crate::rng::Rng::new(3)).unwrap();
         let mut rng = crate::rng::Rng::new(4);
         let states = Array2::from_shape_fn((40, 784), |_| rng.uniform() as f32);
         let ranges = vec![(0..10, 10..20), (20..25, 25..40)];

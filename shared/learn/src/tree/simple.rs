@@ -1,24 +1,26 @@
-//! The simple-node reward DDT with a hand-derived gradient: the training fast path.
+//! The simple-node reward DDT with a hand-derived gradient: how every simple-node tree trains.
 //!
 //! burn's autodiff spends most of a small tree's step on per-op bookkeeping (`ddt-train bench`
 //! prints the ratio), so trees with simple nodes train here instead: the forward is two small
-//! GEMMs plus O(nodes) work per state, the backward the mirror image. The maths is exactly
-//! [`crate::model::RewardDdt`]'s; a test checks loss and every gradient against burn's autodiff
-//! on the same parameters, with and without the routing penalty and a trained beta.
+//! GEMMs plus O(nodes) work per state, the backward the mirror image. The maths is exactly that
+//! of ddt-train's burn reference module (`ddt_train::model::burn_reference::RewardDdt`); a test
+//! there checks loss and every gradient against burn's autodiff on the same parameters, with and
+//! without the routing penalty and a trained beta.
 //!
-//! The routing part of the backward is [`crate::model::tree_grad`].
+//! The routing part of the backward is [`crate::tree::routing`].
 
 use ddt_core::format::{InputSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION};
 use ddt_core::RewardTree;
 use ndarray::{ArrayView2, Axis};
 use serde::{Deserialize, Serialize};
 
-use crate::error::DataError;
-use crate::model::ddt::{LeafConfig, NodeConfig, RewardDdtConfig};
-use crate::model::tree_grad::{leaf_rewards, routing_backward, RoutingGrads};
-pub use crate::model::tree_grad::{BatchLoss, PairBatch};
+use crate::adam::Adam;
+use crate::config::{uniform, LeafConfig, NodeConfig, RewardDdtConfig};
+use crate::error::LearnError;
+use crate::rng::Rng;
+use crate::tree::routing::{routing_backward, BatchLoss, PairBatch, RoutingGrads};
 
-/// Parameters of a simple-node tree, flat (the layout of [`crate::model::RewardDdt`]'s tensors).
+/// Parameters of a simple-node tree, flat (the layout of the burn reference module's tensors).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimpleTree {
     /// The configuration (simple nodes).
@@ -48,7 +50,7 @@ pub struct SimpleTreeGrads {
 
 impl SimpleTree {
     /// The parameters of `tree` (which must have simple nodes); `train_beta` as in the config.
-    pub fn from_tree(tree: &RewardTree, train_beta: bool) -> Result<Self, DataError> {
+    pub fn from_tree(tree: &RewardTree, train_beta: bool) -> Result<Self, LearnError> {
         let spec = tree.spec();
         let n = tree.n_nodes();
         let input_len = tree.input_len();
@@ -60,7 +62,7 @@ impl SimpleTree {
                 bias: b,
             } = node
             else {
-                return Err(DataError::parameter(
+                return Err(LearnError::config(
                     format!("nodes[{i}]"),
                     "a simple node",
                     "a sophisticated node",
@@ -100,7 +102,28 @@ impl SimpleTree {
 
     /// The reward values R (IL: (r_min, r_max)).
     fn rewards(&self) -> Vec<f32> {
-        leaf_rewards(&self.config.leaves)
+        self.config.leaves.rewards()
+    }
+
+    /// A tree with weights drawn from `rng`: node weights and biases uniform in
+    /// +-1/sqrt(input_len) (PyTorch's Linear), leaf logits uniform in [-0.1, 0.1], in that order.
+    pub fn init(config: &RewardDdtConfig, rng: &mut Rng) -> Result<Self, LearnError> {
+        let (input_len, conv) = config.check()?;
+        if conv.is_some() {
+            return Err(LearnError::config("node", "simple nodes", "sophisticated"));
+        }
+        let n = config.n_nodes();
+        let k = 1.0 / (input_len as f64).sqrt();
+        let weights = uniform(rng, input_len * n, k);
+        let bias = uniform(rng, n, k);
+        let leaf_logits = uniform(rng, (n + 1) * config.leaves.rewards().len(), 0.1);
+        Ok(Self {
+            config: config.clone(),
+            weights,
+            bias,
+            leaf_logits,
+            log_beta: config.beta.ln(),
+        })
     }
 
     /// Lengths of the optimiser slots: weights, bias, leaf logits, and log beta if trained.
@@ -113,7 +136,7 @@ impl SimpleTree {
     }
 
     /// One Adam step with `grads`.
-    pub fn apply(&mut self, adam: &mut crate::optim::Adam, grads: &SimpleTreeGrads) {
+    pub fn apply(&mut self, adam: &mut Adam, grads: &SimpleTreeGrads) {
         let mut beta = [self.log_beta];
         let beta_grad = [grads.log_beta];
         let mut params: Vec<&mut [f32]> =

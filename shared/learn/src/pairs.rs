@@ -1,13 +1,15 @@
-//! Preference accuracy: gathering the states of pairs once, scoring per-state rewards on them
-//! (ties count half; the tie rate is reported), chunked so memory stays bounded.
+//! Pairs as training and evaluation see them: the states of a set of pairs gathered once
+//! ([`PairStates`]), per-state rewards scored on them (ties count half; the tie rate is
+//! reported), chunked so memory stays bounded ([`evaluate_rewards`]), and [`StateRewards`], what
+//! every model that scores states implements.
 
-use burn::tensor::{Device, Tensor, TensorData};
 use ddt_core::RewardTree;
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
-use crate::error::DataError;
-use crate::prefs::dataset::PreferenceDataset;
+use crate::dataset::PreferenceDataset;
+use crate::error::LearnError;
+use crate::parallel::map_on_threads;
 
 /// Accuracy and loss of per-state rewards on a set of pairs.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -100,29 +102,6 @@ impl PairStates {
             pairs: self.labels.len(),
         }
     }
-
-    /// The pairs as tensors: states [M, F], selection [M, 2B] (1 where row m belongs to pair
-    /// k's snippet a (column 2k) or b (2k + 1)), labels [B].
-    pub fn tensors(&self, device: &Device) -> (Tensor<2>, Tensor<2>, Tensor<1>) {
-        let (m, f) = self.states.dim();
-        let b = self.labels.len();
-        let mut sel = vec![0.0f32; m * 2 * b];
-        for (k, (ra, rb)) in self.ranges.iter().enumerate() {
-            for r in ra.clone() {
-                sel[r * 2 * b + 2 * k] = 1.0;
-            }
-            for r in rb.clone() {
-                sel[r * 2 * b + 2 * k + 1] = 1.0;
-            }
-        }
-        let states = Tensor::from_data(
-            TensorData::new(self.states.iter().copied().collect::<Vec<f32>>(), [m, f]),
-            device,
-        );
-        let selection = Tensor::from_data(TensorData::new(sel, [m, 2 * b]), device);
-        let labels = Tensor::from_data(TensorData::new(self.labels.clone(), [b]), device);
-        (states, selection, labels)
-    }
 }
 
 /// Bytes of f32 states [`evaluate_rewards`] gathers at once (1024 pairs of two 10-image MNIST
@@ -135,7 +114,7 @@ pub trait StateRewards: Sync {
     fn rewards(
         &self,
         states: ArrayView2<'_, f32>,
-    ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError>;
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), LearnError>;
 }
 
 impl StateRewards for RewardTree {
@@ -144,33 +123,21 @@ impl StateRewards for RewardTree {
     fn rewards(
         &self,
         states: ArrayView2<'_, f32>,
-    ) -> Result<(Vec<f32>, Option<Vec<f32>>), DataError> {
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), LearnError> {
+        let threads = crate::parallel::cores();
         let rows = states.nrows();
         let per = rows.div_ceil(threads).max(256);
         // A few rows (PPO's per-step call) are not worth a thread.
-        let parts: Vec<_> = if rows <= per {
-            vec![self.forward_batch(states)]
-        } else {
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = (0..rows)
-                    .step_by(per)
-                    .map(|start| {
-                        let part = states.slice(ndarray::s![start..(start + per).min(rows), ..]);
-                        scope.spawn(move || self.forward_batch(part))
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-                    .collect()
-            })
-        };
+        let parts: Vec<std::ops::Range<usize>> = (0..rows)
+            .step_by(per)
+            .map(|s| s..(s + per).min(rows))
+            .collect();
+        let parts = map_on_threads(&parts, threads, |r| {
+            self.forward_batch(states.slice(ndarray::s![r.clone(), ..]))
+                .map_err(|e| LearnError::input("states", "states matching the tree's input", e))
+        })?;
         let (mut soft, mut argmax) = (Vec::with_capacity(rows), Vec::with_capacity(rows));
-        for part in parts {
-            let out = part.map_err(|e| {
-                DataError::parameter("states", "states matching the tree's input", e)
-            })?;
+        for out in parts {
             soft.extend(out.soft_reward.iter());
             argmax.extend(out.argmax_reward.iter());
         }
@@ -193,7 +160,7 @@ pub fn evaluate_rewards(
     dataset: &PreferenceDataset,
     indices: &[usize],
     features: &[usize],
-) -> Result<Evaluation, DataError> {
+) -> Result<Evaluation, LearnError> {
     // Sums weighted by pair counts (loss) and decided-pair counts (accuracy, ties).
     let (mut soft, mut argmax) = (PairScores::default(), None::<PairScores>);
     let mut decided_total = 0.0;
@@ -254,7 +221,7 @@ pub fn evaluate_pairs(
     dataset: &PreferenceDataset,
     indices: &[usize],
     features: &[usize],
-) -> Result<(PairScores, PairScores), DataError> {
+) -> Result<(PairScores, PairScores), LearnError> {
     let e = evaluate_rewards(tree, dataset, indices, features)?;
     Ok((e.soft, e.argmax.unwrap_or_default()))
 }

@@ -1,6 +1,6 @@
 //! The part of a reward DDT's hand-derived gradient that does not depend on the node kind:
 //! from node logits z to the Bradley-Terry loss, the routing penalty, the leaf-logit gradient
-//! and dL/dz. [`crate::model::SimpleTree`] and [`crate::model::ConvTree`] add their nodes'
+//! and dL/dz. [`crate::tree::SimpleTree`] and [`crate::tree::SophisticatedTree`] add their nodes'
 //! forward and backward around it.
 //!
 //! Backward in brief (heap order: node i has children 2i+1, 2i+2; children >= n are leaves):
@@ -14,8 +14,6 @@ use std::ops::Range;
 
 use ddt_core::RewardTree;
 use ndarray::{Array2, ArrayView2, Axis};
-
-use crate::model::ddt::LeafConfig;
 
 /// What one batch gives: the loss and its parts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,14 +63,6 @@ pub(crate) fn sigmoid(z: f32) -> f32 {
     }
 }
 
-/// The reward values R (IL: (r_min, r_max)).
-pub(crate) fn leaf_rewards(leaves: &LeafConfig) -> Vec<f32> {
-    match leaves {
-        LeafConfig::Classes { rewards } => rewards.clone(),
-        LeafConfig::Interpolation { r_min, r_max } => vec![*r_min, *r_max],
-    }
-}
-
 /// Per-leaf softmax (q) and leaf values v = q . R.
 fn leaf_values(leaf_logits: &[f32], rewards: &[f32]) -> (Vec<f32>, Vec<f32>) {
     let c = rewards.len();
@@ -97,7 +87,7 @@ fn leaf_values(leaf_logits: &[f32], rewards: &[f32]) -> (Vec<f32>, Vec<f32>) {
 ///
 /// # Shapes
 /// - `reward`: [M]; `ranges`, `labels`: [B] -> (loss, [M])
-pub(crate) fn bradley_terry_backward(
+pub fn bradley_terry_backward(
     reward: &[f32],
     ranges: &[(Range<usize>, Range<usize>)],
     labels: &[f32],
@@ -188,29 +178,11 @@ pub(crate) fn routing_backward(
     }
     let mut adj_reach = Array2::<f32>::zeros((m, n));
     let mut adj_z = Array2::<f32>::zeros((m, n));
-    let mut penalty = 0.0f64;
-    if lambda > 0.0 {
-        let reach = log_reach.mapv(f32::exp);
-        let den = reach.sum_axis(Axis(0));
-        let num = (&reach * &p).sum_axis(Axis(0));
-        for i in 0..n {
-            let alpha_raw = num[i] / den[i];
-            let alpha = alpha_raw.clamp(1e-8, 1.0 - 1e-8);
-            let weight = lambda * 0.5f32.powi(RewardTree::node_depth(i) as i32);
-            penalty -= f64::from(weight * 0.5 * (alpha.ln() + (1.0 - alpha).ln()));
-            // The clamp passes no gradient outside its range (as burn's).
-            if !(1e-8..=1.0 - 1e-8).contains(&alpha_raw) {
-                continue;
-            }
-            let d_alpha = -weight * 0.5 * (1.0 / alpha - 1.0 / (1.0 - alpha));
-            let k = d_alpha / den[i];
-            for s in 0..m {
-                let (r, ps) = (reach[[s, i]], p[[s, i]]);
-                adj_reach[[s, i]] += k * (ps - alpha) * r;
-                adj_z[[s, i]] += k * r * ps * (1.0 - ps);
-            }
-        }
-    }
+    let penalty = if lambda > 0.0 {
+        penalty_backward(&p, &log_reach, lambda, &mut adj_reach, &mut adj_z)
+    } else {
+        0.0
+    };
     for s in 0..m {
         for i in (0..n).rev() {
             let adj = |child: usize| {
@@ -234,4 +206,40 @@ pub(crate) fn routing_backward(
         adj_z,
         leaf_logits: grad_logits,
     }
+}
+
+/// The routing penalty of a batch, adding its gradient to the adjoints of log reach and of z.
+///
+/// # Shapes
+/// - `p`, `log_reach`, `adj_reach`, `adj_z`: [M, n_nodes]
+fn penalty_backward(
+    p: &Array2<f32>,
+    log_reach: &Array2<f32>,
+    lambda: f32,
+    adj_reach: &mut Array2<f32>,
+    adj_z: &mut Array2<f32>,
+) -> f64 {
+    let (m, n) = p.dim();
+    let mut penalty = 0.0f64;
+    let reach = log_reach.mapv(f32::exp);
+    let den = reach.sum_axis(Axis(0));
+    let num = (&reach * p).sum_axis(Axis(0));
+    for i in 0..n {
+        let alpha_raw = num[i] / den[i];
+        let alpha = alpha_raw.clamp(1e-8, 1.0 - 1e-8);
+        let weight = lambda * 0.5f32.powi(RewardTree::node_depth(i) as i32);
+        penalty -= f64::from(weight * 0.5 * (alpha.ln() + (1.0 - alpha).ln()));
+        // The clamp passes no gradient outside its range (as burn's).
+        if !(1e-8..=1.0 - 1e-8).contains(&alpha_raw) {
+            continue;
+        }
+        let d_alpha = -weight * 0.5 * (1.0 / alpha - 1.0 / (1.0 - alpha));
+        let k = d_alpha / den[i];
+        for s in 0..m {
+            let (r, ps) = (reach[[s, i]], p[[s, i]]);
+            adj_reach[[s, i]] += k * (ps - alpha) * r;
+            adj_z[[s, i]] += k * r * ps * (1.0 - ps);
+        }
+    }
+    penalty
 }

@@ -10,8 +10,8 @@
 //!
 //! States are processed in fixed chunks of [`CHUNK`] on up to `threads` threads; partial
 //! gradients are summed in chunk order, so the result does not depend on the thread count.
-//! The routing part is [`crate::model::tree_grad`]; a test checks every gradient against
-//! burn's autodiff.
+//! The routing part is [`crate::tree::routing`]; a test in ddt-train checks every gradient
+//! against burn's autodiff.
 
 use ddt_core::format::{Conv2dSpec, InputSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION};
 use ddt_core::inference::patch_row;
@@ -19,16 +19,19 @@ use ddt_core::{ConvGeometry, RewardTree};
 use ndarray::{Array2, ArrayView2, ArrayViewMut2};
 use serde::{Deserialize, Serialize};
 
-use crate::error::DataError;
-use crate::model::ddt::{LeafConfig, NodeConfig, RewardDdtConfig};
-use crate::model::tree_grad::{leaf_rewards, routing_backward, BatchLoss, PairBatch, RoutingGrads};
+use crate::adam::Adam;
+use crate::config::{uniform, LeafConfig, NodeConfig, RewardDdtConfig};
+use crate::error::LearnError;
+use crate::parallel::{parallel_map, run_chunks};
+use crate::rng::Rng;
+use crate::tree::routing::{routing_backward, BatchLoss, PairBatch, RoutingGrads};
 
 /// States per work item.
 pub const CHUNK: usize = 16;
 
 /// Parameters of a sophisticated-node tree, flat.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ConvTree {
+pub struct SophisticatedTree {
     /// The configuration (sophisticated nodes on an image input).
     pub config: RewardDdtConfig,
     /// [n_nodes * O, C * K * K]: node i's kernels are rows i*O .. (i+1)*O.
@@ -45,9 +48,9 @@ pub struct ConvTree {
     pub log_beta: f32,
 }
 
-/// Gradients, in [`ConvTree`]'s layout.
+/// Gradients, in [`SophisticatedTree`]'s layout.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ConvTreeGrads {
+pub struct SophisticatedTreeGrads {
     /// d/d conv weights.
     pub conv_weights: Vec<f32>,
     /// d/d conv bias.
@@ -62,8 +65,8 @@ pub struct ConvTreeGrads {
     pub log_beta: f32,
 }
 
-impl ConvTreeGrads {
-    fn zeros(t: &ConvTree) -> Self {
+impl SophisticatedTreeGrads {
+    fn zeros(t: &SophisticatedTree) -> Self {
         Self {
             conv_weights: vec![0.0; t.conv_weights.len()],
             conv_bias: vec![0.0; t.conv_bias.len()],
@@ -87,7 +90,7 @@ impl ConvTreeGrads {
 }
 
 /// The convolution geometry and LeakyReLU slope of `config` (sophisticated nodes on an image).
-pub fn geometry(config: &RewardDdtConfig) -> Result<(ConvGeometry, f32), DataError> {
+pub fn geometry(config: &RewardDdtConfig) -> Result<(ConvGeometry, f32), LearnError> {
     let (
         NodeConfig::Sophisticated {
             out_channels,
@@ -104,7 +107,7 @@ pub fn geometry(config: &RewardDdtConfig) -> Result<(ConvGeometry, f32), DataErr
         },
     ) = (&config.node, &config.input)
     else {
-        return Err(DataError::parameter(
+        return Err(LearnError::config(
             "node",
             "sophisticated nodes on an image input",
             "another combination",
@@ -116,7 +119,7 @@ pub fn geometry(config: &RewardDdtConfig) -> Result<(ConvGeometry, f32), DataErr
             .map(|d| d / stride + 1)
     };
     let (Some(out_height), Some(out_width)) = (out(*height), out(*width)) else {
-        return Err(DataError::parameter(
+        return Err(LearnError::config(
             "kernel",
             "no larger than the padded input",
             kernel,
@@ -138,7 +141,8 @@ pub fn geometry(config: &RewardDdtConfig) -> Result<(ConvGeometry, f32), DataErr
     ))
 }
 
-pub(crate) fn leaky(v: f32, slope: f32) -> f32 {
+/// LeakyReLU with `slope` for negative inputs.
+pub fn leaky(v: f32, slope: f32) -> f32 {
     if v >= 0.0 {
         v
     } else {
@@ -147,16 +151,16 @@ pub(crate) fn leaky(v: f32, slope: f32) -> f32 {
 }
 
 /// All patches of one state, [P, C*K*K].
-pub(crate) fn patches(g: &ConvGeometry, x: &[f32], cols: &mut [f32]) {
+pub fn patches(g: &ConvGeometry, x: &[f32], cols: &mut [f32]) {
     let row = g.out_width * g.patch_len();
     for (oy, chunk) in cols.chunks_exact_mut(row).enumerate() {
         patch_row(g, x, oy, chunk);
     }
 }
 
-impl ConvTree {
+impl SophisticatedTree {
     /// The parameters of `tree` (which must have sophisticated nodes of one geometry).
-    pub fn from_tree(tree: &RewardTree, train_beta: bool) -> Result<Self, DataError> {
+    pub fn from_tree(tree: &RewardTree, train_beta: bool) -> Result<Self, LearnError> {
         let spec = tree.spec();
         let mut first: Option<(usize, usize, usize, usize, f32)> = None;
         let (mut conv_weights, mut conv_bias, mut linear_weights, mut linear_bias) =
@@ -169,7 +173,7 @@ impl ConvTree {
                 bias,
             } = node
             else {
-                return Err(DataError::parameter(
+                return Err(LearnError::config(
                     format!("nodes[{i}]"),
                     "a sophisticated node",
                     "a simple node",
@@ -183,7 +187,7 @@ impl ConvTree {
                 *leaky_relu_slope,
             );
             if first.is_some_and(|f| f != shape) {
-                return Err(DataError::parameter(
+                return Err(LearnError::config(
                     format!("nodes[{i}].conv"),
                     "the geometry of nodes[0]",
                     "another one",
@@ -196,7 +200,7 @@ impl ConvTree {
             linear_bias.push(*bias);
         }
         let Some((out_channels, kernel, stride, padding, leaky_relu_slope)) = first else {
-            return Err(DataError::parameter("nodes", "at least one", 0));
+            return Err(LearnError::config("nodes", "at least one", 0));
         };
         let (leaves, logits) = LeafConfig::from_spec(&spec.leaves);
         Ok(Self {
@@ -223,6 +227,37 @@ impl ConvTree {
         })
     }
 
+    /// A tree with weights drawn from `rng`, node by node in heap order: kernels and their
+    /// biases uniform in +-1/sqrt(C K K), the linear layer's weights and bias in
+    /// +-1/sqrt(O H' W') (PyTorch's Conv2d and Linear); then leaf logits in [-0.1, 0.1].
+    pub fn init(config: &RewardDdtConfig, rng: &mut Rng) -> Result<Self, LearnError> {
+        let (_, conv) = config.check()?;
+        let ((g, _), Some((o, h, w))) = (geometry(config)?, conv) else {
+            return Err(LearnError::config("node", "sophisticated nodes", "simple"));
+        };
+        let n = config.n_nodes();
+        let kc = 1.0 / (g.patch_len() as f64).sqrt();
+        let kl = 1.0 / ((o * h * w) as f64).sqrt();
+        let (mut conv_weights, mut conv_bias, mut linear_weights, mut linear_bias) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..n {
+            conv_weights.extend(uniform(rng, o * g.patch_len(), kc));
+            conv_bias.extend(uniform(rng, o, kc));
+            linear_weights.extend(uniform(rng, o * h * w, kl));
+            linear_bias.extend(uniform(rng, 1, kl));
+        }
+        let leaf_logits = uniform(rng, (n + 1) * config.leaves.rewards().len(), 0.1);
+        Ok(Self {
+            config: config.clone(),
+            conv_weights,
+            conv_bias,
+            linear_weights,
+            linear_bias,
+            leaf_logits,
+            log_beta: config.beta.ln(),
+        })
+    }
+
     /// Internal nodes.
     pub fn n_nodes(&self) -> usize {
         self.linear_bias.len()
@@ -245,7 +280,7 @@ impl ConvTree {
     }
 
     /// One Adam step with `grads`.
-    pub fn apply(&mut self, adam: &mut crate::optim::Adam, grads: &ConvTreeGrads) {
+    pub fn apply(&mut self, adam: &mut Adam, grads: &SophisticatedTreeGrads) {
         let mut beta = [self.log_beta];
         let beta_grad = [grads.log_beta];
         let mut params: Vec<&mut [f32]> = vec![
@@ -336,7 +371,7 @@ impl ConvTree {
                 }
             }
         };
-        chunked(m, threads, &mut z, &mut pre, work);
+        run_chunks(m, CHUNK, threads, &mut z, &mut pre, work);
         (z, pre)
     }
 
@@ -350,7 +385,7 @@ impl ConvTree {
         batch: &PairBatch<'_>,
         lambda: f32,
         threads: usize,
-    ) -> Result<(BatchLoss, ConvTreeGrads), DataError> {
+    ) -> Result<(BatchLoss, SophisticatedTreeGrads), LearnError> {
         let (g, slope) = geometry(&self.config)?;
         let (n, o) = (self.n_nodes(), g.out_channels);
         let (p_len, patch) = (g.out_height * g.out_width, g.patch_len());
@@ -362,7 +397,7 @@ impl ConvTree {
         } = routing_backward(
             &z,
             &self.leaf_logits,
-            &leaf_rewards(&self.config.leaves),
+            &self.config.leaves.rewards(),
             batch.ranges,
             batch.labels,
             lambda,
@@ -373,8 +408,8 @@ impl ConvTree {
             .step_by(CHUNK)
             .map(|s| s..(s + CHUNK).min(m))
             .collect();
-        let backward = |rows: std::ops::Range<usize>| -> ConvTreeGrads {
-            let mut grads = ConvTreeGrads::zeros(self);
+        let backward = |rows: std::ops::Range<usize>| -> SophisticatedTreeGrads {
+            let mut grads = SophisticatedTreeGrads::zeros(self);
             let mut cols = Array2::<f32>::zeros((p_len, patch));
             let mut d_pre = Array2::<f32>::zeros((p_len, n * o));
             let mut d_kernels = Array2::<f32>::zeros((n * o, patch));
@@ -419,7 +454,7 @@ impl ConvTree {
             grads
         };
         let partial = parallel_map(&chunks, threads, backward);
-        let mut grads = ConvTreeGrads::zeros(self);
+        let mut grads = SophisticatedTreeGrads::zeros(self);
         for p in &partial {
             grads.add(p);
         }
@@ -438,7 +473,7 @@ impl ConvTree {
         metadata: serde_json::Map<String, serde_json::Value>,
     ) -> Result<RewardTree, ddt_core::FormatError> {
         let n = self.n_nodes();
-        let rewards = leaf_rewards(&self.config.leaves);
+        let rewards = self.config.leaves.rewards();
         let logits: Vec<Vec<f32>> = self
             .leaf_logits
             .chunks(rewards.len())
@@ -452,7 +487,7 @@ impl ConvTree {
             leaky_relu_slope,
         } = self.config.node
         else {
-            unreachable!("a ConvTree has sophisticated nodes")
+            unreachable!("a SophisticatedTree has sophisticated nodes")
         };
         let per_kernel = self.conv_weights.len() / n.max(1);
         let per_linear = self.linear_weights.len() / n.max(1);
@@ -481,74 +516,4 @@ impl ConvTree {
             metadata,
         })
     }
-}
-
-/// `f` over every item on up to `threads` scoped threads; results in item order.
-fn parallel_map<T: Sync + Clone, R: Send>(
-    items: &[T],
-    threads: usize,
-    f: impl Fn(T) -> R + Sync,
-) -> Vec<R> {
-    let threads = threads.clamp(1, items.len().max(1));
-    if threads == 1 {
-        return items.iter().cloned().map(f).collect();
-    }
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut out: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
-    let results = std::sync::Mutex::new(&mut out);
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(item) = items.get(k) else { break };
-                let r = f(item.clone());
-                if let Ok(mut guard) = results.lock() {
-                    guard[k] = Some(r);
-                }
-            });
-        }
-    });
-    out.into_iter().flatten().collect()
-}
-
-/// Runs `work(rows, z rows, pre rows)` over chunks of [`CHUNK`] states on up to `threads`
-/// threads (each chunk writes only its own rows).
-fn chunked(
-    m: usize,
-    threads: usize,
-    z: &mut Array2<f32>,
-    pre: &mut Array2<f32>,
-    work: impl Fn(std::ops::Range<usize>, ArrayViewMut2<'_, f32>, ArrayViewMut2<'_, f32>) + Sync,
-) {
-    let mut items: Vec<(
-        std::ops::Range<usize>,
-        ArrayViewMut2<'_, f32>,
-        ArrayViewMut2<'_, f32>,
-    )> = Vec::new();
-    let mut z_rest = z.view_mut();
-    let mut pre_rest = pre.view_mut();
-    let mut start = 0;
-    while start < m {
-        let len = CHUNK.min(m - start);
-        let (zc, zr) = z_rest.split_at(ndarray::Axis(0), len);
-        let (pc, pr) = pre_rest.split_at(ndarray::Axis(0), len);
-        items.push((start..start + len, zc, pc));
-        z_rest = zr;
-        pre_rest = pr;
-        start += len;
-    }
-    let threads = threads.clamp(1, items.len().max(1));
-    let queue = std::sync::Mutex::new(items);
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| loop {
-                let item = match queue.lock() {
-                    Ok(mut q) => q.pop(),
-                    Err(_) => None,
-                };
-                let Some((rows, zc, pc)) = item else { break };
-                work(rows, zc, pc);
-            });
-        }
-    });
 }

@@ -1,11 +1,15 @@
-//! The preference dataset: observations, snippets (index ranges of steps), labelled pairs.
+//! The preference dataset: observations, snippets (index ranges of steps), labelled pairs;
+//! [`file`] is its safetensors file (`trainer/DATASETS.md`), [`store`] the observations.
+
+pub mod file;
+pub mod store;
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::DataError;
-use crate::prefs::store::{ObservationData, ObservationStore};
+pub use crate::dataset::store::{ObservationData, ObservationStore};
+use crate::error::LearnError;
 use crate::rng::Rng;
 
 /// The value of the metadata's `format` field.
@@ -107,10 +111,10 @@ pub struct PreferenceDataset {
 
 impl PreferenceDataset {
     /// Checks every index and label; `file` names the source in errors.
-    pub fn validate(&self, file: &Path) -> Result<(), DataError> {
+    pub fn validate(&self, file: &Path) -> Result<(), LearnError> {
         let m = &self.meta;
         if m.format != DATASET_FORMAT {
-            return Err(DataError::invalid(
+            return Err(LearnError::invalid(
                 file,
                 "metadata.format",
                 format!("\"{DATASET_FORMAT}\""),
@@ -118,7 +122,7 @@ impl PreferenceDataset {
             ));
         }
         if m.version != DATASET_VERSION {
-            return Err(DataError::invalid(
+            return Err(LearnError::invalid(
                 file,
                 "metadata.version",
                 DATASET_VERSION.to_string(),
@@ -127,7 +131,7 @@ impl PreferenceDataset {
         }
         let row = self.observations.row_len();
         if row == 0 {
-            return Err(DataError::invalid(
+            return Err(LearnError::invalid(
                 file,
                 "observations",
                 "observations with at least one value",
@@ -135,7 +139,7 @@ impl PreferenceDataset {
             ));
         }
         if !m.feature_names.is_empty() && m.feature_names.len() != row {
-            return Err(DataError::invalid(
+            return Err(LearnError::invalid(
                 file,
                 "metadata.feature_names",
                 format!("{row} names (one per observation value)"),
@@ -147,7 +151,7 @@ impl PreferenceDataset {
             .as_ref()
             .and_then(|f| f.iter().find(|&&j| j >= row))
         {
-            return Err(DataError::invalid(
+            return Err(LearnError::invalid(
                 file,
                 "metadata.reward_features",
                 format!("feature indices < {row}"),
@@ -156,7 +160,7 @@ impl PreferenceDataset {
         }
         if let ObservationData::F32(v) = &self.observations.data {
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(DataError::invalid(
+                return Err(LearnError::invalid(
                     file,
                     format!("observations (value {i})"),
                     "finite numbers",
@@ -164,9 +168,14 @@ impl PreferenceDataset {
                 ));
             }
         }
+        self.validate_indices(file)
+    }
+
+    /// Checks steps, snippets and pairs point inside what they index, and the labels.
+    fn validate_indices(&self, file: &Path) -> Result<(), LearnError> {
         let n_obs = self.observations.len();
         if let Some(t) = self.steps.iter().position(|&s| s >= n_obs) {
-            return Err(DataError::invalid(
+            return Err(LearnError::invalid(
                 file,
                 format!("steps[{t}]"),
                 format!("an observation row < {n_obs}"),
@@ -179,7 +188,7 @@ impl PreferenceDataset {
                     .checked_add(s.len)
                     .is_none_or(|end| end > self.steps.len())
             {
-                return Err(DataError::invalid(
+                return Err(LearnError::invalid(
                     file,
                     format!("snippets[{i}]"),
                     format!("a non-empty range inside steps (0..{})", self.steps.len()),
@@ -190,7 +199,7 @@ impl PreferenceDataset {
         let n_snip = self.snippets.len();
         for (i, p) in self.pairs.iter().enumerate() {
             if p.a >= n_snip || p.b >= n_snip {
-                return Err(DataError::invalid(
+                return Err(LearnError::invalid(
                     file,
                     format!("pairs[{i}]"),
                     format!("snippet indices < {n_snip}"),
@@ -198,7 +207,7 @@ impl PreferenceDataset {
                 ));
             }
             if !(0.0..=1.0).contains(&p.label) {
-                return Err(DataError::invalid(
+                return Err(LearnError::invalid(
                     file,
                     format!("labels[{i}]"),
                     "a probability in [0, 1]",

@@ -1,7 +1,7 @@
 //! Observations, stored once and referenced by index from snippets (MNIST trajectories reuse
 //! the same images many times; frames stay u8 until a batch is made).
 
-use crate::error::DataError;
+use crate::error::LearnError;
 
 /// The observation values: f32, or u8 with a scale (value = byte * scale).
 #[derive(Debug, Clone, PartialEq)]
@@ -55,9 +55,9 @@ impl ObservationStore {
     }
 
     /// Appends an f32 observation; returns its row index.
-    pub fn push_f32(&mut self, obs: &[f32]) -> Result<usize, DataError> {
+    pub fn push_f32(&mut self, obs: &[f32]) -> Result<usize, LearnError> {
         if obs.len() != self.row_len() {
-            return Err(DataError::parameter(
+            return Err(LearnError::input(
                 "observation length",
                 self.row_len().to_string(),
                 obs.len(),
@@ -67,7 +67,7 @@ impl ObservationStore {
         match &mut self.data {
             ObservationData::F32(v) => v.extend_from_slice(obs),
             ObservationData::U8 { .. } => {
-                return Err(DataError::parameter(
+                return Err(LearnError::input(
                     "observation store",
                     "an f32 store",
                     "a u8 store",

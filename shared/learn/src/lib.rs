@@ -1,0 +1,36 @@
+//! # ddt-learn: learning reward trees from preferences, without burn
+//!
+//! The code that learns, in one definition for the command line (`ddt-train`), the browser
+//! (wasm32) and Python: everything here is plain Rust on ndarray, with gradients derived by
+//! hand and tested against burn's autodiff in ddt-train. In data-flow order:
+//!
+//! - [`dataset`]: the preference dataset and its safetensors file (`trainer/DATASETS.md`),
+//!   read with every size bounded before allocation;
+//! - [`pairs`]: the states of a batch of pairs, and preference accuracy on them;
+//! - [`config`]: what a model is (trees, MLP, CNN), checked, with seeded initial parameters;
+//! - [`tree`]: reward trees' forward and backward (simple and sophisticated nodes, CRL and IL
+//!   leaves, trained beta, the routing penalty, the Bradley-Terry loss with soft labels);
+//! - [`baselines`]: the MLP's forward and the CNN's forward and backward;
+//! - [`adam`]: Adam with weight decay, its state serialisable;
+//! - [`training`], [`session`]: the training loop, driven batch by batch or with a deadline,
+//!   checkpoints and the metrics of every epoch;
+//! - [`snapshot`]: a model's parameters as runs save them, and baselines' model files.
+//!
+//! [`rng`] seeds every stage; [`parallel`] is the one place work is spread over threads (none
+//! on wasm32). Errors are [`LearnError`]s.
+
+pub mod adam;
+pub mod baselines;
+pub mod config;
+pub mod dataset;
+pub mod error;
+pub mod pairs;
+pub mod parallel;
+pub mod rng;
+pub mod session;
+pub mod snapshot;
+pub mod training;
+pub mod tree;
+
+pub use error::LearnError;
+pub use session::TrainSession;

@@ -1,0 +1,355 @@
+//! [`TrainSession`]: the one training loop, as a state machine a caller drives batch by batch.
+//!
+//! An epoch: a generator forked from the seed by the epoch number shuffles the training pairs
+//! into batches (after the resampler, if any, replaced them); each batch is one [`Learner`]
+//! step; then the model is validated on the dataset's validation pairs, the best model by
+//! validation loss is kept, and training stops after `patience` epochs without a better one.
+
+use ddt_core::RewardTree;
+
+use crate::adam::{Adam, AdamSettings};
+use crate::config::ModelConfig;
+use crate::dataset::PreferenceDataset;
+use crate::error::LearnError;
+use crate::pairs::{evaluate_rewards, PairStates};
+use crate::rng::Rng;
+use crate::training::{
+    default_clock, model_features, training_split, BestModel, Checkpoint, Clock,
+    DatasetFingerprint, EpochMetrics, Learner, Progress, Resampler, Step, TrainConfig,
+    TrainOutcome, CHECKPOINT_FORMAT,
+};
+
+/// The epoch in progress.
+struct EpochRun {
+    number: usize,
+    /// This epoch's resampled pairs, if any.
+    fresh: Option<PreferenceDataset>,
+    batches: Vec<Vec<usize>>,
+    next: usize,
+    total: f64,
+    started: f64,
+}
+
+/// A training run in progress over one dataset.
+pub struct TrainSession<'a, L: Learner> {
+    dataset: &'a PreferenceDataset,
+    model: ModelConfig,
+    config: TrainConfig,
+    features: Vec<usize>,
+    train: Vec<usize>,
+    validation: Vec<usize>,
+    root: Rng,
+    resample: Option<Resampler<'a>>,
+    clock: Clock,
+    learner: L,
+    adam: Adam,
+    history: Vec<EpochMetrics>,
+    best: Option<BestModel>,
+    epochs_done: usize,
+    stopped: bool,
+    current: Option<EpochRun>,
+}
+
+impl<'a, L: Learner> TrainSession<'a, L> {
+    /// A session from a fresh `learner` (initialised from `Rng::new(config.seed).fork(0)`, as
+    /// [`crate::training::NativeLearner::init`] is given it).
+    pub fn new(
+        dataset: &'a PreferenceDataset,
+        model: &ModelConfig,
+        config: &TrainConfig,
+        learner: L,
+    ) -> Result<Self, LearnError> {
+        let adam = Adam::new(
+            AdamSettings::new(config.learning_rate as f32, config.weight_decay),
+            &learner.slot_lengths(),
+        );
+        Self::start(dataset, model, config, learner, adam)
+    }
+
+    /// The generator a fresh learner is initialised from.
+    pub fn init_rng(config: &TrainConfig) -> Rng {
+        Rng::new(config.seed).fork(0)
+    }
+
+    fn start(
+        dataset: &'a PreferenceDataset,
+        model: &ModelConfig,
+        config: &TrainConfig,
+        learner: L,
+        adam: Adam,
+    ) -> Result<Self, LearnError> {
+        config.check()?;
+        let features = model_features(dataset);
+        if model.input_len() != Some(features.len()) {
+            return Err(LearnError::config(
+                "model input",
+                format!("{} values per state (the dataset's)", features.len()),
+                model
+                    .input_len()
+                    .map_or("an invalid size".to_string(), |n| n.to_string()),
+            ));
+        }
+        let (train, validation) = training_split(dataset)?;
+        Ok(Self {
+            dataset,
+            model: model.clone(),
+            config: config.clone(),
+            features,
+            train,
+            validation,
+            root: Rng::new(config.seed),
+            resample: None,
+            clock: default_clock(),
+            learner,
+            adam,
+            history: Vec::new(),
+            best: None,
+            epochs_done: 0,
+            stopped: false,
+            current: None,
+        })
+    }
+
+    /// Continues from `checkpoint`, whose model `learner` holds; refuses another dataset, model
+    /// or settings (only the number of epochs may change).
+    pub fn resume(
+        dataset: &'a PreferenceDataset,
+        model: &ModelConfig,
+        config: &TrainConfig,
+        checkpoint: Checkpoint,
+        learner: L,
+    ) -> Result<Self, LearnError> {
+        let fingerprint = DatasetFingerprint::of(dataset);
+        if checkpoint.dataset != fingerprint {
+            return Err(LearnError::config(
+                "resume: dataset",
+                format!("the checkpoint's ({:?})", checkpoint.dataset),
+                format!("{fingerprint:?}"),
+            ));
+        }
+        let same_settings = TrainConfig {
+            epochs: config.epochs,
+            ..checkpoint.train.clone()
+        } == *config;
+        if &checkpoint.model.config() != model || !same_settings {
+            return Err(LearnError::config(
+                "resume: model and training settings",
+                "the checkpoint's (only the number of epochs may change)",
+                "different ones",
+            ));
+        }
+        if checkpoint.adam.slot_lengths() != learner.slot_lengths() {
+            return Err(LearnError::config(
+                "resume: optimiser state",
+                "one slot per parameter",
+                "a mismatch",
+            ));
+        }
+        let mut session = Self::start(dataset, model, config, learner, checkpoint.adam)?;
+        session.history = checkpoint.history;
+        session.best = checkpoint.best;
+        session.epochs_done = checkpoint.epochs_done;
+        session.stopped = checkpoint.stopped;
+        Ok(session)
+    }
+
+    /// Fresh training pairs every epoch.
+    pub fn with_resampler(mut self, resample: Option<Resampler<'a>>) -> Self {
+        self.resample = resample;
+        self
+    }
+
+    /// The clock epochs are timed with (the browser passes `performance.now()` in seconds).
+    pub fn with_clock(mut self, clock: Clock) -> Self {
+        self.clock = clock;
+        self
+    }
+
+    /// The model being trained.
+    pub fn learner(&self) -> &L {
+        &self.learner
+    }
+
+    /// Every finished epoch's metrics.
+    pub fn history(&self) -> &[EpochMetrics] {
+        &self.history
+    }
+
+    /// The best model so far.
+    pub fn best(&self) -> Option<&BestModel> {
+        self.best.as_ref()
+    }
+
+    /// All epochs ran, or early stopping ended the run.
+    pub fn is_finished(&self) -> bool {
+        self.current.is_none() && (self.stopped || self.epochs_done >= self.config.epochs)
+    }
+
+    /// One batch, or the end of an epoch (validation), or [`Step::Finished`].
+    pub fn step(&mut self) -> Result<Step, LearnError> {
+        if self.is_finished() {
+            return Ok(Step::Finished);
+        }
+        let run = match self.current.take() {
+            Some(run) => run,
+            None => self.begin_epoch()?,
+        };
+        if run.next < run.batches.len() {
+            self.batch(run)
+        } else {
+            self.end_epoch(run).map(Step::Epoch)
+        }
+    }
+
+    /// Steps while `keep_going()` says so (checked before each step) and the run is not over,
+    /// reporting to `progress`; returns the epochs that ended.
+    pub fn run_while(
+        &mut self,
+        mut keep_going: impl FnMut() -> bool,
+        progress: &mut dyn Progress,
+    ) -> Result<Vec<EpochMetrics>, LearnError> {
+        let mut ended = Vec::new();
+        while keep_going() {
+            match self.step()? {
+                Step::Batch {
+                    epoch,
+                    done,
+                    total,
+                    mean_loss,
+                } => progress.batch(epoch, done, total, mean_loss),
+                Step::Epoch(m) => {
+                    progress.epoch(&m);
+                    ended.push(m);
+                }
+                Step::Finished => break,
+            }
+        }
+        Ok(ended)
+    }
+
+    fn begin_epoch(&mut self) -> Result<EpochRun, LearnError> {
+        let number = self.epochs_done + 1;
+        let started = (self.clock)();
+        let mut rng = self.root.fork(number as u64);
+        let fresh = self.resample.map(|r| r(number)).transpose()?;
+        let train = match &fresh {
+            Some(d) => training_split(d)?.0,
+            None => self.train.clone(),
+        };
+        let batches = PreferenceDataset::batches(&train, self.config.batch_pairs, Some(&mut rng));
+        Ok(EpochRun {
+            number,
+            fresh,
+            batches,
+            next: 0,
+            total: 0.0,
+            started,
+        })
+    }
+
+    fn batch(&mut self, mut run: EpochRun) -> Result<Step, LearnError> {
+        let k = run.next;
+        let source = run.fresh.as_ref().unwrap_or(self.dataset);
+        let states = PairStates::gather(source, &run.batches[k], &self.features);
+        let value = self
+            .learner
+            .step(&states, &mut self.adam, self.config.penalty_lambda)?;
+        if !value.is_finite() {
+            return Err(LearnError::Diverged {
+                epoch: run.number,
+                batch: k + 1,
+                loss: value,
+                note: String::new(),
+            });
+        }
+        run.total += value;
+        run.next += 1;
+        let step = Step::Batch {
+            epoch: run.number,
+            done: run.next,
+            total: run.batches.len(),
+            mean_loss: run.total / run.next as f64,
+        };
+        self.current = Some(run);
+        Ok(step)
+    }
+
+    fn end_epoch(&mut self, run: EpochRun) -> Result<EpochMetrics, LearnError> {
+        let epoch = run.number;
+        let current = self.learner.snapshot();
+        let eval = evaluate_rewards(
+            current.scorer()?.as_ref(),
+            self.dataset,
+            &self.validation,
+            &self.features,
+        )?;
+        let m = EpochMetrics {
+            epoch,
+            train_loss: run.total / run.batches.len().max(1) as f64,
+            validation_loss: eval.soft.loss,
+            accuracy_soft: eval.soft.accuracy,
+            accuracy_argmax: eval.argmax.map(|a| a.accuracy),
+            tie_rate_soft: eval.soft.tie_rate,
+            tie_rate_argmax: eval.argmax.map(|a| a.tie_rate),
+            seconds: (self.clock)() - run.started,
+        };
+        if self
+            .best
+            .as_ref()
+            .is_none_or(|b| m.validation_loss < b.validation_loss)
+        {
+            self.best = Some(BestModel {
+                epoch,
+                validation_loss: m.validation_loss,
+                model: current,
+            });
+        } else if self
+            .best
+            .as_ref()
+            .is_some_and(|b| epoch - b.epoch >= self.config.patience)
+        {
+            self.stopped = true;
+        }
+        self.history.push(m.clone());
+        self.epochs_done = epoch;
+        Ok(m)
+    }
+
+    /// Everything needed to continue from the last finished epoch.
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            format: CHECKPOINT_FORMAT.into(),
+            version: 1,
+            train: self.config.clone(),
+            dataset: DatasetFingerprint::of(self.dataset),
+            epochs_done: self.epochs_done,
+            model: self.learner.snapshot(),
+            adam: self.adam.clone(),
+            history: self.history.clone(),
+            best: self.best.clone(),
+            stopped: self.stopped,
+        }
+    }
+
+    /// The model a step would train, its configuration.
+    pub fn model(&self) -> &ModelConfig {
+        &self.model
+    }
+
+    /// The best model, exported with `metadata` for trees.
+    pub fn finish(
+        self,
+        metadata: serde_json::Map<String, serde_json::Value>,
+    ) -> Result<TrainOutcome, LearnError> {
+        let best = self
+            .best
+            .ok_or_else(|| LearnError::config("epochs", ">= 1 finished", 0))?;
+        let best_tree: Option<RewardTree> = best.model.tree(metadata)?;
+        Ok(TrainOutcome {
+            best_tree,
+            best: best.model,
+            history: self.history,
+            best_epoch: best.epoch,
+        })
+    }
+}
