@@ -20,22 +20,10 @@ use ddt_core::format::InputSpec;
 use ddt_core::RewardTree;
 
 use crate::error::DataError;
+use crate::plot::draw_label;
+pub use crate::plot::png_bytes;
 use crate::prefs::dataset::PreferenceDataset;
 use crate::train::model_features;
-
-/// Encodes RGBA pixels as PNG bytes.
-pub fn png_bytes(width: usize, height: usize, rgba: &[u8]) -> Result<Vec<u8>, DataError> {
-    let mut out = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
-        enc.set_color(png::ColorType::Rgba);
-        enc.set_depth(png::BitDepth::Eight);
-        let err = |e: png::EncodingError| DataError::parameter("png", "an encodable image", e);
-        let mut w = enc.write_header().map_err(err)?;
-        w.write_image_data(rgba).map_err(err)?;
-    }
-    Ok(out)
-}
 
 /// Nearest-neighbour enlargement by `k`.
 pub fn enlarge(t: &Thumbnail, k: usize) -> Thumbnail {
@@ -379,7 +367,7 @@ pub fn trace_strip(
         }
         if let Some(label) = labels.get(slot) {
             let baseline = gy * row_height + ch + 4 + 7 * LABEL_PX;
-            crate::plot::draw_label(
+            draw_label(
                 &mut rgba,
                 (w, h),
                 (gx * (cw + gap) + 2, baseline),

@@ -9,23 +9,31 @@
 //! - [`prefs`]: the preference pipeline: trajectories -> snippets -> labels -> dataset, and the
 //!   dataset file (safetensors, `trainer/DATASETS.md`);
 //! - [`recipes`]: the paper's datasets, end to end;
-//! - [`model`], [`optim`], [`train`], [`evaluate`], [`checkpoint`]: reward models, Adam, the
-//!   training loop with checkpoints, preference accuracy, and what a run saves;
-//! - [`figures`], [`bench`]: explanations of trees as images, and throughput measurements.
+//! - [`train`]: ddt-learn's training loop with a checkpoint after every epoch, on ddt-learn's
+//!   hand-derived models or (feature `burn`) on burn's autodiff; `model` (feature `burn`): the
+//!   burn reference modules;
+//! - [`rl`]: does a learned reward lead to good behaviour (value iteration; PPO with `burn`);
+//! - [`figures`], [`plot`]: explanations of trees as images, and charts; `bench` and
+//!   `reproduce` (feature `burn`): throughput measurements and the paper's tables.
 //!
-//! Every stage takes a seeded [`rng::Rng`]: the same seed gives the same dataset bit for bit.
-//! Trees are exported in `ddt-core`'s format (`shared/FORMAT.md`).
+//! What learns without burn (dataset file, trees' and CNNs' gradients, Adam, the loop, the
+//! baselines' forward passes, preference accuracy) is the `ddt-learn` crate, shared with the
+//! browser. Every stage takes a seeded `ddt_learn::rng::Rng`: the same seed gives the same
+//! dataset bit for bit. Trees are exported in `ddt-core`'s format (`shared/FORMAT.md`).
 
+#[cfg(feature = "burn")]
 pub mod bench;
 pub mod env;
 pub mod error;
 pub mod figures;
+#[cfg(feature = "burn")]
 pub mod model;
 pub mod plot;
 pub mod prefs;
 pub mod presets;
 pub mod progress;
 pub mod recipes;
+#[cfg(feature = "burn")]
 pub mod reproduce;
 pub mod rl;
 pub mod sources;

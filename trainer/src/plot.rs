@@ -1,7 +1,9 @@
-//! Line charts (training curves in `reproduce` reports) as SVG and as PNG. The `plotters` crate
-//! is not in this machine's offline registry, so this is a small, dependency-free chart: axes
-//! with ticks, one polyline per series, a legend. One layout ([`Scene`]) feeds both writers;
-//! the PNG is drawn at twice the SVG's size with a built-in 5x7 bitmap font.
+//! Rasterising, in one place: PNG encoding ([`png_bytes`]), labels on raster figures in a 5x7
+//! bitmap font ([`draw_label`]), and line charts (training curves in `reproduce` reports) as SVG
+//! and as PNG: axes with ticks, one polyline per series, a legend. One layout ([`Scene`]) feeds
+//! both writers; the PNG is drawn at twice the SVG's size. (Written when `plotters` was believed
+//! missing; moving the charts onto plotters 0.3.7 is still open, and the trace strips' labels
+//! are tested pixel by pixel against this font.)
 
 use std::fmt::Write;
 
@@ -334,7 +336,7 @@ pub fn line_chart_png(
     series: &[Series<'_>],
 ) -> Result<Vec<u8>, DataError> {
     let (w, h, rgba) = raster(&layout(title, x_label, y_label, series), 2.0);
-    crate::figures::png_bytes(w, h, &rgba)
+    png_bytes(w, h, &rgba)
 }
 
 /// The 5x7 glyphs of ASCII 32..=126, one row per byte (bit 4 is the leftmost pixel).
@@ -556,6 +558,20 @@ pub(crate) fn draw_label(
         1.0,
     );
     *rgba = canvas.rgba;
+}
+
+/// Encodes RGBA pixels as PNG bytes.
+pub fn png_bytes(width: usize, height: usize, rgba: &[u8]) -> Result<Vec<u8>, DataError> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        let err = |e: png::EncodingError| DataError::parameter("png", "an encodable image", e);
+        let mut w = enc.write_header().map_err(err)?;
+        w.write_image_data(rgba).map_err(err)?;
+    }
+    Ok(out)
 }
 
 /// Draws `scene` at `scale` pixels per unit; returns (width, height, RGBA).

@@ -3,9 +3,9 @@
 
 use ddt_core::format::InputSpec;
 
-use crate::model::LeafConfig;
 use crate::prefs::dataset::PreferenceDataset;
 use crate::train::model_features;
+use ddt_learn::config::LeafConfig;
 
 /// Which preset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

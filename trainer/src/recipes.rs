@@ -220,6 +220,21 @@ impl MnistTask {
         }
     }
 
+    /// Side of the grid (and states per trajectory): 5 for 0/1 and 0-3, 10 for 0-9.
+    pub fn grid_size(self) -> usize {
+        match self {
+            Self::ZeroOne | Self::ZeroThree => 5,
+            Self::ZeroNine => 10,
+        }
+    }
+
+    /// The task whose [`Self::name`] is `name`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::ZeroOne, Self::ZeroThree, Self::ZeroNine]
+            .into_iter()
+            .find(|t| t.name() == name)
+    }
+
     /// The environment name used in files and run directories.
     pub fn name(self) -> &'static str {
         match self {
@@ -255,11 +270,7 @@ impl GridworldDataConfig {
     /// training pairs every epoch). Measured on 0-9 (depth 4, IL): 30,000 fixed pairs give 89.3%
     /// soft / 84.1% argmax validation accuracy, 5,000 give 87.2% / 80.4% (early stopping).
     pub fn paper(task: MnistTask) -> Self {
-        let (grid_size, trajectory_len) = if task == MnistTask::ZeroNine {
-            (10, 10)
-        } else {
-            (5, 5)
-        };
+        let (grid_size, trajectory_len) = (task.grid_size(), task.grid_size());
         Self {
             task,
             grid_size,

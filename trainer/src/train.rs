@@ -1,16 +1,18 @@
 //! Training reward models: ddt-learn's one training loop ([`ddt_learn::TrainSession`]) with a
 //! checkpoint written atomically after every epoch, on ddt-learn's hand-derived models (trees,
-//! CNNs) or on burn's autodiff (the MLP, and every model under `--gradient autodiff`).
+//! CNNs) or, with the `burn` feature, on burn's autodiff (the MLP, and every model under
+//! `--gradient autodiff`).
 //!
 //! [`TrainRequest::resume`] continues from a checkpoint and reaches the same result as an
 //! uninterrupted run (per-epoch randomness is derived from the seed and the epoch number alone).
 
 use std::path::PathBuf;
 
-use burn::tensor::activation::log_softmax;
-use burn::tensor::{Device, Tensor, TensorData};
+#[cfg(feature = "burn")]
+use burn::tensor::{activation::log_softmax, Device, Tensor, TensorData};
 use ddt_core::RewardTree;
 use ddt_learn::adam::Adam;
+use ddt_learn::config::{ModelConfig, RewardDdtConfig};
 use ddt_learn::pairs::PairStates;
 use ddt_learn::snapshot::Snapshot;
 pub use ddt_learn::training::{
@@ -21,14 +23,15 @@ use ddt_learn::training::{Checkpoint, Learner, NativeLearner, Step};
 use ddt_learn::{LearnError, TrainSession};
 
 use crate::error::DataError;
-use crate::model::ddt::{values, RewardDdtConfig};
-use crate::model::{cpu_device, params, BurnInit, ModelConfig, RewardModel};
+#[cfg(feature = "burn")]
+use crate::model::{cpu_device, ddt::values, params, BurnInit, RewardModel};
 use crate::prefs::dataset::PreferenceDataset;
 
 /// Mean Bradley-Terry loss of a batch from per-state rewards.
 ///
 /// # Shapes
 /// - `rewards`: [M]; `selection`: [M, 2B] (1 where a state belongs to a snippet); `labels`: [B]
+#[cfg(feature = "burn")]
 pub fn bradley_terry_loss(
     rewards: Tensor<1>,
     selection: Tensor<2>,
@@ -46,12 +49,14 @@ pub fn bradley_terry_loss(
 }
 
 /// A batch of pairs as burn tensors.
+#[cfg(feature = "burn")]
 pub trait PairTensors {
     /// States [M, F], selection [M, 2B] (1 where row m belongs to pair k's snippet a (column
     /// 2k) or b (2k + 1)), labels [B].
     fn tensors(&self, device: &Device) -> (Tensor<2>, Tensor<2>, Tensor<1>);
 }
 
+#[cfg(feature = "burn")]
 impl PairTensors for PairStates {
     fn tensors(&self, device: &Device) -> (Tensor<2>, Tensor<2>, Tensor<1>) {
         let (m, f) = self.states.dim();
@@ -92,6 +97,7 @@ pub struct TrainRequest<'a> {
     /// A checkpoint to continue from.
     pub resume: Option<Checkpoint>,
     /// The device of burn models (not autodiff; training adds it). CPU by default.
+    #[cfg(feature = "burn")]
     pub device: Device,
 }
 
@@ -110,18 +116,21 @@ impl<'a> TrainRequest<'a> {
             resample: None,
             checkpoint: None,
             resume: None,
+            #[cfg(feature = "burn")]
             device: cpu_device(),
         }
     }
 }
 
 /// A burn module trained on burn's autodiff, with Adam on its flat parameters.
+#[cfg(feature = "burn")]
 struct BurnLearner {
     model: Option<RewardModel>,
     config: ModelConfig,
     device: Device,
 }
 
+#[cfg(feature = "burn")]
 impl Learner for BurnLearner {
     fn slot_lengths(&self) -> Vec<usize> {
         self.model
@@ -166,6 +175,7 @@ impl Learner for BurnLearner {
 /// The model being trained: ddt-learn's hand-derived one, or a burn module.
 enum AnyLearner {
     Native(NativeLearner),
+    #[cfg(feature = "burn")]
     Burn(BurnLearner),
 }
 
@@ -176,12 +186,40 @@ impl AnyLearner {
         if let Some(native) = NativeLearner::init(model, gradient, &mut rng)? {
             return Ok(Self::Native(native));
         }
+        #[cfg(feature = "burn")]
+        let module = |device: &Device| model.init(device, &mut rng);
+        #[cfg(not(feature = "burn"))]
+        let module = ();
+        Self::burn(request, module, model.clone())
+    }
+
+    #[cfg(feature = "burn")]
+    fn burn(
+        request: &TrainRequest<'_>,
+        module: impl FnOnce(&Device) -> Result<RewardModel, DataError>,
+        config: ModelConfig,
+    ) -> Result<Self, DataError> {
         let device = request.device.clone().autodiff();
         Ok(Self::Burn(BurnLearner {
-            model: Some(model.init(&device, &mut rng)?),
-            config: model.clone(),
+            model: Some(module(&device)?),
+            config,
             device,
         }))
+    }
+
+    /// Without burn: the models that need it are refused, with the fix named.
+    #[cfg(not(feature = "burn"))]
+    fn burn<F>(request: &TrainRequest<'_>, _: F, config: ModelConfig) -> Result<Self, DataError> {
+        Err(DataError::parameter(
+            format!(
+                "model {} with gradient {:?}",
+                config.short_name(),
+                request.config.gradient
+            ),
+            "a model that trains without burn (trees and CNNs on the hand-derived gradient); \
+             this ddt-train was built without the `burn` feature: rebuild with default features",
+            "one that trains on burn's autodiff",
+        ))
     }
 
     fn from_checkpoint(request: &TrainRequest<'_>, c: &Checkpoint) -> Result<Self, DataError> {
@@ -189,12 +227,11 @@ impl AnyLearner {
         if let Some(native) = NativeLearner::from_snapshot(&c.model, gradient)? {
             return Ok(Self::Native(native));
         }
-        let device = request.device.clone().autodiff();
-        Ok(Self::Burn(BurnLearner {
-            model: Some(params::module_of(&c.model, &device)?),
-            config: c.model.config(),
-            device,
-        }))
+        #[cfg(feature = "burn")]
+        let module = |device: &Device| params::module_of(&c.model, device);
+        #[cfg(not(feature = "burn"))]
+        let module = ();
+        Self::burn(request, module, c.model.config())
     }
 }
 
@@ -202,6 +239,7 @@ impl Learner for AnyLearner {
     fn slot_lengths(&self) -> Vec<usize> {
         match self {
             Self::Native(l) => l.slot_lengths(),
+            #[cfg(feature = "burn")]
             Self::Burn(l) => l.slot_lengths(),
         }
     }
@@ -214,6 +252,7 @@ impl Learner for AnyLearner {
     ) -> Result<f64, LearnError> {
         match self {
             Self::Native(l) => l.step(batch, adam, lambda),
+            #[cfg(feature = "burn")]
             Self::Burn(l) => l.step(batch, adam, lambda),
         }
     }
@@ -221,6 +260,7 @@ impl Learner for AnyLearner {
     fn snapshot(&self) -> Snapshot {
         match self {
             Self::Native(l) => l.snapshot(),
+            #[cfg(feature = "burn")]
             Self::Burn(l) => l.snapshot(),
         }
     }

@@ -6,11 +6,11 @@
 use std::path::PathBuf;
 
 use ddt_core::format::InputSpec;
-use ddt_learn::training::Checkpoint;
-use ddt_train::model::cnn::ConvLayerConfig;
-use ddt_train::model::{
-    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
+use ddt_learn::config::{
+    CnnRewardConfig, ConvLayerConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig,
+    RewardDdtConfig,
 };
+use ddt_learn::training::Checkpoint;
 use ddt_train::prefs::dataset::PreferenceDataset;
 use ddt_train::recipes::{self, CartPoleDataConfig};
 use ddt_train::train::{train, GradientEngine, Silent, TrainConfig, TrainOutcome, TrainRequest};

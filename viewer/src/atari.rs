@@ -2,11 +2,11 @@
 //! bundled sample stacks of the tree's game (`www/samples/<environment>.json`) and a loader for
 //! your own; for any other tree it is shown disabled with the reason.
 
-use ddt_core::explain::picture::Thumbnail;
 use ddt_core::format::InputSpec;
 use ddt_core::RewardTree;
 use leptos::prelude::*;
 
+use crate::images::{data_url, frames_picture};
 use crate::state::AppState;
 
 /// Channels, height and width of an Atari frame stack (frame skip 4, 84x84 grayscale).
@@ -51,35 +51,6 @@ pub fn samples_url_for(tree: &RewardTree) -> String {
         }
     }
     crate::SAMPLES_URL.to_string()
-}
-
-/// The frames of a (C, H, W) state side by side, `gap` white pixels apart, values in
-/// `[lo, hi]` shown black to white (as the emulator's grayscale).
-pub fn frames_picture(
-    values: &[f32],
-    (c, h, w): (usize, usize, usize),
-    [lo, hi]: [f32; 2],
-    gap: usize,
-) -> Thumbnail {
-    let width = c * w + c.saturating_sub(1) * gap;
-    let mut rgba = vec![255u8; width * h * 4];
-    let span = if hi > lo { hi - lo } else { 1.0 };
-    for f in 0..c {
-        for y in 0..h {
-            for x in 0..w {
-                let v = values.get((f * h + y) * w + x).copied().unwrap_or(lo);
-                let g = (255.0 * ((v - lo) / span)).round().clamp(0.0, 255.0) as u8;
-                let at = (y * width + f * (w + gap) + x) * 4;
-                rgba[at..at + 3].copy_from_slice(&[g, g, g]);
-            }
-        }
-    }
-    Thumbnail {
-        width,
-        height: h,
-        rgba,
-        legend: String::new(),
-    }
 }
 
 /// Parses a frame stack file: a JSON array of 4 * 84 * 84 numbers in the tree's value range.
@@ -138,7 +109,7 @@ pub fn AtariPanel() -> impl IntoView {
         let picture = state
             .input
             .with(|x| frames_picture(x, STACK_SHAPE, *value_range, 4));
-        let url = crate::images::data_url(&picture)?;
+        let url = data_url(&picture)?;
         Some(view! {
             <figure class="frames" id="atari-frames">
                 <img src=url width=picture.width height=picture.height alt="the four frames of the current stack, oldest first" />

@@ -3,7 +3,8 @@
 
 use ddt_core::samples::SampleSet;
 use ddt_core::RewardTree;
-use ddt_viewer::atari::{atari_status, frames_picture, parse_stack, samples_url_for};
+use ddt_viewer::atari::{atari_status, parse_stack, samples_url_for};
+use ddt_viewer::images::frames_picture;
 use ddt_viewer::traces::trace_strips;
 
 const IMAGE_TREE: &str =

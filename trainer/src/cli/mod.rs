@@ -2,6 +2,7 @@
 //! module per group of commands. Errors are `anyhow` here, `DataError` in the library.
 
 pub(crate) mod args;
+#[cfg(feature = "burn")]
 pub(crate) mod bench;
 pub(crate) mod data;
 pub(crate) mod inspect;
@@ -18,6 +19,7 @@ pub(crate) fn run(command: Command) -> Result<()> {
         Command::Train(a) => train::run_train(a),
         Command::Data(c) => data::run(c),
         Command::Rl(c) => rl::run(c),
+        #[cfg(feature = "burn")]
         Command::Reproduce {
             preset,
             out,
@@ -29,6 +31,13 @@ pub(crate) fn run(command: Command) -> Result<()> {
         Command::Explain { tree, data, out } => inspect::explain(tree, data, out),
         Command::Export { from, out } => inspect::export(from, out),
         Command::Inspect { tree, state } => inspect::inspect(tree, state),
+        #[cfg(feature = "burn")]
         Command::Bench { seconds, case } => bench::run(seconds, case),
+        #[cfg(not(feature = "burn"))]
+        Command::Reproduce { .. } | Command::Bench { .. } => anyhow::bail!(
+            "`reproduce` and `bench` run PPO and burn's reference models: this ddt-train \
+             was built without the `burn` feature; rebuild with `cargo build --release -p \
+             ddt-train` (default features)"
+        ),
     }
 }

@@ -1,11 +1,11 @@
 //! `ddt-train rl` (value iteration on MNIST gridworlds, PPO on CartPole, the CartPole reward
 //! probe) and `ddt-train reproduce`.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 
+use ddt_train::recipes::MnistTask;
 use ddt_train::sources::mnist;
 
 use super::args::*;
@@ -15,71 +15,7 @@ use super::inspect::load_scorer;
 /// Runs an `rl` subcommand.
 pub(crate) fn run(command: RlCommand) -> Result<()> {
     match command {
-        RlCommand::Cartpole {
-            model,
-            reward,
-            start,
-            seeds,
-            episodes,
-            steps,
-            out,
-            threads,
-        } => {
-            use ddt_train::env::cartpole::StartDistribution;
-            use ddt_train::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
-            let scorer = match (&model, reward) {
-                (_, RewardArg::True) => None,
-                (Some(m), _) => Some(load_scorer(m)?),
-                (None, _) => anyhow::bail!(
-                    "--reward soft/argmax needs --model (a tree, a model.json or a run)"
-                ),
-            };
-            let source = match &scorer {
-                None => RewardSource::GroundTruth,
-                Some(s) => RewardSource::Learned {
-                    model: s.as_ref(),
-                    argmax: reward == RewardArg::Argmax,
-                },
-            };
-            let start = match start {
-                StartArg::In => StartDistribution::InDistribution,
-                StartArg::Out => StartDistribution::OutOfDistribution,
-            };
-            let config = PpoConfig {
-                total_steps: steps,
-                ..PpoConfig::default()
-            };
-            let threads = threads.unwrap_or_else(ddt_learn::parallel::cores);
-            let seed_list: Vec<u64> = (0..seeds).collect();
-            let report = |r: &ddt_train::rl::ppo::SeedRun| {
-                let s = ReturnStats::of(&r.returns);
-                eprintln!(
-                    "seed {}: {steps} steps in {:.1} s; true return mean {:.1} (std {:.1})",
-                    r.seed, r.seconds, s.mean, s.std
-                );
-            };
-            let done = run_seeds(
-                &config, &seed_list, start, &source, episodes, threads, &report,
-            )?;
-            let all: Vec<f64> = done
-                .iter()
-                .flat_map(|r| r.returns.iter().copied())
-                .collect();
-            let runs: Vec<_> = done
-            .iter()
-            .map(|r| serde_json::json!({ "seed": r.seed, "returns": r.returns, "curve": r.policy.curve, "seconds": r.seconds }))
-            .collect();
-            let s = ReturnStats::of(&all);
-            println!("{seeds} seeds x {episodes} episodes: true return mean {:.1} (std {:.1}), IQM {:.1}", s.mean, s.std, s.iqm);
-            if let Some(out) = out {
-                ddt_core::io::write_atomic(
-                    &out,
-                    serde_json::to_string_pretty(&serde_json::json!({ "stats": s, "runs": runs }))?
-                        .as_bytes(),
-                )?;
-            }
-            Ok(())
-        }
+        RlCommand::Cartpole { .. } => cartpole(command),
         RlCommand::CartpoleProbe { model, x } => {
             let scorer = load_scorer(&model)?;
             let text = ddt_train::rl::reward_probe::probe_text(scorer.as_ref(), &x)
@@ -87,59 +23,152 @@ pub(crate) fn run(command: RlCommand) -> Result<()> {
             print!("{text}");
             Ok(())
         }
-        RlCommand::Gridworld {
-            model,
-            env,
-            grids,
-            seed,
-            data_seed,
-            mnist_dir,
-            cache,
-        } => {
-            let scorer = load_scorer(&model)?;
-            let images = match &mnist_dir {
-                Some(dir) => mnist::load_idx_dir(dir)?,
-                None => mnist::load_default(&cache_dir(cache).join("npm"))?,
-            };
-            let (size, digits): (usize, Vec<u8>) = match env {
-                GridEnv::Mnist01 => (5, vec![0, 1]),
-                GridEnv::Mnist03 => (5, (0..4).collect()),
-                GridEnv::Mnist09 => (10, (0..10).collect()),
-            };
-            let t0 = Instant::now();
-            let config = ddt_train::rl::gridworld_score::GridworldRlConfig {
-                size,
-                digits,
-                grids,
-                seed,
-            };
-            let s = ddt_train::rl::gridworld_score::gridworld_scores(
-                scorer.as_ref(),
-                &images,
-                &images.split(data_seed).validation,
-                &config,
-            )?;
-            let argmax = s
-                .argmax
-                .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a));
-            println!(
-            "{grids} random {size}x{size} grids: % of optimal return: soft {:.2}%{argmax}, random policy {:.2}% ({:.2} s; value iteration + exact evaluation {:.3} s)",
-            100.0 * s.soft,
-            100.0 * s.random,
-            t0.elapsed().as_secs_f64(),
-            s.seconds_solving
-        );
-            Ok(())
-        }
+        RlCommand::Gridworld { .. } => gridworld(command),
     }
 }
 
+/// `rl cartpole`: PPO on a learned or the true reward.
+#[cfg(feature = "burn")]
+fn cartpole(command: RlCommand) -> Result<()> {
+    let RlCommand::Cartpole {
+        model,
+        reward,
+        start,
+        seeds,
+        episodes,
+        steps,
+        out,
+        threads,
+    } = command
+    else {
+        unreachable!("dispatched on the variant")
+    };
+    use ddt_train::env::cartpole::StartDistribution;
+    use ddt_train::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
+    let scorer = match (&model, reward) {
+        (_, RewardArg::True) => None,
+        (Some(m), _) => Some(load_scorer(m)?),
+        (None, _) => {
+            anyhow::bail!("--reward soft/argmax needs --model (a tree, a model.json or a run)")
+        }
+    };
+    let source = match &scorer {
+        None => RewardSource::GroundTruth,
+        Some(s) => RewardSource::Learned {
+            model: s.as_ref(),
+            argmax: reward == RewardArg::Argmax,
+        },
+    };
+    let start = match start {
+        StartArg::In => StartDistribution::InDistribution,
+        StartArg::Out => StartDistribution::OutOfDistribution,
+    };
+    let config = PpoConfig {
+        total_steps: steps,
+        ..PpoConfig::default()
+    };
+    let threads = threads.unwrap_or_else(ddt_learn::parallel::cores);
+    let seed_list: Vec<u64> = (0..seeds).collect();
+    let report = |r: &ddt_train::rl::ppo::SeedRun| {
+        let s = ReturnStats::of(&r.returns);
+        eprintln!(
+            "seed {}: {steps} steps in {:.1} s; true return mean {:.1} (std {:.1})",
+            r.seed, r.seconds, s.mean, s.std
+        );
+    };
+    let done = run_seeds(
+        &config, &seed_list, start, &source, episodes, threads, &report,
+    )?;
+    let all: Vec<f64> = done
+        .iter()
+        .flat_map(|r| r.returns.iter().copied())
+        .collect();
+    let runs: Vec<_> = done
+    .iter()
+    .map(|r| serde_json::json!({ "seed": r.seed, "returns": r.returns, "curve": r.policy.curve, "seconds": r.seconds }))
+    .collect();
+    let s = ReturnStats::of(&all);
+    println!(
+        "{seeds} seeds x {episodes} episodes: true return mean {:.1} (std {:.1}), IQM {:.1}",
+        s.mean, s.std, s.iqm
+    );
+    if let Some(out) = out {
+        ddt_core::io::write_atomic(
+            &out,
+            serde_json::to_string_pretty(&serde_json::json!({ "stats": s, "runs": runs }))?
+                .as_bytes(),
+        )?;
+    }
+    Ok(())
+}
+
+/// Without burn there is no PPO.
+#[cfg(not(feature = "burn"))]
+fn cartpole(_: RlCommand) -> Result<()> {
+    anyhow::bail!(
+        "`rl cartpole` runs PPO on burn: this ddt-train was built without the `burn` feature; \
+         rebuild with default features"
+    )
+}
+
+/// `rl gridworld`: value iteration on the learned per-cell reward, scored exactly.
+fn gridworld(command: RlCommand) -> Result<()> {
+    let RlCommand::Gridworld {
+        model,
+        env,
+        grids,
+        seed,
+        data_seed,
+        mnist_dir,
+        cache,
+    } = command
+    else {
+        unreachable!("dispatched on the variant")
+    };
+    let scorer = load_scorer(&model)?;
+    let images = match &mnist_dir {
+        Some(dir) => mnist::load_idx_dir(dir)?,
+        None => mnist::load_default(&cache_dir(cache).join("npm"))?,
+    };
+    let task = match env {
+        GridEnv::Mnist01 => MnistTask::ZeroOne,
+        GridEnv::Mnist03 => MnistTask::ZeroThree,
+        GridEnv::Mnist09 => MnistTask::ZeroNine,
+    };
+    let (size, digits) = (task.grid_size(), task.digits());
+    let t0 = Instant::now();
+    let config = ddt_train::rl::gridworld_score::GridworldRlConfig {
+        size,
+        digits,
+        grids,
+        seed,
+    };
+    let s = ddt_train::rl::gridworld_score::gridworld_scores(
+        scorer.as_ref(),
+        &images,
+        &images.split(data_seed).validation,
+        &config,
+    )?;
+    let argmax = s
+        .argmax
+        .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a));
+    println!(
+    "{grids} random {size}x{size} grids: % of optimal return: soft {:.2}%{argmax}, random policy {:.2}% ({:.2} s; value iteration + exact evaluation {:.3} s)",
+    100.0 * s.soft,
+    100.0 * s.random,
+    t0.elapsed().as_secs_f64(),
+    s.seconds_solving
+);
+    Ok(())
+}
+
+#[cfg(feature = "burn")]
 /// `reproduce`: the paper's experiments into a report directory.
 pub(crate) fn reproduce(
     preset: ReproduceArg,
-    out: PathBuf,
-    mnist_dir: Option<PathBuf>,
-    cache: Option<PathBuf>,
+    out: std::path::PathBuf,
+    mnist_dir: Option<std::path::PathBuf>,
+    cache: Option<std::path::PathBuf>,
     only: OnlyArg,
 ) -> Result<()> {
     use ddt_train::reproduce::{reproduce, Experiments, Scale};

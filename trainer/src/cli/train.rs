@@ -6,12 +6,12 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use ddt_core::format::InputSpec;
+use ddt_learn::config::{
+    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
+};
 use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_learn::training::Checkpoint;
 use ddt_train::error::DataError;
-use ddt_train::model::{
-    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
-};
 use ddt_train::prefs::dataset::{PreferenceDataset, Split};
 use ddt_train::prefs::file::read_dataset;
 use ddt_train::presets;
@@ -209,6 +209,7 @@ fn new_run_config(
     })
 }
 
+#[cfg(feature = "burn")]
 #[allow(deprecated)] // burn's wgpu constructor is current; only the feature gate matters here
 fn device(arg: DeviceArg) -> Result<burn::tensor::Device> {
     match arg {
@@ -264,7 +265,13 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
         cfg.model.short_name()
     );
     let dataset = read_dataset(&cfg.dataset)?;
+    #[cfg(feature = "burn")]
     let device = device(a.device)?;
+    #[cfg(not(feature = "burn"))]
+    anyhow::ensure!(
+        a.device == DeviceArg::Cpu,
+        "--device wgpu: this ddt-train was built without burn; rebuild with `--features wgpu`"
+    );
     // Checked before the run directory is made, so a bad request leaves nothing behind.
     let resampler = match cfg.resample_train_pairs {
         None => None,
@@ -334,7 +341,10 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
     request.metadata = metadata.clone();
     request.checkpoint = Some(checkpoint_path.clone());
     request.resume = resume;
-    request.device = device;
+    #[cfg(feature = "burn")]
+    {
+        request.device = device;
+    }
     let resample_fn;
     if let Some(r) = &resampler {
         resample_fn = r;

@@ -439,14 +439,11 @@ impl Run<'_> {
         env: &str,
         model: &dyn StateRewards,
     ) -> Result<GridworldScores, DataError> {
-        let (size, digits): (usize, Vec<u8>) = match env {
-            "mnist-0-1" => (5, vec![0, 1]),
-            "mnist-0-3" => (5, (0..4).collect()),
-            _ => (10, (0..10).collect()),
-        };
+        let task = MnistTask::from_name(env)
+            .ok_or_else(|| DataError::parameter("gridworld", "an MNIST gridworld", env))?;
         let config = GridworldRlConfig {
-            size,
-            digits,
+            size: task.grid_size(),
+            digits: task.digits(),
             grids: self.sizes.grids,
             seed: 1,
         };

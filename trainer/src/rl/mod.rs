@@ -3,6 +3,7 @@
 //! and PPO on CartPole with a learned reward, evaluated on the true one.
 
 pub mod gridworld_score;
+#[cfg(feature = "burn")]
 pub mod ppo;
 pub mod reward_probe;
 pub mod value_iteration;
