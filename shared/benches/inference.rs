@@ -1,8 +1,9 @@
 //! Inference and heatmap speed, each beside a naive baseline measured in the same run.
 //!
 //! `cargo bench -p ddt-core --bench inference` (one thread; criterion prints the time per
-//! iteration and the throughput). The baseline is the textbook implementation: an iterator dot
-//! product per node and path probabilities as products of p and 1 - p.
+//! iteration and the throughput). The baselines: the textbook implementation (an iterator dot
+//! product per node, path probabilities as products of p and 1 - p), and for batches the path
+//! ddt-core took before its matrix product (a vectorised dot product per node and state).
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -78,22 +79,58 @@ fn images(n: usize) -> Array2<f32> {
     })
 }
 
+/// ddt-core's batch path before the matrix product: every state's nodes one vectorised dot
+/// product at a time ([`ddt_core::math::dot`]), then the same log-sigmoid routing.
+fn dot_per_node_soft_reward(tree: &RewardTree, weights: &[(&[f32], f32)], x: &[f32]) -> f32 {
+    let n = weights.len();
+    let mut log_reach = vec![0.0f32; 2 * n + 1];
+    for (i, (w, b)) in weights.iter().enumerate() {
+        let (_, left, right) =
+            ddt_core::math::sigmoid_and_logs(tree.spec().beta * (ddt_core::math::dot(w, x) + b));
+        log_reach[2 * i + 1] = log_reach[i] + left;
+        log_reach[2 * i + 2] = log_reach[i] + right;
+    }
+    log_reach[n..]
+        .iter()
+        .zip(tree.leaf_rewards())
+        .map(|(lr, r)| lr.exp() * r)
+        .sum()
+}
+
 fn batch(c: &mut Criterion) {
-    let t = tree(2, 784);
-    let x = images(1024);
-    let mut g = c.benchmark_group("batch_depth2_784_x1024");
-    g.throughput(Throughput::Elements(1024));
-    g.bench_function("ddt_core", |b| {
-        b.iter(|| black_box(t.forward_batch(black_box(x.view())).expect("shape")))
-    });
-    g.bench_function("naive_baseline", |b| {
-        b.iter(|| {
-            x.outer_iter()
-                .map(|r| naive_soft_reward(&t, r.as_slice().expect("contiguous")))
-                .sum::<f32>()
-        })
-    });
-    g.finish();
+    for depth in [2, 4] {
+        let t = tree(depth, 784);
+        let x = images(1024);
+        let weights: Vec<(&[f32], f32)> = t
+            .spec()
+            .nodes
+            .iter()
+            .map(|n| match n {
+                NodeSpec::Simple { weights, bias } => (weights.as_slice(), *bias),
+                NodeSpec::Sophisticated { .. } => unreachable!(),
+            })
+            .collect();
+        let mut g = c.benchmark_group(format!("batch_depth{depth}_784_x1024"));
+        g.throughput(Throughput::Elements(1024));
+        g.bench_function("ddt_core_matrix_product", |b| {
+            b.iter(|| black_box(t.forward_batch(black_box(x.view())).expect("shape")))
+        });
+        g.bench_function("dot_per_node", |b| {
+            b.iter(|| {
+                x.outer_iter()
+                    .map(|r| dot_per_node_soft_reward(&t, &weights, r.as_slice().expect("rows")))
+                    .sum::<f32>()
+            })
+        });
+        g.bench_function("naive_baseline", |b| {
+            b.iter(|| {
+                x.outer_iter()
+                    .map(|r| naive_soft_reward(&t, r.as_slice().expect("contiguous")))
+                    .sum::<f32>()
+            })
+        });
+        g.finish();
+    }
 }
 
 fn single(c: &mut Criterion) {

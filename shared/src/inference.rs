@@ -9,15 +9,24 @@
 //!   the largest path probability (ties: lowest leaf index).
 //!
 //! [`RewardTree::forward_state`] fills caller-provided [`InferenceBuffers`] and allocates
-//! nothing (the browser calls it on every stroke); [`RewardTree::forward_batch`] runs the same
-//! kernel row by row, so both give identical bits.
+//! nothing (the browser calls it on every stroke); [`RewardTree::forward_batch`] gives identical
+//! bits. For simple-node trees both compute every node's w . x as one blocked matrix product
+//! (ndarray's, i.e. matrixmultiply's sgemm: a batch [N, F] times the [F, n_nodes] weights, one
+//! state a [1, F] row), the product the trainer's hand-derived tree uses too; each output's sum
+//! runs over F in the same blocked order whatever N is, so one state and a batch agree bit for
+//! bit. Sophisticated nodes run their convolution per state.
 
-use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, Ix2};
+use ndarray::linalg::general_mat_mul;
+use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, ArrayViewMut2, Ix2};
 
 use crate::error::InputError;
 use crate::format::NodeSpec;
 use crate::math::{dot, leaky_relu, sigmoid_and_logs};
 use crate::tree::{ConvGeometry, RewardTree};
+
+/// Rows per matrix product in [`RewardTree::forward_batch`] (bounds its scratch to
+/// BATCH_CHUNK x n_nodes values).
+const BATCH_CHUNK: usize = 256;
 
 /// Scratch and output space for [`RewardTree::forward_state`], sized for one tree.
 #[derive(Debug, Clone)]
@@ -166,6 +175,46 @@ impl RewardTree {
             argmax_reward: Array1::zeros(n),
         };
         let mut buffers = self.buffers();
+        let mut write = |r: usize, o: StateOutput, buffers: &InferenceBuffers| {
+            out.routing
+                .row_mut(r)
+                .assign(&ndarray::aview1(&buffers.routing));
+            out.path.row_mut(r).assign(&ndarray::aview1(&buffers.path));
+            out.soft_reward[r] = o.soft_reward;
+            out.argmax_leaf[r] = o.argmax_leaf;
+            out.argmax_reward[r] = o.argmax_reward;
+        };
+        if let Some(w) = &self.simple_weights {
+            // Chunks of rows through one matrix product each, so memory stays bounded.
+            let mut z = Array2::<f32>::zeros((BATCH_CHUNK.min(n), self.n_nodes()));
+            let mut normalized;
+            for start in (0..n).step_by(BATCH_CHUNK) {
+                let rows = BATCH_CHUNK.min(n - start);
+                let chunk = x.slice(ndarray::s![start..start + rows, ..]);
+                let chunk = match &self.normalization {
+                    None => chunk,
+                    Some(ms) => {
+                        normalized = chunk.to_owned();
+                        for mut row in normalized.rows_mut() {
+                            for (v, &(mean, inv_std)) in row.iter_mut().zip(ms) {
+                                *v = (*v - mean) * inv_std;
+                            }
+                        }
+                        normalized.view()
+                    }
+                };
+                let mut zc = z.slice_mut(ndarray::s![..rows, ..]);
+                general_mat_mul(1.0, &chunk, w, 0.0, &mut zc);
+                for (k, zr) in zc.rows().into_iter().enumerate() {
+                    for ((r, &v), &b) in buffers.routing.iter_mut().zip(zr).zip(&self.simple_bias) {
+                        *r = self.spec.beta * (v + b);
+                    }
+                    let o = self.route(&mut buffers);
+                    write(start + k, o, &buffers);
+                }
+            }
+            return Ok(out);
+        }
         let mut row_copy = Vec::new();
         for (r, row) in x.outer_iter().enumerate() {
             let state = match row.as_slice() {
@@ -177,13 +226,7 @@ impl RewardTree {
                 }
             };
             let o = self.forward_unchecked(state, &mut buffers);
-            out.routing
-                .row_mut(r)
-                .assign(&ndarray::aview1(&buffers.routing));
-            out.path.row_mut(r).assign(&ndarray::aview1(&buffers.path));
-            out.soft_reward[r] = o.soft_reward;
-            out.argmax_leaf[r] = o.argmax_leaf;
-            out.argmax_reward[r] = o.argmax_reward;
+            write(r, o, &buffers);
         }
         Ok(out)
     }
@@ -303,9 +346,34 @@ impl RewardTree {
     fn forward_unchecked(&self, x: &[f32], b: &mut InferenceBuffers) -> StateOutput {
         let n = self.n_nodes();
         let x = self.normalized(x, &mut b.input);
+        // Node logits into `routing`, then routing turns them into probabilities in place.
+        match &self.simple_weights {
+            Some(w) => {
+                let x = ArrayView2::from_shape((1, x.len()), x)
+                    .unwrap_or_else(|_| unreachable!("one row of input_len values"));
+                let mut z = ArrayViewMut2::from_shape((1, n), &mut b.routing[..])
+                    .unwrap_or_else(|_| unreachable!("one value per node"));
+                general_mat_mul(1.0, &x, w, 0.0, &mut z);
+                for (r, &bias) in b.routing.iter_mut().zip(&self.simple_bias) {
+                    *r = self.spec.beta * (*r + bias);
+                }
+            }
+            None => {
+                for i in 0..n {
+                    b.routing[i] = self.node_logit(i, x, (&mut b.conv, &mut b.cols));
+                }
+            }
+        }
+        self.route(b)
+    }
+
+    /// From the node logits in `b.routing`: routing probabilities (in place), path
+    /// probabilities and the rewards.
+    fn route(&self, b: &mut InferenceBuffers) -> StateOutput {
+        let n = self.n_nodes();
         b.log_reach[0] = 0.0;
         for i in 0..n {
-            let z = self.node_logit(i, x, (&mut b.conv, &mut b.cols));
+            let z = b.routing[i];
             let (p, log_left, log_right) = sigmoid_and_logs(z);
             b.routing[i] = p;
             let reach = b.log_reach[i];

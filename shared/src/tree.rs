@@ -60,6 +60,11 @@ pub struct RewardTree {
     pub(crate) leaf_argmax: Vec<f32>,
     /// Per leaf: softmax(phi_l).
     pub(crate) leaf_distributions: Vec<Vec<f32>>,
+    /// Simple-node trees: every node's weights as one [input_len, n_nodes] matrix (column i is
+    /// node i's), the right operand of the blocked matrix product inference runs.
+    pub(crate) simple_weights: Option<ndarray::Array2<f32>>,
+    /// Simple-node trees: the biases, [n_nodes].
+    pub(crate) simple_bias: Vec<f32>,
 }
 
 /// Which leaf kind a tree has.
@@ -163,6 +168,7 @@ impl RewardTree {
             }
             _ => None,
         };
+        let (simple_weights, simple_bias) = simple_matrix(&spec.nodes, input_len);
         Ok(Self {
             spec,
             input_len,
@@ -171,6 +177,8 @@ impl RewardTree {
             leaf_soft,
             leaf_argmax,
             leaf_distributions,
+            simple_weights,
+            simple_bias,
         })
     }
 
@@ -663,4 +671,20 @@ fn check_leaves(leaves: &LeafSpec, n_leaves: usize) -> Result<LeafTables, Format
         dists.push(q);
     }
     Ok((soft, argmax, dists))
+}
+
+/// The weights of a tree whose nodes are all simple as an [input_len, n_nodes] matrix, and the
+/// biases; `None` if any node is sophisticated.
+fn simple_matrix(nodes: &[NodeSpec], input_len: usize) -> (Option<ndarray::Array2<f32>>, Vec<f32>) {
+    let n = nodes.len();
+    let mut w = ndarray::Array2::<f32>::zeros((input_len, n));
+    let mut bias = Vec::with_capacity(n);
+    for (i, node) in nodes.iter().enumerate() {
+        let NodeSpec::Simple { weights, bias: b } = node else {
+            return (None, Vec::new());
+        };
+        w.column_mut(i).assign(&ndarray::aview1(weights));
+        bias.push(*b);
+    }
+    (Some(w), bias)
 }

@@ -250,3 +250,82 @@ fn depth_12_tree_does_not_underflow() {
     );
     assert!(b.log_reach()[tree.n_nodes()] < -300.0); // leftmost leaf: 12 * ln sigmoid(-30) = -360
 }
+
+/// A depth-4 simple tree on 784 inputs (the MNIST shape) with normalisation: every input
+/// crosses several of the matrix product's blocks, and the batch crosses its row chunks.
+fn mnist_tree() -> RewardTree {
+    use ddt_core::format::{LeafSpec, Normalization};
+    let nodes = (0..15)
+        .map(|i| NodeSpec::Simple {
+            weights: (0..784)
+                .map(|j| ((i * 131 + j * 17) % 200) as f32 / 1000.0 - 0.1)
+                .collect(),
+            bias: 0.05 * i as f32 - 0.3,
+        })
+        .collect();
+    RewardTree::from_file(TreeFile {
+        format: "ddt-reward-tree".into(),
+        version: 1,
+        input: InputSpec::Image {
+            channels: 1,
+            height: 28,
+            width: 28,
+            value_range: [0.0, 1.0],
+            normalization: Some(Normalization {
+                mean: vec![0.13],
+                std: vec![0.31],
+            }),
+        },
+        depth: 4,
+        beta: 0.7,
+        nodes,
+        leaves: LeafSpec::Interpolation {
+            r_min: -1.0,
+            r_max: 2.0,
+            logits: (0..16).map(|l| vec![0.2 * l as f32, -0.1]).collect(),
+        },
+        metadata: Default::default(),
+    })
+    .unwrap()
+}
+
+#[test]
+fn wide_inputs_give_the_same_bits_one_state_at_a_time_and_in_a_batch() {
+    let tree = mnist_tree();
+    let x = Array2::from_shape_fn((300, 784), |(i, j)| {
+        ((i * 7919 + j * 31) % 256) as f32 / 255.0
+    });
+    let batch = tree.forward_batch(x.view()).unwrap();
+    let mut b = tree.buffers();
+    for (i, row) in x.rows().into_iter().enumerate() {
+        let out = tree.forward_state(row.as_slice().unwrap(), &mut b).unwrap();
+        assert_eq!(
+            out.soft_reward.to_bits(),
+            batch.soft_reward[i].to_bits(),
+            "state {i}"
+        );
+        assert_eq!(
+            b.routing(),
+            batch.routing.row(i).as_slice().unwrap(),
+            "state {i}"
+        );
+        assert_eq!(out.argmax_leaf, batch.argmax_leaf[i]);
+    }
+    // And the numbers are the definition's: sigmoid(beta (w . x' + b)) in f64, within 1e-5.
+    let spec = tree.spec();
+    for i in [0usize, 137, 299] {
+        for (k, node) in spec.nodes.iter().enumerate() {
+            let NodeSpec::Simple { weights, bias } = node else {
+                unreachable!()
+            };
+            let dot: f64 = weights
+                .iter()
+                .zip(x.row(i))
+                .map(|(&w, &v)| f64::from(w) * (f64::from(v) - 0.13) / 0.31)
+                .sum();
+            let p = 1.0 / (1.0 + (-0.7 * (dot + f64::from(*bias))).exp());
+            let got = f64::from(batch.routing[[i, k]]);
+            assert!((got - p).abs() < 1e-5, "state {i} node {k}: {got} vs {p}");
+        }
+    }
+}

@@ -95,6 +95,30 @@ impl LeafConfig {
         }
     }
 
+    /// These leaves as IL: the range of the CRL reward values, or unchanged.
+    pub fn as_interpolation(&self) -> Self {
+        match self {
+            Self::Interpolation { .. } => self.clone(),
+            Self::Classes { rewards } => Self::Interpolation {
+                r_min: rewards.iter().copied().fold(f32::INFINITY, f32::min),
+                r_max: rewards.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+            },
+        }
+    }
+
+    /// These leaves as CRL: one class per integer from round(r_min) to round(r_max) (the
+    /// MNIST digits' rewards), or unchanged.
+    pub fn as_classes(&self) -> Self {
+        match self {
+            Self::Classes { .. } => self.clone(),
+            Self::Interpolation { r_min, r_max } => Self::Classes {
+                rewards: (r_min.round() as i64..=r_max.round() as i64)
+                    .map(|v| v as f32)
+                    .collect(),
+            },
+        }
+    }
+
     /// `crl` or `il`, as run names and reports write them.
     pub fn short_name(&self) -> &'static str {
         match self {

@@ -63,32 +63,24 @@ fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &presets::PresetValues) 
     match a.leaves.or(file.leaves) {
         None => p.leaves.clone(),
         Some(LeavesArg::Il) => {
-            let (lo, hi) = match &p.leaves {
-                LeafConfig::Interpolation { r_min, r_max } => (*r_min, *r_max),
-                LeafConfig::Classes { rewards } => (
-                    rewards.iter().copied().fold(f32::INFINITY, f32::min),
-                    rewards.iter().copied().fold(f32::NEG_INFINITY, f32::max),
-                ),
+            let LeafConfig::Interpolation { r_min, r_max } = p.leaves.as_interpolation() else {
+                unreachable!("as_interpolation gives IL leaves")
             };
             LeafConfig::Interpolation {
-                r_min: a.r_min.or(file.r_min).unwrap_or(lo),
-                r_max: a.r_max.or(file.r_max).unwrap_or(hi),
+                r_min: a.r_min.or(file.r_min).unwrap_or(r_min),
+                r_max: a.r_max.or(file.r_max).unwrap_or(r_max),
             }
         }
         Some(LeavesArg::Crl) => {
-            let default = match &p.leaves {
-                LeafConfig::Classes { rewards } => rewards.clone(),
-                LeafConfig::Interpolation { r_min, r_max } => {
-                    let (lo, hi) = (r_min.round() as i64, r_max.round() as i64);
-                    (lo..=hi).map(|v| v as f32).collect()
-                }
+            let LeafConfig::Classes { rewards } = p.leaves.as_classes() else {
+                unreachable!("as_classes gives CRL leaves")
             };
             LeafConfig::Classes {
                 rewards: a
                     .rewards
                     .clone()
                     .or(file.rewards.clone())
-                    .unwrap_or(default),
+                    .unwrap_or(rewards),
             }
         }
     }

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{io, pct, Run};
+use super::{io, pct, Kind, Run};
 use crate::error::DataError;
 use crate::prefs::dataset::Split;
 use crate::train::{model_features, train, Silent, TrainRequest};
@@ -91,8 +91,8 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
         else {
             continue;
         };
-        let ours_trained = run.trained(env, "crl")?;
-        let ours_rl = run.gridworld(env, "crl")?;
+        let ours_trained = run.trained(env, Kind::Crl)?;
+        let ours_rl = run.gridworld(env, Kind::Crl)?;
         let cell: CrlReferenceCell =
             run.cell(&format!("crl-reference__{env}__{n}seeds"), |run| {
                 let t0 = Instant::now();
@@ -101,7 +101,7 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
                 let main = run.dataset(env)?;
                 let features = model_features(&main);
                 let main_validation = main.pair_indices(Split::Validation);
-                let (model, mut config) = run.model_config(&small, "crl");
+                let (model, mut config) = run.model_config(&small, Kind::Crl);
                 (config.epochs, config.patience) = (epochs, epochs);
                 config.batch_pairs = REFERENCE_BATCH_PAIRS;
                 (config.learning_rate, config.weight_decay) = (lr, wd);

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{pct, Run, TrainedCell};
+use super::{pct, Kind, PpoReward, Run, TrainedCell};
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::DataError;
 use crate::prefs::dataset::PreferenceDataset;
@@ -16,7 +16,7 @@ use ddt_learn::pairs::StateRewards;
 use ddt_learn::parallel::{cores, map_on_threads};
 
 /// The rewards trained per dataset, in the order their PPO runs are stored.
-const SOURCES: [(&str, bool); 3] = [("crl", false), ("crl", true), ("mlp", false)];
+const SOURCES: [(Kind, bool); 3] = [(Kind::Crl, false), (Kind::Crl, true), (Kind::Mlp, false)];
 
 /// Out-of-distribution returns (one PPO seed) of each dataset's rewards.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -54,20 +54,20 @@ fn right_of_centre_angle(dataset: &PreferenceDataset) -> Option<f64> {
 pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
     let n = run.sizes.data_seeds;
     let trees: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on("cartpole", d, "crl", 0))
+        .map(|d| run.trained_on("cartpole", d, Kind::Crl, 0))
         .collect::<Result<_, _>>()?;
     let mlps: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on("cartpole", d, "mlp", 0))
+        .map(|d| run.trained_on("cartpole", d, Kind::Mlp, 0))
         .collect::<Result<_, _>>()?;
     let out = StartDistribution::OutOfDistribution;
-    let truth = run.ppo("none", "true", out)?;
+    let truth = run.ppo(PpoReward::Truth, out)?;
     // One cell for every run, so they share the cores.
     let cell: DatasetsCell = run.cell(&format!("datasets__out__{n}datasets"), |run| {
         let t0 = Instant::now();
         let mut jobs: Vec<(Box<dyn StateRewards>, bool)> = Vec::new();
         for (tree, mlp) in trees.iter().zip(&mlps) {
             for (kind, argmax) in SOURCES {
-                let model = if kind == "crl" { tree } else { mlp };
+                let model = if kind == Kind::Crl { tree } else { mlp };
                 jobs.push((run.scorer(model)?, argmax));
             }
         }

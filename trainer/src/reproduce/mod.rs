@@ -24,9 +24,7 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::env::cartpole::StartDistribution;
 use crate::error::DataError;
-use crate::model::{
-    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
-};
+use crate::model::{CnnRewardConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig};
 use crate::plot::{line_chart, line_chart_png, Series};
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::prefs::file::{read_dataset, write_dataset};
@@ -183,6 +181,69 @@ fn data_stem(env: &str, seed: u64) -> String {
     }
 }
 
+/// A model the report trains; its name is part of cell names, files and tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Kind {
+    /// A tree with class (CRL) leaves.
+    Crl,
+    /// A tree with interpolation (IL) leaves.
+    Il,
+    /// The MLP baseline.
+    Mlp,
+    /// The MNIST CNN baseline.
+    Cnn,
+}
+
+impl Kind {
+    fn model_kind(self) -> ModelKind {
+        match self {
+            Self::Crl | Self::Il => ModelKind::Ddt,
+            Self::Mlp => ModelKind::Mlp,
+            Self::Cnn => ModelKind::Cnn,
+        }
+    }
+}
+
+impl std::fmt::Display for Kind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Crl => "crl",
+            Self::Il => "il",
+            Self::Mlp => "mlp",
+            Self::Cnn => "cnn",
+        })
+    }
+}
+
+/// The reward a PPO cell optimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum PpoReward {
+    /// CartPole's own reward.
+    Truth,
+    /// A trained model's soft reward (or a tree's argmax reward).
+    Learned {
+        /// Which model.
+        kind: Kind,
+        /// The argmax reward instead of the soft one.
+        argmax: bool,
+    },
+    /// The CartPole tree mirrored in x (the edge study's control).
+    Mirrored,
+}
+
+impl PpoReward {
+    /// (model, reward) as cell names write them.
+    fn names(self) -> (String, &'static str) {
+        match self {
+            Self::Truth => ("none".into(), "true"),
+            Self::Learned { kind, argmax } => {
+                (kind.to_string(), if argmax { "argmax" } else { "soft" })
+            }
+            Self::Mirrored => ("crl-mirrored".into(), "soft"),
+        }
+    }
+}
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
     move |source| DataError::from(crate::error::LearnError::io(path)(source))
 }
@@ -277,34 +338,22 @@ impl Run<'_> {
         Ok(read_dataset(&path)?)
     }
 
-    fn model_config(&self, dataset: &PreferenceDataset, kind: &str) -> (ModelConfig, TrainConfig) {
+    fn model_config(&self, dataset: &PreferenceDataset, kind: Kind) -> (ModelConfig, TrainConfig) {
         let env = dataset.meta.environment.as_str();
-        let model_kind = match kind {
-            "mlp" => ModelKind::Mlp,
-            "cnn" => ModelKind::Cnn,
-            _ => ModelKind::Ddt,
-        };
-        let p = preset_values(env, self.sizes.train_preset, model_kind);
+        let p = preset_values(env, self.sizes.train_preset, kind.model_kind());
         let input = input_spec(dataset);
-        let leaves = match (kind, &p.leaves) {
-            ("crl", LeafConfig::Interpolation { r_min, r_max }) => LeafConfig::Classes {
-                rewards: (r_min.round() as i64..=r_max.round() as i64)
-                    .map(|v| v as f32)
-                    .collect(),
-            },
-            ("il", LeafConfig::Classes { rewards }) => LeafConfig::Interpolation {
-                r_min: rewards.iter().copied().fold(f32::INFINITY, f32::min),
-                r_max: rewards.iter().copied().fold(f32::NEG_INFINITY, f32::max),
-            },
-            (_, l) => l.clone(),
+        let leaves = match kind {
+            Kind::Crl => p.leaves.as_classes(),
+            Kind::Il => p.leaves.as_interpolation(),
+            Kind::Mlp | Kind::Cnn => p.leaves.clone(),
         };
         let model = match kind {
-            "mlp" => ModelConfig::Mlp(MlpRewardConfig {
+            Kind::Mlp => ModelConfig::Mlp(MlpRewardConfig {
                 input: model_features(dataset).len(),
                 hidden: vec![16, 16],
             }),
-            "cnn" => ModelConfig::Cnn(CnnRewardConfig::mnist()),
-            _ => ModelConfig::Ddt(RewardDdtConfig {
+            Kind::Cnn => ModelConfig::Cnn(CnnRewardConfig::mnist()),
+            Kind::Crl | Kind::Il => ModelConfig::Ddt(RewardDdtConfig {
                 input,
                 depth: p.depth,
                 beta: 1.0,
@@ -326,7 +375,7 @@ impl Run<'_> {
         (model, train)
     }
 
-    fn trained(&mut self, env: &str, kind: &str) -> Result<TrainedCell, DataError> {
+    fn trained(&mut self, env: &str, kind: Kind) -> Result<TrainedCell, DataError> {
         self.trained_with_seed(env, kind, 0)
     }
 
@@ -334,7 +383,7 @@ impl Run<'_> {
     fn trained_with_seed(
         &mut self,
         env: &str,
-        kind: &str,
+        kind: Kind,
         seed: u64,
     ) -> Result<TrainedCell, DataError> {
         self.trained_on(env, 0, kind, seed)
@@ -346,7 +395,7 @@ impl Run<'_> {
         &mut self,
         env: &str,
         data_seed: u64,
-        kind: &str,
+        kind: Kind,
         seed: u64,
     ) -> Result<TrainedCell, DataError> {
         let stem = data_stem(env, data_seed);
@@ -426,7 +475,7 @@ impl Run<'_> {
         }
     }
 
-    fn gridworld(&mut self, env: &str, kind: &str) -> Result<GridworldScores, DataError> {
+    fn gridworld(&mut self, env: &str, kind: Kind) -> Result<GridworldScores, DataError> {
         let trained = self.trained(env, kind)?;
         self.cell(&format!("gridworld__{env}__{kind}"), |run| {
             run.gridworld_scores(env, run.scorer(&trained)?.as_ref())
@@ -458,7 +507,7 @@ impl Run<'_> {
     /// The seed-0 CartPole tree with every cart-position weight negated: the mirror image of
     /// its tilt, with the same validation accuracy to within the data's asymmetry.
     fn mirrored_tree(&mut self) -> Result<TrainedCell, DataError> {
-        let base = self.trained("cartpole", "crl")?;
+        let base = self.trained("cartpole", Kind::Crl)?;
         self.cell("train__cartpole__crl-mirrored", |run| {
             let t0 = Instant::now();
             let source = run.out.join(&base.model_file);
@@ -510,29 +559,26 @@ impl Run<'_> {
         config
     }
 
-    fn ppo(
-        &mut self,
-        kind: &str,
-        reward: &str,
-        start: StartDistribution,
-    ) -> Result<PpoCell, DataError> {
-        let trained = match (reward, kind) {
-            ("true", _) => None,
-            (_, "crl-mirrored") => Some(self.mirrored_tree()?),
-            _ => Some(self.trained("cartpole", kind)?),
+    fn ppo(&mut self, reward: PpoReward, start: StartDistribution) -> Result<PpoCell, DataError> {
+        let trained = match reward {
+            PpoReward::Truth => None,
+            PpoReward::Mirrored => Some(self.mirrored_tree()?),
+            PpoReward::Learned { kind, .. } => Some(self.trained("cartpole", kind)?),
         };
+        let (kind, reward_name) = reward.names();
+        let argmax = matches!(reward, PpoReward::Learned { argmax: true, .. });
         let s = if start == StartDistribution::InDistribution {
             "in"
         } else {
             "out"
         };
-        self.cell(&format!("ppo__{kind}__{reward}__{s}"), |run| {
+        self.cell(&format!("ppo__{kind}__{reward_name}__{s}"), |run| {
             let scorer = trained.as_ref().map(|t| run.scorer(t)).transpose()?;
             let source = match &scorer {
                 None => RewardSource::GroundTruth,
                 Some(m) => RewardSource::Learned {
                     model: m.as_ref(),
-                    argmax: reward == "argmax",
+                    argmax,
                 },
             };
             let t0 = Instant::now();
@@ -634,10 +680,28 @@ pub fn reproduce(
         md.push_str(&format!("## CartPole: RL return under the true reward (max 200; PPO {} steps, {} seeds x {} episodes)\n\n| start | | CRL soft | CRL argmax | Neural network | Ground truth |\n|---|---|---|---|---|---|\n", run.sizes.ppo_steps, run.sizes.ppo_seeds, run.sizes.episodes));
         for (start, label, paper) in starts {
             let cells = [
-                run.ppo("crl", "soft", start)?,
-                run.ppo("crl", "argmax", start)?,
-                run.ppo("mlp", "soft", start)?,
-                run.ppo("none", "true", start)?,
+                run.ppo(
+                    PpoReward::Learned {
+                        kind: Kind::Crl,
+                        argmax: false,
+                    },
+                    start,
+                )?,
+                run.ppo(
+                    PpoReward::Learned {
+                        kind: Kind::Crl,
+                        argmax: true,
+                    },
+                    start,
+                )?,
+                run.ppo(
+                    PpoReward::Learned {
+                        kind: Kind::Mlp,
+                        argmax: false,
+                    },
+                    start,
+                )?,
+                run.ppo(PpoReward::Truth, start)?,
             ];
             let mean: Vec<String> = cells
                 .iter()
@@ -728,9 +792,9 @@ pub fn reproduce(
         let mut acc_rows = Vec::new();
         for (env, paper) in paper_rl {
             let (crl, il, cnn) = (
-                run.gridworld(env, "crl")?,
-                run.gridworld(env, "il")?,
-                run.gridworld(env, "cnn")?,
+                run.gridworld(env, Kind::Crl)?,
+                run.gridworld(env, Kind::Il)?,
+                run.gridworld(env, Kind::Cnn)?,
             );
             let ours = [
                 Some(crl.soft),
@@ -747,9 +811,9 @@ pub fn reproduce(
                 .collect();
             md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
             let (t_crl, t_il, t_cnn) = (
-                run.trained(env, "crl")?,
-                run.trained(env, "il")?,
-                run.trained(env, "cnn")?,
+                run.trained(env, Kind::Crl)?,
+                run.trained(env, Kind::Il)?,
+                run.trained(env, Kind::Cnn)?,
             );
             acc_rows.push((
                 env,
@@ -761,7 +825,7 @@ pub fn reproduce(
                     Some(t_cnn.accuracy_soft),
                 ],
             ));
-            for (kind, t) in [("crl", &t_crl), ("il", &t_il), ("cnn", &t_cnn)] {
+            for (kind, t) in [(Kind::Crl, &t_crl), (Kind::Il, &t_il), (Kind::Cnn, &t_cnn)] {
                 let series = accuracy_series(&t.history);
                 let file = format!("curves/{env}__{kind}");
                 write_chart(
@@ -824,7 +888,7 @@ pub fn reproduce(
         "\n## Figures\n\nEvery curve is written as PNG (shown here) and SVG beside it.\n\n",
     );
     if experiments.cartpole() {
-        let cartpole = run.trained("cartpole", "crl")?;
+        let cartpole = run.trained("cartpole", Kind::Crl)?;
         write_chart(
             out,
             "curves/cartpole__crl",
@@ -857,7 +921,7 @@ pub fn reproduce(
     }
     md.push_str("\nTree explanations (SVG with every node's heatmap or routing map, PNG heatmaps, traces, leaf usage):\n\n");
     for env in ["cartpole", "mnist-0-1", "mnist-0-3", "mnist-0-9"] {
-        for kind in ["crl", "il"] {
+        for kind in [Kind::Crl, Kind::Il] {
             let dir = format!("figures/train__{env}__{kind}");
             if out.join(&dir).join("tree.svg").exists() {
                 md.push_str(&format!(
