@@ -17,11 +17,10 @@ use ddt_train::prefs::file::read_dataset;
 use ddt_train::presets;
 use ddt_train::progress::{ProgressMode, Reporter};
 use ddt_train::recipes::{self, GridworldDataConfig};
-use ddt_train::sources::mnist;
 use ddt_train::train::{model_features, train, GradientEngine, TrainConfig, TrainRequest};
 
 use super::args::*;
-use super::data::cache_dir;
+use super::data::load_mnist;
 
 fn utc_stamp() -> String {
     let secs = std::time::SystemTime::now()
@@ -276,10 +275,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
                 .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", cfg.dataset.display()))?;
             recipe.train_pairs = n;
             recipe.validation_pairs = 0;
-            let images = match &cfg.mnist_dir {
-                Some(dir) => mnist::load_idx_dir(dir)?,
-                None => mnist::load_default(&cache_dir(None).join("npm"))?,
-            };
+            let images = load_mnist(cfg.mnist_dir.as_deref(), None)?;
             let seed = dataset.meta.seed.unwrap_or(0);
             Some(move |epoch: usize| {
                 recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
