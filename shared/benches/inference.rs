@@ -98,7 +98,7 @@ fn dot_per_node_soft_reward(tree: &RewardTree, weights: &[(&[f32], f32)], x: &[f
 }
 
 fn batch(c: &mut Criterion) {
-    for depth in [2, 4] {
+    for depth in [2, 3, 4] {
         let t = tree(depth, 784);
         let x = images(1024);
         let weights: Vec<(&[f32], f32)> = t

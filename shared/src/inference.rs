@@ -10,22 +10,20 @@
 //!
 //! [`RewardTree::forward_state`] fills caller-provided [`InferenceBuffers`] and allocates
 //! nothing (the browser calls it on every stroke); [`RewardTree::forward_batch`] gives identical
-//! bits. For simple-node trees both compute every node's w . x as one blocked matrix product
-//! (ndarray's, i.e. matrixmultiply's sgemm: a batch [N, F] times the [F, n_nodes] weights, one
-//! state a [1, F] row), the product the trainer's hand-derived tree uses too; each output's sum
-//! runs over F in the same blocked order whatever N is, so one state and a batch agree bit for
-//! bit. Sophisticated nodes run their convolution per state.
+//! bits. For simple-node trees both compute every node's w . x with one register-blocked kernel
+//! ([`crate::math::dots`]: a batch's states four at a time against three nodes at a time, one
+//! state against all nodes), whose every sum runs in the same order whatever the block, so one
+//! state and a batch agree bit for bit. Sophisticated nodes run their convolution per state.
 
-use ndarray::linalg::general_mat_mul;
-use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, ArrayViewMut2, Ix2};
+use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, Ix2};
 
 use crate::error::InputError;
 use crate::format::NodeSpec;
-use crate::math::{dot, leaky_relu, sigmoid_and_logs};
+use crate::math::{dot, dots, leaky_relu, sigmoid_and_logs};
 use crate::tree::{ConvGeometry, RewardTree};
 
-/// Rows per matrix product in [`RewardTree::forward_batch`] (bounds its scratch to
-/// BATCH_CHUNK x n_nodes values).
+/// States per call of the blocked kernel in [`RewardTree::forward_batch`] (bounds its scratch to
+/// BATCH_CHUNK x n_nodes values, and a copy of that many rows where one is needed).
 const BATCH_CHUNK: usize = 256;
 
 /// Scratch and output space for [`RewardTree::forward_state`], sized for one tree.
@@ -176,36 +174,43 @@ impl RewardTree {
         };
         let mut buffers = self.buffers();
         let mut write = |r: usize, o: StateOutput, buffers: &InferenceBuffers| {
-            out.routing
-                .row_mut(r)
-                .assign(&ndarray::aview1(&buffers.routing));
-            out.path.row_mut(r).assign(&ndarray::aview1(&buffers.path));
+            // Fresh arrays in standard layout: rows are contiguous slices.
+            if let (Some(routing), Some(path)) = (
+                out.routing.row_mut(r).into_slice(),
+                out.path.row_mut(r).into_slice(),
+            ) {
+                routing.copy_from_slice(&buffers.routing);
+                path.copy_from_slice(&buffers.path);
+            }
             out.soft_reward[r] = o.soft_reward;
             out.argmax_leaf[r] = o.argmax_leaf;
             out.argmax_reward[r] = o.argmax_reward;
         };
         if let Some(w) = &self.simple_weights {
-            // Chunks of rows through one matrix product each, so memory stays bounded.
-            let mut z = Array2::<f32>::zeros((BATCH_CHUNK.min(n), self.n_nodes()));
-            let mut normalized;
+            // Chunks of rows through the blocked kernel, so scratch stays bounded.
+            let (nodes, f) = (self.n_nodes(), self.input_len);
+            let mut z = vec![0.0f32; BATCH_CHUNK.min(n) * nodes];
+            let mut rows_buf = Vec::new();
             for start in (0..n).step_by(BATCH_CHUNK) {
                 let rows = BATCH_CHUNK.min(n - start);
                 let chunk = x.slice(ndarray::s![start..start + rows, ..]);
-                let chunk = match &self.normalization {
-                    None => chunk,
-                    Some(ms) => {
-                        normalized = chunk.to_owned();
-                        for mut row in normalized.rows_mut() {
-                            for (v, &(mean, inv_std)) in row.iter_mut().zip(ms) {
-                                *v = (*v - mean) * inv_std;
+                let states = match (&self.normalization, chunk.as_slice()) {
+                    (None, Some(s)) => s,
+                    _ => {
+                        rows_buf.clear();
+                        rows_buf.extend(chunk.iter().copied());
+                        if let Some(ms) = &self.normalization {
+                            for row in rows_buf.chunks_exact_mut(f) {
+                                for (v, &(mean, inv_std)) in row.iter_mut().zip(ms) {
+                                    *v = (*v - mean) * inv_std;
+                                }
                             }
                         }
-                        normalized.view()
+                        &rows_buf[..]
                     }
                 };
-                let mut zc = z.slice_mut(ndarray::s![..rows, ..]);
-                general_mat_mul(1.0, &chunk, w, 0.0, &mut zc);
-                for (k, zr) in zc.rows().into_iter().enumerate() {
+                dots(states, rows, w, nodes, f, &mut z);
+                for (k, zr) in z.chunks_exact(nodes).take(rows).enumerate() {
                     for ((r, &v), &b) in buffers.routing.iter_mut().zip(zr).zip(&self.simple_bias) {
                         *r = self.spec.beta * (v + b);
                     }
@@ -349,11 +354,7 @@ impl RewardTree {
         // Node logits into `routing`, then routing turns them into probabilities in place.
         match &self.simple_weights {
             Some(w) => {
-                let x = ArrayView2::from_shape((1, x.len()), x)
-                    .unwrap_or_else(|_| unreachable!("one row of input_len values"));
-                let mut z = ArrayViewMut2::from_shape((1, n), &mut b.routing[..])
-                    .unwrap_or_else(|_| unreachable!("one value per node"));
-                general_mat_mul(1.0, &x, w, 0.0, &mut z);
+                dots(x, 1, w, n, self.input_len, &mut b.routing);
                 for (r, &bias) in b.routing.iter_mut().zip(&self.simple_bias) {
                     *r = self.spec.beta * (*r + bias);
                 }

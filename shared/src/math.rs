@@ -107,6 +107,147 @@ fn reduce(mut acc: [f32; LANES]) -> f32 {
     acc[0]
 }
 
+/// Lanes of [`dots`]' accumulators: one 256-bit register per (state, node) pair.
+const BLOCK_LANES: usize = 8;
+
+/// Every dot product of `s` state rows of `x` ([s, f] row-major) with `n` node rows of `w`
+/// ([n, f]): `out[state * n + node]`, for simple-node inference.
+///
+/// Register-blocked (4 states x 3 nodes at a time, each state's values loaded once for three
+/// nodes and each node's weights once for four states), with no packing of either operand. Each
+/// pair's sum runs in one fixed order whatever the block: lane j accumulates the elements
+/// k = j (mod 8) below 8 * floor(f / 8), the tail is added lane by lane, then the lanes pairwise;
+/// so one state alone and the same state in a batch give the same bits. FMAs on x86-64 CPUs with
+/// AVX and FMA (detected at run time), separate multiplies and adds elsewhere (and in wasm32).
+///
+/// # Shapes
+/// - `x`: [s, f]; `w`: [n, f]; `out`: [s, n]
+pub fn dots(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: &mut [f32]) {
+    assert!(
+        x.len() >= s * f && w.len() >= n * f && out.len() >= s * n,
+        "dots: operand lengths"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports the features `dots_avx_fma` is compiled for (checked
+            // just above); the lengths are checked above, and its loads stay inside them.
+            #[allow(unsafe_code)]
+            return unsafe { dots_avx_fma(x, s, w, n, f, out) };
+        }
+    }
+    dots_portable(x, s, w, n, f, out);
+}
+
+/// The same pairs in the same order of sums as the AVX kernel, with separate multiplies and
+/// adds, one pair at a time.
+fn dots_portable(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: &mut [f32]) {
+    let chunks = f / BLOCK_LANES;
+    for a in 0..s {
+        let xa = &x[a * f..(a + 1) * f];
+        for b in 0..n {
+            let wb = &w[b * f..(b + 1) * f];
+            let mut lanes = [0.0f32; BLOCK_LANES];
+            for (xc, wc) in xa
+                .chunks_exact(BLOCK_LANES)
+                .zip(wb.chunks_exact(BLOCK_LANES))
+            {
+                for j in 0..BLOCK_LANES {
+                    lanes[j] += xc[j] * wc[j];
+                }
+            }
+            for (j, k) in (chunks * BLOCK_LANES..f).enumerate() {
+                lanes[j] += xa[k] * wb[k];
+            }
+            out[a * n + b] = reduce_block(lanes);
+        }
+    }
+}
+
+/// Pairwise reduction of a pair's 8 lanes: 8 -> 4 -> 2 -> 1.
+#[inline(always)]
+fn reduce_block(mut lanes: [f32; BLOCK_LANES]) -> f32 {
+    let mut width = BLOCK_LANES / 2;
+    while width > 0 {
+        for k in 0..width {
+            lanes[k] += lanes[k + width];
+        }
+        width /= 2;
+    }
+    lanes[0]
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,fma")]
+#[allow(unsafe_code)]
+unsafe fn dots_avx_fma(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: &mut [f32]) {
+    #[inline(always)]
+    unsafe fn pair_block<const S: usize, const N: usize>(
+        x: &[f32],
+        w: &[f32],
+        f: usize,
+        n: usize,
+        out: &mut [f32],
+        si: usize,
+        ni: usize,
+    ) {
+        use std::arch::x86_64::{
+            _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_setzero_ps, _mm256_storeu_ps,
+        };
+        let chunks = f / BLOCK_LANES;
+        let mut acc = [[_mm256_setzero_ps(); N]; S];
+        for c in 0..chunks {
+            let k = c * BLOCK_LANES;
+            // SAFETY (all loads): rows si..si+S of x and ni..ni+N of w exist (checked by
+            // `dots`), and k + 8 <= chunks * 8 <= f.
+            let xs: [_; S] = std::array::from_fn(|a| unsafe {
+                _mm256_loadu_ps(x.as_ptr().add((si + a) * f + k))
+            });
+            for b in 0..N {
+                let wv = unsafe { _mm256_loadu_ps(w.as_ptr().add((ni + b) * f + k)) };
+                for a in 0..S {
+                    acc[a][b] = _mm256_fmadd_ps(xs[a], wv, acc[a][b]);
+                }
+            }
+        }
+        for a in 0..S {
+            for b in 0..N {
+                let mut lanes = [0.0f32; BLOCK_LANES];
+                // SAFETY: lanes holds 8 floats.
+                unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc[a][b]) };
+                let (xa, wb) = (&x[(si + a) * f..][..f], &w[(ni + b) * f..][..f]);
+                for (j, k) in (chunks * BLOCK_LANES..f).enumerate() {
+                    lanes[j] = xa[k].mul_add(wb[k], lanes[j]);
+                }
+                out[(si + a) * n + ni + b] = reduce_block(lanes);
+            }
+        }
+    }
+    macro_rules! call {
+        ($S:literal, $N:literal, $si:expr, $ni:expr) => {
+            // SAFETY: this function runs only where AVX and FMA are present (see `dots`).
+            unsafe { pair_block::<$S, $N>(x, w, f, n, out, $si, $ni) }
+        };
+    }
+    let (full_s, full_n) = (s - s % 4, n - n % 3);
+    for si in (0..full_s).step_by(4) {
+        for ni in (0..full_n).step_by(3) {
+            call!(4, 3, si, ni);
+        }
+        for ni in full_n..n {
+            call!(4, 1, si, ni);
+        }
+    }
+    for si in full_s..s {
+        for ni in (0..full_n).step_by(3) {
+            call!(1, 3, si, ni);
+        }
+        for ni in full_n..n {
+            call!(1, 1, si, ni);
+        }
+    }
+}
+
 /// The logistic function 1 / (1 + e^-z), without overflow for large |z|.
 #[inline]
 pub fn sigmoid(z: f32) -> f32 {

@@ -60,9 +60,9 @@ pub struct RewardTree {
     pub(crate) leaf_argmax: Vec<f32>,
     /// Per leaf: softmax(phi_l).
     pub(crate) leaf_distributions: Vec<Vec<f32>>,
-    /// Simple-node trees: every node's weights as one [input_len, n_nodes] matrix (column i is
-    /// node i's), the right operand of the blocked matrix product inference runs.
-    pub(crate) simple_weights: Option<ndarray::Array2<f32>>,
+    /// Simple-node trees: every node's weights, [n_nodes, input_len] row-major (row i is node
+    /// i's), the operand of [`crate::math::dots`].
+    pub(crate) simple_weights: Option<Vec<f32>>,
     /// Simple-node trees: the biases, [n_nodes].
     pub(crate) simple_bias: Vec<f32>,
 }
@@ -673,17 +673,16 @@ fn check_leaves(leaves: &LeafSpec, n_leaves: usize) -> Result<LeafTables, Format
     Ok((soft, argmax, dists))
 }
 
-/// The weights of a tree whose nodes are all simple as an [input_len, n_nodes] matrix, and the
+/// The weights of a tree whose nodes are all simple as [n_nodes, input_len] rows, and the
 /// biases; `None` if any node is sophisticated.
-fn simple_matrix(nodes: &[NodeSpec], input_len: usize) -> (Option<ndarray::Array2<f32>>, Vec<f32>) {
-    let n = nodes.len();
-    let mut w = ndarray::Array2::<f32>::zeros((input_len, n));
-    let mut bias = Vec::with_capacity(n);
-    for (i, node) in nodes.iter().enumerate() {
+fn simple_matrix(nodes: &[NodeSpec], input_len: usize) -> (Option<Vec<f32>>, Vec<f32>) {
+    let mut w = Vec::with_capacity(nodes.len() * input_len);
+    let mut bias = Vec::with_capacity(nodes.len());
+    for node in nodes {
         let NodeSpec::Simple { weights, bias: b } = node else {
             return (None, Vec::new());
         };
-        w.column_mut(i).assign(&ndarray::aview1(weights));
+        w.extend_from_slice(weights);
         bias.push(*b);
     }
     (Some(w), bias)
