@@ -195,7 +195,8 @@ unsafe fn dots_avx_fma(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: 
             _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_setzero_ps, _mm256_storeu_ps,
         };
         let chunks = f / BLOCK_LANES;
-        let mut acc = [[_mm256_setzero_ps(); N]; S];
+        // acc[b][a]: node ni + b against state si + a.
+        let mut acc = [[_mm256_setzero_ps(); S]; N];
         for c in 0..chunks {
             let k = c * BLOCK_LANES;
             // SAFETY (all loads): rows si..si+S of x and ni..ni+N of w exist (checked by
@@ -203,21 +204,25 @@ unsafe fn dots_avx_fma(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: 
             let xs: [_; S] = std::array::from_fn(|a| unsafe {
                 _mm256_loadu_ps(x.as_ptr().add((si + a) * f + k))
             });
-            for b in 0..N {
+            for (b, row) in acc.iter_mut().enumerate() {
                 let wv = unsafe { _mm256_loadu_ps(w.as_ptr().add((ni + b) * f + k)) };
-                for a in 0..S {
-                    acc[a][b] = _mm256_fmadd_ps(xs[a], wv, acc[a][b]);
+                for (v, &xv) in row.iter_mut().zip(&xs) {
+                    *v = _mm256_fmadd_ps(xv, wv, *v);
                 }
             }
         }
-        for a in 0..S {
-            for b in 0..N {
+        for (b, row) in acc.iter().enumerate() {
+            for (a, v) in row.iter().enumerate() {
                 let mut lanes = [0.0f32; BLOCK_LANES];
                 // SAFETY: lanes holds 8 floats.
-                unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc[a][b]) };
+                unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), *v) };
                 let (xa, wb) = (&x[(si + a) * f..][..f], &w[(ni + b) * f..][..f]);
-                for (j, k) in (chunks * BLOCK_LANES..f).enumerate() {
-                    lanes[j] = xa[k].mul_add(wb[k], lanes[j]);
+                for (l, (xv, wv)) in lanes.iter_mut().zip(
+                    xa[chunks * BLOCK_LANES..]
+                        .iter()
+                        .zip(&wb[chunks * BLOCK_LANES..]),
+                ) {
+                    *l = xv.mul_add(*wv, *l);
                 }
                 out[(si + a) * n + ni + b] = reduce_block(lanes);
             }

@@ -173,6 +173,8 @@ impl Learner for BurnLearner {
 }
 
 /// The model being trained: ddt-learn's hand-derived one, or a burn module.
+// One per training run: the size difference between variants does not matter.
+#[allow(clippy::large_enum_variant)]
 enum AnyLearner {
     Native(NativeLearner),
     #[cfg(feature = "burn")]

@@ -114,7 +114,8 @@ pub fn run_chunks(
     for_each_job(jobs, threads, |(rows, ac, bc)| work(rows, ac, bc));
 }
 
-#[cfg(all(test, not(target_arch = "wasm32")))]
+#[cfg(test)]
+#[cfg(not(target_arch = "wasm32"))]
 mod tests {
     use super::*;
     use crate::error::LearnError;

@@ -318,7 +318,8 @@ pub fn parse_json<T: DeserializeOwned>(
     })
 }
 
-#[cfg(all(test, not(target_arch = "wasm32")))]
+#[cfg(test)]
+#[cfg(not(target_arch = "wasm32"))]
 mod tests {
     use super::*;
     use crate::config::{CnnRewardConfig, MlpRewardConfig};
