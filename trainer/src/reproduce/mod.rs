@@ -15,6 +15,7 @@
 mod crl_reference;
 mod datasets_study;
 mod edge_study;
+mod paper;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -653,237 +654,219 @@ pub fn reproduce(
 
     let mut ppo_curves = Vec::new();
     if experiments.cartpole() {
-        // CartPole RL.
-        let starts = [
-            (
-                StartDistribution::InDistribution,
-                "In-distribution",
-                // The paper's Table 1: mean, std, IQM per column.
-                [
-                    (190.9, 28.1, 200.0),
-                    (200.0, 0.0, 200.0),
-                    (156.3, 59.0, 179.5),
-                    (200.0, 0.0, 200.0),
-                ],
-            ),
-            (
-                StartDistribution::OutOfDistribution,
-                "Out-of-distribution",
-                [
-                    (8.8, 3.7, 8.3),
-                    (7.7, 2.1, 7.9),
-                    (20.7, 39.2, 8.8),
-                    (172.0, 45.6, 185.3),
-                ],
-            ),
-        ];
-        md.push_str(&format!("## CartPole: RL return under the true reward (max 200; PPO {} steps, {} seeds x {} episodes)\n\n| start | | CRL soft | CRL argmax | Neural network | Ground truth |\n|---|---|---|---|---|---|\n", run.sizes.ppo_steps, run.sizes.ppo_seeds, run.sizes.episodes));
-        for (start, label, paper) in starts {
-            let cells = [
-                run.ppo(
-                    PpoReward::Learned {
-                        kind: Kind::Crl,
-                        argmax: false,
-                    },
-                    start,
-                )?,
-                run.ppo(
-                    PpoReward::Learned {
-                        kind: Kind::Crl,
-                        argmax: true,
-                    },
-                    start,
-                )?,
-                run.ppo(
-                    PpoReward::Learned {
-                        kind: Kind::Mlp,
-                        argmax: false,
-                    },
-                    start,
-                )?,
-                run.ppo(PpoReward::Truth, start)?,
-            ];
-            let mean: Vec<String> = cells
-                .iter()
-                .zip(paper)
-                .map(|(c, p)| format!("{:.1} ({})", c.stats.mean, p.0))
-                .collect();
-            let std_iqm: Vec<String> = cells
-                .iter()
-                .zip(paper)
-                .map(|(c, p)| {
-                    format!(
-                        "{:.1} / {:.1} ({} / {})",
-                        c.stats.std, c.stats.iqm, p.1, p.2
-                    )
-                })
-                .collect();
-            md.push_str(&format!(
-                "| {label} | mean (paper) | {} |\n| | std / IQM (paper) | {} |\n",
-                mean.join(" | "),
-                std_iqm.join(" | ")
-            ));
-            for (c, name) in cells
-                .iter()
-                .zip(["CRL soft", "CRL argmax", "NN", "ground truth"])
-            {
-                if let Some(curve) = c.curves.first() {
-                    ppo_curves.push((
-                        format!(
-                            "{name} ({})",
-                            if start == StartDistribution::InDistribution {
-                                "in"
-                            } else {
-                                "out"
-                            }
-                        ),
-                        curve
-                            .iter()
-                            .map(|&(s, r)| (s as f64, r))
-                            .collect::<Vec<_>>(),
-                    ));
-                }
-            }
-        }
-        md.push_str("\nThe CartPole tree's explanation (routing decided by pole angle, no boundary on cart position): [figures/train__cartpole__crl/tree.svg](figures/train__cartpole__crl/tree.svg), numerically in [routing-variation.txt](figures/train__cartpole__crl/routing-variation.txt).\n\n");
+        ppo_curves = cartpole_table(&mut run, &mut md)?;
         datasets_study(&mut run, &mut md)?;
         edge_study(&mut run, &mut md)?;
     }
-
     let mut curve_files = Vec::new();
     if experiments.mnist() {
-        // MNIST RL.
-        md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
-        let paper_rl: [(&str, [Option<f64>; 6]); 3] = [
-            (
-                "mnist-0-1",
-                [
-                    Some(92.37),
-                    Some(82.27),
-                    Some(99.98),
-                    Some(100.0),
-                    Some(98.2),
-                    None,
-                ],
-            ),
-            (
-                "mnist-0-3",
-                [
-                    Some(71.7),
-                    Some(71.7),
-                    Some(98.06),
-                    Some(95.27),
-                    Some(99.5),
-                    Some(7.6),
-                ],
-            ),
-            (
-                "mnist-0-9",
-                [
-                    Some(79.6),
-                    Some(79.6),
-                    Some(97.3),
-                    Some(92.9),
-                    Some(97.7),
-                    Some(7.9),
-                ],
-            ),
+        let (acc_rows, files) = mnist_rl_table(&mut run, &mut md, out)?;
+        curve_files = files;
+        crl_reference_study(&mut run, &mut md)?;
+        mnist_accuracy_table(&acc_rows, &mut md);
+    }
+    figures_section(
+        &mut run,
+        &mut md,
+        out,
+        experiments,
+        &ppo_curves,
+        &curve_files,
+    )?;
+    timings_section(&run, &mut md);
+    md.push_str(&format!("\nTotal wall time of this invocation: {:.1} s (cells done earlier are loaded, not rerun).\n", t0.elapsed().as_secs_f64()));
+    let report = out.join("report.md");
+    write_text(&report, &md)?;
+    Ok(report)
+}
+
+/// A named learning curve: (environment steps, return) points.
+type NamedCurve = (String, Vec<(f64, f64)>);
+
+/// The CartPole RL table (the paper's Table 1); returns each column's PPO curve (seed 0).
+fn cartpole_table(
+    run: &mut Run<'_>,
+    md: &mut String,
+) -> Result<Vec<NamedCurve>, DataError> {
+    let mut ppo_curves = Vec::new();
+    let starts = [
+        (
+            StartDistribution::InDistribution,
+            "In-distribution",
+            paper::CARTPOLE_IN_DISTRIBUTION,
+        ),
+        (
+            StartDistribution::OutOfDistribution,
+            "Out-of-distribution",
+            paper::CARTPOLE_OUT_OF_DISTRIBUTION,
+        ),
+    ];
+    md.push_str(&format!("## CartPole: RL return under the true reward (max 200; PPO {} steps, {} seeds x {} episodes)\n\n| start | | CRL soft | CRL argmax | Neural network | Ground truth |\n|---|---|---|---|---|---|\n", run.sizes.ppo_steps, run.sizes.ppo_seeds, run.sizes.episodes));
+    for (start, label, paper) in starts {
+        let cells = [
+            run.ppo(
+                PpoReward::Learned {
+                    kind: Kind::Crl,
+                    argmax: false,
+                },
+                start,
+            )?,
+            run.ppo(
+                PpoReward::Learned {
+                    kind: Kind::Crl,
+                    argmax: true,
+                },
+                start,
+            )?,
+            run.ppo(
+                PpoReward::Learned {
+                    kind: Kind::Mlp,
+                    argmax: false,
+                },
+                start,
+            )?,
+            run.ppo(PpoReward::Truth, start)?,
         ];
-        let mut acc_rows = Vec::new();
-        for (env, paper) in paper_rl {
-            let (crl, il, cnn) = (
-                run.gridworld(env, Kind::Crl)?,
-                run.gridworld(env, Kind::Il)?,
-                run.gridworld(env, Kind::Cnn)?,
-            );
-            let ours = [
-                Some(crl.soft),
-                crl.argmax,
-                Some(il.soft),
-                il.argmax,
-                Some(cnn.soft),
-                Some(il.random),
-            ];
-            let cells: Vec<String> = ours
-                .iter()
-                .zip(paper)
-                .map(|(o, p)| format!("{} ({})", pct(*o), p.map_or("—".into(), |p| format!("{p}"))))
-                .collect();
-            md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
-            let (t_crl, t_il, t_cnn) = (
-                run.trained(env, Kind::Crl)?,
-                run.trained(env, Kind::Il)?,
-                run.trained(env, Kind::Cnn)?,
-            );
-            acc_rows.push((
-                env,
-                [
-                    Some(t_crl.accuracy_soft),
-                    t_crl.accuracy_argmax,
-                    Some(t_il.accuracy_soft),
-                    t_il.accuracy_argmax,
-                    Some(t_cnn.accuracy_soft),
-                ],
-            ));
-            for (kind, t) in [(Kind::Crl, &t_crl), (Kind::Il, &t_il), (Kind::Cnn, &t_cnn)] {
-                let series = accuracy_series(&t.history);
-                let file = format!("curves/{env}__{kind}");
-                write_chart(
-                    out,
-                    &file,
-                    &format!("{env} {kind}: validation preference accuracy"),
-                    "epoch",
-                    "accuracy (%)",
-                    &series,
-                )?;
-                curve_files.push(format!("{file}.png"));
+        let mean: Vec<String> = cells
+            .iter()
+            .zip(paper)
+            .map(|(c, p)| format!("{:.1} ({})", c.stats.mean, p.0))
+            .collect();
+        let std_iqm: Vec<String> = cells
+            .iter()
+            .zip(paper)
+            .map(|(c, p)| {
+                format!(
+                    "{:.1} / {:.1} ({} / {})",
+                    c.stats.std, c.stats.iqm, p.1, p.2
+                )
+            })
+            .collect();
+        md.push_str(&format!(
+            "| {label} | mean (paper) | {} |\n| | std / IQM (paper) | {} |\n",
+            mean.join(" | "),
+            std_iqm.join(" | ")
+        ));
+        for (c, name) in cells
+            .iter()
+            .zip(["CRL soft", "CRL argmax", "NN", "ground truth"])
+        {
+            if let Some(curve) = c.curves.first() {
+                ppo_curves.push((
+                    format!(
+                        "{name} ({})",
+                        if start == StartDistribution::InDistribution {
+                            "in"
+                        } else {
+                            "out"
+                        }
+                    ),
+                    curve
+                        .iter()
+                        .map(|&(s, r)| (s as f64, r))
+                        .collect::<Vec<_>>(),
+                ));
             }
         }
-        md.push_str("\nThe random policy's score is computed the same way (mean_s V^rand / mean_s V*), and under that definition it cannot be near the paper's 7.6-7.9%: moving at random, each direction is taken with probability (0.8 + 0.1 + 0.1) / 4 = 1/4, so the transition matrix is symmetric and mean_s V^rand = mean(r) / (1 - gamma) exactly, while V* <= max(r) / (1 - gamma). The score is therefore at least mean(r) / max(r), 50% in expectation for digits drawn uniformly (`trainer/src/rl/value_iteration.rs` tests both). The paper's random baseline must be defined otherwise.\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; the section after this table trains them with those settings. At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train for the preset's epochs (20 for 0/1, 30 otherwise) at Adam lr 1e-4 on the fixed training pairs; when their validation loss is still falling at the last epoch (see their curves), they are under-trained next to the reference, which ran 100 epochs on 150,000 freshly sampled pairs each.\n\n");
-        crl_reference_study(&mut run, &mut md)?;
+    }
+    md.push_str("\nThe CartPole tree's explanation (routing decided by pole angle, no boundary on cart position): [figures/train__cartpole__crl/tree.svg](figures/train__cartpole__crl/tree.svg), numerically in [routing-variation.txt](figures/train__cartpole__crl/routing-variation.txt).\n\n");
+    Ok(ppo_curves)
+}
 
-        // Validation accuracy.
-        md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
-        let paper_acc = [
-            ("mnist-0-1", [None; 5]),
-            (
-                "mnist-0-3",
-                [
-                    Some(77.57),
-                    Some(77.10),
-                    Some(96.49),
-                    Some(94.10),
-                    Some(99.21),
-                ],
-            ),
-            (
-                "mnist-0-9",
-                [
-                    Some(72.71),
-                    Some(68.46),
-                    Some(90.83),
-                    Some(81.78),
-                    Some(92.40),
-                ],
-            ),
+/// Validation accuracy of a task's models: CRL soft and argmax, IL soft and argmax, CNN.
+type AccuracyRow = (&'static str, [Option<f64>; 5]);
+
+/// The MNIST gridworld RL table; returns each task's validation accuracies (for the accuracy
+/// table) and the accuracy curves it wrote.
+fn mnist_rl_table(
+    run: &mut Run<'_>,
+    md: &mut String,
+    out: &Path,
+) -> Result<(Vec<AccuracyRow>, Vec<String>), DataError> {
+    let mut curve_files = Vec::new();
+    md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
+    let mut acc_rows = Vec::new();
+    for (env, paper) in paper::MNIST_RL {
+        let (crl, il, cnn) = (
+            run.gridworld(env, Kind::Crl)?,
+            run.gridworld(env, Kind::Il)?,
+            run.gridworld(env, Kind::Cnn)?,
+        );
+        let ours = [
+            Some(crl.soft),
+            crl.argmax,
+            Some(il.soft),
+            il.argmax,
+            Some(cnn.soft),
+            Some(il.random),
         ];
-        for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper_acc) {
-            let cells: Vec<String> = ours
-                .iter()
-                .zip(paper)
-                .map(|(o, p)| {
-                    format!(
-                        "{} ({})",
-                        pct(*o),
-                        p.map_or("—".into(), |p: f64| format!("{p}"))
-                    )
-                })
-                .collect();
-            md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+        let cells: Vec<String> = ours
+            .iter()
+            .zip(paper)
+            .map(|(o, p)| format!("{} ({})", pct(*o), p.map_or("—".into(), |p| format!("{p}"))))
+            .collect();
+        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+        let (t_crl, t_il, t_cnn) = (
+            run.trained(env, Kind::Crl)?,
+            run.trained(env, Kind::Il)?,
+            run.trained(env, Kind::Cnn)?,
+        );
+        acc_rows.push((
+            env,
+            [
+                Some(t_crl.accuracy_soft),
+                t_crl.accuracy_argmax,
+                Some(t_il.accuracy_soft),
+                t_il.accuracy_argmax,
+                Some(t_cnn.accuracy_soft),
+            ],
+        ));
+        for (kind, t) in [(Kind::Crl, &t_crl), (Kind::Il, &t_il), (Kind::Cnn, &t_cnn)] {
+            let series = accuracy_series(&t.history);
+            let file = format!("curves/{env}__{kind}");
+            write_chart(
+                out,
+                &file,
+                &format!("{env} {kind}: validation preference accuracy"),
+                "epoch",
+                "accuracy (%)",
+                &series,
+            )?;
+            curve_files.push(format!("{file}.png"));
         }
     }
+    md.push_str("\nThe random policy's score is computed the same way (mean_s V^rand / mean_s V*), and under that definition it cannot be near the paper's 7.6-7.9%: moving at random, each direction is taken with probability (0.8 + 0.1 + 0.1) / 4 = 1/4, so the transition matrix is symmetric and mean_s V^rand = mean(r) / (1 - gamma) exactly, while V* <= max(r) / (1 - gamma). The score is therefore at least mean(r) / max(r), 50% in expectation for digits drawn uniformly (`trainer/src/rl/value_iteration.rs` tests both). The paper's random baseline must be defined otherwise.\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; the section after this table trains them with those settings. At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train for the preset's epochs (20 for 0/1, 30 otherwise) at Adam lr 1e-4 on the fixed training pairs; when their validation loss is still falling at the last epoch (see their curves), they are under-trained next to the reference, which ran 100 epochs on 150,000 freshly sampled pairs each.\n\n");
+    Ok((acc_rows, curve_files))
+}
 
-    // Curves and figures.
+/// The MNIST validation accuracy table.
+fn mnist_accuracy_table(acc_rows: &[AccuracyRow], md: &mut String) {
+    md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
+    for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper::MNIST_ACCURACY) {
+        let cells: Vec<String> = ours
+            .iter()
+            .zip(paper)
+            .map(|(o, p)| {
+                format!(
+                    "{} ({})",
+                    pct(*o),
+                    p.map_or("—".into(), |p: f64| format!("{p}"))
+                )
+            })
+            .collect();
+        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+    }
+}
+
+/// The figures section: training and PPO curves, links to every tree's explanation.
+fn figures_section(
+    run: &mut Run<'_>,
+    md: &mut String,
+    out: &Path,
+    experiments: Experiments,
+    ppo_curves: &[NamedCurve],
+    curve_files: &[String],
+) -> Result<(), DataError> {
     md.push_str(
         "\n## Figures\n\nEvery curve is written as PNG (shown here) and SVG beside it.\n\n",
     );
@@ -916,7 +899,7 @@ pub fn reproduce(
             "![PPO curves](curves/ppo.png)\n\n![CartPole tree curve](curves/cartpole__crl.png)\n\n",
         );
     }
-    for f in &curve_files {
+    for f in curve_files {
         md.push_str(&format!("![{f}]({f})\n"));
     }
     md.push_str("\nTree explanations (SVG with every node's heatmap or routing map, PNG heatmaps, traces, leaf usage):\n\n");
@@ -930,6 +913,11 @@ pub fn reproduce(
             }
         }
     }
+    Ok(())
+}
+
+/// The compute time of every cell.
+fn timings_section(run: &Run<'_>, md: &mut String) {
     md.push_str("\n## Compute time per cell\n\nAs measured when each cell ran (a cell loaded from an earlier run keeps the time it took then), on the machine that ran it. Cells under 1 s are left out.\n\n| cell | seconds |\n|---|---|\n");
     let mut total = 0.0;
     for (name, seconds) in &run.timings {
@@ -942,10 +930,6 @@ pub fn reproduce(
         "| all cells | {total:.1} ({:.1} min) |\n",
         total / 60.0
     ));
-    md.push_str(&format!("\nTotal wall time of this invocation: {:.1} s (cells done earlier are loaded, not rerun).\n", t0.elapsed().as_secs_f64()));
-    let report = out.join("report.md");
-    write_text(&report, &md)?;
-    Ok(report)
 }
 
 /// A chart as `<stem>.svg` and `<stem>.png` under `out`.
