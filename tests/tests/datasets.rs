@@ -277,3 +277,35 @@ fn the_documented_python_example_writes_a_readable_file() {
         "trainer/DATASETS.md and examples/write_dataset.py differ"
     );
 }
+
+/// The bundled trees name their dataset by file name (and, where the dataset can be rebuilt
+/// here, its size and sha256), never by a path of the machine that trained them.
+#[test]
+fn bundled_trees_record_datasets_by_name_and_fingerprint() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../www/trees");
+    let mut fingerprinted = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "json") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let tree = ddt_core::RewardTree::from_json(&text).unwrap();
+        let record = &tree.spec().metadata["dataset"];
+        let name = record["name"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{path:?}: no name"));
+        assert!(
+            !name.contains('/') && record.get("file").is_none(),
+            "{path:?}: {record}"
+        );
+        if let Some(f) = record["fingerprint"].as_str() {
+            assert!(
+                f.starts_with("sha256:") && f.len() == 7 + 64,
+                "{path:?}: {f}"
+            );
+            fingerprinted += 1;
+        }
+    }
+    assert!(fingerprinted >= 6, "{fingerprinted} fingerprinted trees");
+}

@@ -133,3 +133,16 @@ fn a_data_section_longer_than_the_tensors_is_refused() {
     let e = error(&file(&header, &data));
     assert!(e.contains("data section") && e.contains("found"), "{e}");
 }
+
+#[test]
+fn the_fingerprint_is_sha256sums() {
+    // FIPS 180-2's test vector for "abc".
+    assert_eq!(
+        ddt_learn::dataset::file::fingerprint(b"abc"),
+        "sha256:ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+    );
+    let record =
+        ddt_learn::dataset::file::file_record(Path::new("/home/someone/d.safetensors"), b"abc");
+    assert_eq!(record["name"], "d.safetensors");
+    assert_eq!(record["bytes"], 3);
+}

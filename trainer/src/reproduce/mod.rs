@@ -684,10 +684,7 @@ pub fn reproduce(
 type NamedCurve = (String, Vec<(f64, f64)>);
 
 /// The CartPole RL table (the paper's Table 1); returns each column's PPO curve (seed 0).
-fn cartpole_table(
-    run: &mut Run<'_>,
-    md: &mut String,
-) -> Result<Vec<NamedCurve>, DataError> {
+fn cartpole_table(run: &mut Run<'_>, md: &mut String) -> Result<Vec<NamedCurve>, DataError> {
     let mut ppo_curves = Vec::new();
     let starts = [
         (
