@@ -257,6 +257,42 @@ impl ModelFile {
     }
 }
 
+/// A reward tree file, a baseline's model file, or a run directory holding either (its
+/// `tree.json`, else its `model.json`), as something that scores states. A model file is told
+/// by its `format` in the first bytes; anything else is read as a tree.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn load_scorer(path: &Path) -> Result<Box<dyn StateRewards>, LearnError> {
+    let path = if path.is_dir() {
+        let tree = path.join("tree.json");
+        if tree.exists() {
+            tree
+        } else {
+            path.join("model.json")
+        }
+    } else {
+        path.to_path_buf()
+    };
+    let mut head = [0u8; 256];
+    let n = std::fs::File::open(&path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .map_err(LearnError::io(&path))?;
+    if String::from_utf8_lossy(&head[..n]).contains(MODEL_FORMAT) {
+        return ModelFile::read(&path)?.model.scorer();
+    }
+    match ddt_core::io::read_tree_file(&path) {
+        Ok(tree) => Ok(Box::new(tree)),
+        Err(ddt_core::error::TreeFileError::Io { file, source }) => {
+            Err(LearnError::Io { file, source })
+        }
+        Err(ddt_core::error::TreeFileError::Format { file, source }) => Err(LearnError::invalid(
+            file,
+            "tree",
+            "a reward tree (shared/FORMAT.md) or a ddt-train-model file",
+            source,
+        )),
+    }
+}
+
 /// Writes `value` as JSON atomically (temp file, then rename): a crash leaves the old file.
 #[cfg(not(target_arch = "wasm32"))]
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), LearnError> {

@@ -5,7 +5,6 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 
 use ddt_learn::pairs::{evaluate_rewards, StateRewards};
-use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_train::prefs::dataset::Split;
 use ddt_train::prefs::file::read_dataset;
 use ddt_train::train::model_features;
@@ -14,26 +13,7 @@ use super::args::*;
 
 /// A tree file, a baseline's model file, or a run directory holding either, as a scorer.
 pub(crate) fn load_scorer(path: &std::path::Path) -> Result<Box<dyn StateRewards>> {
-    let path = if path.is_dir() {
-        let tree = path.join("tree.json");
-        if tree.exists() {
-            tree
-        } else {
-            path.join("model.json")
-        }
-    } else {
-        path.to_path_buf()
-    };
-    // A model file names its format in its first bytes; anything else is read as a tree.
-    let mut head = [0u8; 256];
-    let n = std::fs::File::open(&path)
-        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
-        .with_context(|| format!("reading {}", path.display()))?;
-    if String::from_utf8_lossy(&head[..n]).contains(MODEL_FORMAT) {
-        Ok(ModelFile::read(&path)?.model.scorer()?)
-    } else {
-        Ok(Box::new(ddt_core::io::read_tree_file(&path)?))
-    }
+    Ok(ddt_learn::snapshot::load_scorer(path)?)
 }
 
 /// `eval`: preference accuracy of a tree or a baseline on a dataset split.

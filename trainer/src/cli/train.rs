@@ -214,9 +214,10 @@ fn device(arg: DeviceArg) -> Result<burn::tensor::Device> {
     }
 }
 
-pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
-    // A new run: settings from the flags, a fresh directory. A resumed one: the run's own.
-    let (cfg, run, resume) = match &a.resume {
+/// A new run: settings from the flags, a fresh directory. A resumed one: the run's own, and its
+/// checkpoint.
+fn run_config(a: &TrainArgs) -> Result<(RunConfig, PathBuf, Option<Checkpoint>)> {
+    Ok(match &a.resume {
         Some(dir) => {
             let path = dir.join("config.json");
             let text = std::fs::read_to_string(&path)
@@ -236,7 +237,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
         None => {
             let data = a.data.clone().context("--data is required")?;
             let dataset = read_dataset(&data)?;
-            let cfg = new_run_config(&a, &data, &dataset)?;
+            let cfg = new_run_config(a, &data, &dataset)?;
             let run = a.runs.join(format!(
                 "{}__{}__{}__{}",
                 dataset.meta.environment,
@@ -246,7 +247,107 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
             ));
             (cfg, run, None)
         }
-    };
+    })
+}
+
+/// The metadata every exported tree of the run carries: environment, dataset (by name, size and
+/// fingerprint), training settings, creation time.
+fn run_metadata(
+    cfg: &RunConfig,
+    dataset: &PreferenceDataset,
+) -> Result<serde_json::Map<String, serde_json::Value>> {
+    let mut metadata = serde_json::Map::new();
+    metadata.insert(
+        "environment".into(),
+        dataset.meta.environment.clone().into(),
+    );
+    let bytes = std::fs::read(&cfg.dataset)
+        .with_context(|| format!("reading {}", cfg.dataset.display()))?;
+    let mut record = ddt_learn::dataset::file::file_record(&cfg.dataset, &bytes);
+    record["source"] = dataset.meta.source.clone().into();
+    record["seed"] = serde_json::json!(dataset.meta.seed);
+    metadata.insert("dataset".into(), record);
+    metadata.insert("training".into(), serde_json::to_value(&cfg.train)?);
+    metadata.insert("created".into(), utc_stamp().into());
+    Ok(metadata)
+}
+
+/// Every epoch's metrics as `metrics.jsonl` and `metrics.csv` in the run directory.
+fn write_metrics(run: &std::path::Path, history: &[ddt_train::train::EpochMetrics]) -> Result<()> {
+    let mut jsonl = String::new();
+    let mut csv = String::from("epoch,train_loss,validation_loss,accuracy_soft,accuracy_argmax,tie_rate_soft,tie_rate_argmax,seconds\n");
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    for m in history {
+        jsonl.push_str(&serde_json::to_string(m)?);
+        jsonl.push('\n');
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            m.epoch,
+            m.train_loss,
+            m.validation_loss,
+            m.accuracy_soft,
+            opt(m.accuracy_argmax),
+            m.tie_rate_soft,
+            opt(m.tie_rate_argmax),
+            m.seconds
+        ));
+    }
+    ddt_core::io::write_atomic(&run.join("metrics.jsonl"), jsonl.as_bytes())?;
+    ddt_core::io::write_atomic(&run.join("metrics.csv"), csv.as_bytes())?;
+    Ok(())
+}
+
+/// Writes the best model: a tree as `tree.json` (with its metrics) and its explanations, a
+/// baseline as `model.json`; and to `--out` if given.
+fn write_best(
+    a: &TrainArgs,
+    run: &std::path::Path,
+    dataset: &PreferenceDataset,
+    outcome: ddt_train::train::TrainOutcome,
+    mut metadata: serde_json::Map<String, serde_json::Value>,
+    metrics: serde_json::Value,
+) -> Result<()> {
+    let name = outcome.best.config().short_name();
+    let best = &outcome.history[outcome.best_epoch - 1];
+    let argmax = best
+        .accuracy_argmax
+        .map_or(String::new(), |a| format!(", {:.1}% argmax", 100.0 * a));
+    match outcome.best_tree {
+        Some(mut tree) => {
+            tree.metadata_mut().insert("metrics".into(), metrics);
+            ddt_core::io::write_tree_file(&run.join("tree.json"), &tree)?;
+            if let Some(out) = &a.out {
+                if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)?;
+                }
+                ddt_core::io::write_tree_file(out, &tree)?;
+            }
+            let title = format!(
+                "{} {name}: validation accuracy {:.1}% soft{argmax}",
+                dataset.meta.environment,
+                100.0 * best.accuracy_soft,
+            );
+            ddt_train::figures::explain(&tree, Some(dataset), &run.join("explain"), &title)?;
+        }
+        None => {
+            metadata.insert("metrics".into(), metrics);
+            let file = ModelFile {
+                format: MODEL_FORMAT.into(),
+                version: 1,
+                model: outcome.best,
+                metadata,
+            };
+            file.write(&run.join("model.json"))?;
+            if let Some(out) = &a.out {
+                file.write(out)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
+    let (cfg, run, resume) = run_config(&a)?;
     // The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
     anyhow::ensure!(
         a.device == DeviceArg::Cpu
@@ -290,19 +391,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
             serde_json::to_string_pretty(&cfg)?.as_bytes(),
         )?;
     }
-    let mut metadata = serde_json::Map::new();
-    metadata.insert(
-        "environment".into(),
-        dataset.meta.environment.clone().into(),
-    );
-    let bytes = std::fs::read(&cfg.dataset)
-        .with_context(|| format!("reading {}", cfg.dataset.display()))?;
-    let mut record = ddt_learn::dataset::file::file_record(&cfg.dataset, &bytes);
-    record["source"] = dataset.meta.source.clone().into();
-    record["seed"] = serde_json::json!(dataset.meta.seed);
-    metadata.insert("dataset".into(), record);
-    metadata.insert("training".into(), serde_json::to_value(&cfg.train)?);
-    metadata.insert("created".into(), utc_stamp().into());
+    let metadata = run_metadata(&cfg, &dataset)?;
     let mode = match a.progress {
         ProgressArg::Bar => ProgressMode::Bar,
         ProgressArg::Json => ProgressMode::Json,
@@ -348,64 +437,14 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
         "validation_loss": best.validation_loss,
         "train_seconds": t0.elapsed().as_secs_f64(),
     });
-    let mut jsonl = String::new();
-    let mut csv = String::from("epoch,train_loss,validation_loss,accuracy_soft,accuracy_argmax,tie_rate_soft,tie_rate_argmax,seconds\n");
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
-    for m in &outcome.history {
-        jsonl.push_str(&serde_json::to_string(m)?);
-        jsonl.push('\n');
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
-            m.epoch,
-            m.train_loss,
-            m.validation_loss,
-            m.accuracy_soft,
-            opt(m.accuracy_argmax),
-            m.tie_rate_soft,
-            opt(m.tie_rate_argmax),
-            m.seconds
-        ));
-    }
-    ddt_core::io::write_atomic(&run.join("metrics.jsonl"), jsonl.as_bytes())?;
-    ddt_core::io::write_atomic(&run.join("metrics.csv"), csv.as_bytes())?;
-    let argmax = best
-        .accuracy_argmax
-        .map_or(String::new(), |a| format!(", {:.1}% argmax", 100.0 * a));
-    match outcome.best_tree {
-        Some(mut tree) => {
-            tree.metadata_mut().insert("metrics".into(), metrics);
-            ddt_core::io::write_tree_file(&run.join("tree.json"), &tree)?;
-            if let Some(out) = &a.out {
-                if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    std::fs::create_dir_all(dir)?;
-                }
-                ddt_core::io::write_tree_file(out, &tree)?;
-            }
-            let title = format!(
-                "{} {name}: validation accuracy {:.1}% soft{argmax}",
-                dataset.meta.environment,
-                100.0 * best.accuracy_soft,
-            );
-            ddt_train::figures::explain(&tree, Some(&dataset), &run.join("explain"), &title)?;
-        }
-        None => {
-            metadata.insert("metrics".into(), metrics);
-            let file = ModelFile {
-                format: MODEL_FORMAT.into(),
-                version: 1,
-                model: outcome.best,
-                metadata,
-            };
-            file.write(&run.join("model.json"))?;
-            if let Some(out) = &a.out {
-                file.write(out)?;
-            }
-        }
-    }
+    write_metrics(&run, &outcome.history)?;
+    let summary = (outcome.best_epoch, outcome.history.len(), best.clone());
+    write_best(&a, &run, &dataset, outcome, metadata, metrics)?;
+    let (best_epoch, epochs, best) = summary;
     println!(
         "best epoch {} of {}: validation accuracy soft {:.2}%{}{}; {:.1} s; run {}",
-        outcome.best_epoch,
-        outcome.history.len(),
+        best_epoch,
+        epochs,
         100.0 * best.accuracy_soft,
         best.accuracy_argmax
             .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a)),

@@ -466,14 +466,9 @@ impl Run<'_> {
 
     fn scorer(&self, cell: &TrainedCell) -> Result<Box<dyn StateRewards>, DataError> {
         // An absolute path (cells of older reports) is kept as it is by `join`.
-        let path = self.out.join(&cell.model_file);
-        if path.ends_with("model.json") {
-            Ok(ModelFile::read(&path)?.model.scorer()?)
-        } else {
-            Ok(Box::new(ddt_core::io::read_tree_file(&path).map_err(
-                |e| DataError::parameter("tree file", "readable", e),
-            )?))
-        }
+        Ok(ddt_learn::snapshot::load_scorer(
+            &self.out.join(&cell.model_file),
+        )?)
     }
 
     fn gridworld(&mut self, env: &str, kind: Kind) -> Result<GridworldScores, DataError> {
