@@ -360,10 +360,17 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
     #[cfg(feature = "burn")]
     let device = device(a.device)?;
     #[cfg(not(feature = "burn"))]
-    anyhow::ensure!(
-        a.device == DeviceArg::Cpu,
-        "--device wgpu: this ddt-train was built without burn; rebuild with `--features wgpu`"
-    );
+    {
+        anyhow::ensure!(
+            a.device == DeviceArg::Cpu,
+            "--device wgpu: this ddt-train was built without burn; rebuild with `--features wgpu`"
+        );
+        anyhow::ensure!(
+            cfg.train.gradient == GradientEngine::Auto && !matches!(cfg.model, ModelConfig::Mlp(_)),
+            "{}: the MLP baseline and --gradient autodiff train on burn, and this ddt-train was built without the `burn` feature; rebuild with default features (`cargo build --release -p ddt-train`)",
+            cfg.model.short_name()
+        );
+    }
     // Checked before the run directory is made, so a bad request leaves nothing behind.
     let resampler = match cfg.resample_train_pairs {
         None => None,
