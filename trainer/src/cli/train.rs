@@ -346,6 +346,33 @@ fn write_best(
     Ok(())
 }
 
+/// With `--resample-train-pairs`: fresh MNIST gridworld training pairs for every epoch.
+type EpochPairs = Box<dyn Fn(usize) -> Result<PreferenceDataset, ddt_train::error::LearnError>>;
+
+/// The resampler of `--resample-train-pairs`, checked before the run directory is made, so a
+/// bad request leaves nothing behind.
+fn resampler(cfg: &RunConfig, dataset: &PreferenceDataset) -> Result<Option<EpochPairs>> {
+    Ok(match cfg.resample_train_pairs {
+        None => None,
+        Some(n) => {
+            let mut recipe: GridworldDataConfig = dataset
+                .meta
+                .extra
+                .get("config")
+                .and_then(|c| serde_json::from_value(c.clone()).ok())
+                .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", cfg.dataset.display()))?;
+            recipe.train_pairs = n;
+            recipe.validation_pairs = 0;
+            let images = load_mnist(cfg.mnist_dir.as_deref(), None)?;
+            let seed = dataset.meta.seed.unwrap_or(0);
+            Some(Box::new(move |epoch: usize| {
+                recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
+                    .map_err(DataError::into_learn)
+            }))
+        }
+    })
+}
+
 pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
     let (cfg, run, resume) = run_config(&a)?;
     // The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
@@ -371,26 +398,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
             cfg.model.short_name()
         );
     }
-    // Checked before the run directory is made, so a bad request leaves nothing behind.
-    let resampler = match cfg.resample_train_pairs {
-        None => None,
-        Some(n) => {
-            let mut recipe: GridworldDataConfig = dataset
-                .meta
-                .extra
-                .get("config")
-                .and_then(|c| serde_json::from_value(c.clone()).ok())
-                .with_context(|| format!("{}: --resample-train-pairs needs an MNIST gridworld dataset made by `ddt-train data create` (its metadata has no gridworld config)", cfg.dataset.display()))?;
-            recipe.train_pairs = n;
-            recipe.validation_pairs = 0;
-            let images = load_mnist(cfg.mnist_dir.as_deref(), None)?;
-            let seed = dataset.meta.seed.unwrap_or(0);
-            Some(move |epoch: usize| {
-                recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
-                    .map_err(DataError::into_learn)
-            })
-        }
-    };
+    let resampler = resampler(&cfg, &dataset)?;
     std::fs::create_dir_all(&run).with_context(|| format!("creating {}", run.display()))?;
     if resume.is_none() {
         ddt_core::io::write_atomic(
@@ -429,11 +437,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
     {
         request.device = device;
     }
-    let resample_fn;
-    if let Some(r) = &resampler {
-        resample_fn = r;
-        request.resample = Some(resample_fn);
-    }
+    request.resample = resampler.as_deref();
     let outcome = train(request, &mut Reporter::new(mode))
         .with_context(|| format!("training {name} (run directory {})", run.display()))?;
     let best = &outcome.history[outcome.best_epoch - 1];

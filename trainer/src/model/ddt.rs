@@ -350,56 +350,12 @@ impl RewardDdt {
             leaves,
         };
         let (_, conv_out) = config.check()?;
-        let input_len = tree.input_len();
-        let mixed = || DataError::parameter("nodes", "all simple or all sophisticated", "a mix");
         let (mut node_weights, mut node_bias, mut conv_nodes) = (None, None, Vec::new());
         if config.node == NodeConfig::Simple {
-            let mut wv = vec![0.0; input_len * n_nodes];
-            let mut bv = vec![0.0; n_nodes];
-            for (i, n) in spec.nodes.iter().enumerate() {
-                let NodeSpec::Simple { weights, bias } = n else {
-                    return Err(mixed());
-                };
-                for (j, v) in weights.iter().enumerate() {
-                    wv[j * n_nodes + i] = *v;
-                }
-                bv[i] = *bias;
-            }
-            node_weights = Some(Param::from_tensor(tensor2(
-                wv,
-                [input_len, n_nodes],
-                device,
-            )));
-            node_bias = Some(Param::from_tensor(tensor1(bv, device)));
+            let (w, b) = simple_params(tree, device)?;
+            (node_weights, node_bias) = (Some(w), Some(b));
         } else {
-            let InputSpec::Image { channels, .. } = spec.input else {
-                return Err(mixed());
-            };
-            for n in &spec.nodes {
-                let NodeSpec::Sophisticated {
-                    conv,
-                    weights,
-                    bias,
-                    ..
-                } = n
-                else {
-                    return Err(mixed());
-                };
-                let shape = [conv.out_channels, channels, conv.kernel, conv.kernel];
-                conv_nodes.push(ConvNode {
-                    conv_weight: Param::from_tensor(Tensor::from_data(
-                        TensorData::new(conv.weights.clone(), shape),
-                        device,
-                    )),
-                    conv_bias: Param::from_tensor(tensor1(conv.bias.clone(), device)),
-                    linear_weight: Param::from_tensor(tensor2(
-                        weights.clone(),
-                        [weights.len(), 1],
-                        device,
-                    )),
-                    linear_bias: Param::from_tensor(tensor1(vec![*bias], device)),
-                });
-            }
+            conv_nodes = conv_nodes_of(tree, device)?;
         }
         let rewards = config.leaves.rewards();
         let c = rewards.len();
@@ -421,4 +377,67 @@ impl RewardDdt {
             },
         })
     }
+}
+
+fn mixed_nodes() -> DataError {
+    DataError::parameter("nodes", "all simple or all sophisticated", "a mix")
+}
+
+/// A simple-node tree's weights [input_len, n_nodes] (column i is node i's) and biases.
+fn simple_params(
+    tree: &RewardTree,
+    device: &Device,
+) -> Result<(Param<Tensor<2>>, Param<Tensor<1>>), DataError> {
+    let (n_nodes, input_len) = (tree.n_nodes(), tree.input_len());
+    let mut wv = vec![0.0; input_len * n_nodes];
+    let mut bv = vec![0.0; n_nodes];
+    for (i, n) in tree.spec().nodes.iter().enumerate() {
+        let NodeSpec::Simple { weights, bias } = n else {
+            return Err(mixed_nodes());
+        };
+        for (j, v) in weights.iter().enumerate() {
+            wv[j * n_nodes + i] = *v;
+        }
+        bv[i] = *bias;
+    }
+    Ok((
+        Param::from_tensor(tensor2(wv, [input_len, n_nodes], device)),
+        Param::from_tensor(tensor1(bv, device)),
+    ))
+}
+
+/// A sophisticated-node tree's nodes as burn parameters.
+fn conv_nodes_of(tree: &RewardTree, device: &Device) -> Result<Vec<ConvNode>, DataError> {
+    let spec = tree.spec();
+    let InputSpec::Image { channels, .. } = spec.input else {
+        return Err(mixed_nodes());
+    };
+    spec.nodes
+        .iter()
+        .map(|n| {
+            let NodeSpec::Sophisticated {
+                conv,
+                weights,
+                bias,
+                ..
+            } = n
+            else {
+                return Err(mixed_nodes());
+            };
+            let shape = [conv.out_channels, channels, conv.kernel, conv.kernel];
+            Ok(ConvNode {
+                conv_weight: Param::from_tensor(Tensor::from_data(
+                    TensorData::new(conv.weights.clone(), shape),
+                    device,
+                )),
+                conv_bias: Param::from_tensor(tensor1(conv.bias.clone(), device)),
+                linear_weight: Param::from_tensor(tensor2(
+                    weights.clone(),
+                    [weights.len(), 1],
+                    device,
+                )),
+                linear_bias: Param::from_tensor(tensor1(vec![*bias], device)),
+            })
+        })
+        .collect()
 }
