@@ -8,8 +8,9 @@
 //!   read with every size bounded before allocation;
 //! - [`pairs`]: the states of a batch of pairs, and preference accuracy on them;
 //! - [`config`]: what a model is (trees, MLP, CNN), checked, with seeded initial parameters;
+//! - [`loss`]: the Bradley-Terry loss with soft labels and its gradient per state;
 //! - [`tree`]: reward trees' forward and backward (simple and sophisticated nodes, CRL and IL
-//!   leaves, trained beta, the routing penalty, the Bradley-Terry loss with soft labels);
+//!   leaves, trained beta, the routing penalty); [`conv`]: patches and LeakyReLU;
 //! - [`baselines`]: the MLP's forward and the CNN's forward and backward;
 //! - [`adam`]: Adam with weight decay, its state serialisable;
 //! - [`training`], [`session`]: the training loop, driven batch by batch or with a deadline,
@@ -22,8 +23,10 @@
 pub mod adam;
 pub mod baselines;
 pub mod config;
+pub mod conv;
 pub mod dataset;
 pub mod error;
+pub mod loss;
 pub mod pairs;
 pub mod parallel;
 pub mod rng;

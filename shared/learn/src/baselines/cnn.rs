@@ -26,12 +26,12 @@ use ndarray::{s, Array2, ArrayView2, Axis};
 
 use crate::adam::Adam;
 use crate::config::CnnRewardConfig;
+use crate::conv::{leaky, patches};
 use crate::error::LearnError;
+use crate::loss::{bradley_terry_backward, BatchLoss, PairBatch};
 use crate::pairs::StateRewards;
 use crate::parallel::{cores, map_on_threads};
 use crate::snapshot::check_lengths;
-use crate::tree::routing::{bradley_terry_backward, BatchLoss, PairBatch};
-use crate::tree::sophisticated::{leaky, patches};
 
 /// States per work item.
 pub const CHUNK: usize = 16;

@@ -13,33 +13,10 @@
 use std::ops::Range;
 
 use ddt_core::RewardTree;
-use ndarray::{Array2, ArrayView2, Axis};
+use ndarray::{Array2, Axis};
 
-/// What one batch gives: the loss and its parts.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BatchLoss {
-    /// Mean Bradley-Terry loss.
-    pub preference: f64,
-    /// Routing penalty (0 when lambda is 0).
-    pub penalty: f64,
-}
-
-impl BatchLoss {
-    /// The optimised total.
-    pub fn total(&self) -> f64 {
-        self.preference + self.penalty
-    }
-}
-
-/// A batch of pairs: states [M, F], the rows of each pair's snippets, the labels.
-pub struct PairBatch<'a> {
-    /// [M, input_len].
-    pub states: ArrayView2<'a, f32>,
-    /// Per pair: (rows of a, rows of b).
-    pub ranges: &'a [(Range<usize>, Range<usize>)],
-    /// Per pair: P(b preferred).
-    pub labels: &'a [f32],
-}
+use crate::loss::bradley_terry_backward;
+pub use crate::loss::{BatchLoss, PairBatch};
 
 /// The routing part's results.
 pub(crate) struct RoutingGrads {
@@ -79,38 +56,6 @@ fn leaf_values(leaf_logits: &[f32], rewards: &[f32]) -> (Vec<f32>, Vec<f32>) {
         v.push(q.iter().zip(rewards).map(|(a, b)| a * b).sum());
     }
     (q, v)
-}
-
-/// The mean Bradley-Terry loss of a batch on summed snippet rewards, and its gradient with
-/// respect to each state's reward: dL/dR_b = (sigma(R_b - R_a) - y) / B, minus that for a's
-/// states.
-///
-/// # Shapes
-/// - `reward`: [M]; `ranges`, `labels`: [B] -> (loss, [M])
-pub fn bradley_terry_backward(
-    reward: &[f32],
-    ranges: &[(Range<usize>, Range<usize>)],
-    labels: &[f32],
-) -> (f64, Vec<f32>) {
-    let b = labels.len().max(1) as f64;
-    let mut preference = 0.0f64;
-    let mut g = vec![0.0f32; reward.len()];
-    for ((ra, rb), &y) in ranges.iter().zip(labels) {
-        let sum = |r: &Range<usize>| reward[r.clone()].iter().map(|&v| f64::from(v)).sum::<f64>();
-        let d = sum(rb) - sum(ra);
-        let softplus = |x: f64| x.max(0.0) + (-x.abs()).exp().ln_1p();
-        let y = f64::from(y);
-        preference += y * softplus(-d) + (1.0 - y) * softplus(d);
-        let sig = if d >= 0.0 {
-            1.0 / (1.0 + (-d).exp())
-        } else {
-            d.exp() / (1.0 + d.exp())
-        };
-        let gd = ((sig - y) / b) as f32;
-        g[rb.clone()].iter_mut().for_each(|v| *v += gd);
-        g[ra.clone()].iter_mut().for_each(|v| *v -= gd);
-    }
-    (preference / b, g)
 }
 
 /// Loss of a batch given its node logits, and the gradients with respect to the logits and the

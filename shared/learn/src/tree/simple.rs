@@ -17,8 +17,9 @@ use serde::{Deserialize, Serialize};
 use crate::adam::Adam;
 use crate::config::{uniform, LeafConfig, NodeConfig, RewardDdtConfig};
 use crate::error::LearnError;
+use crate::loss::{BatchLoss, PairBatch};
 use crate::rng::Rng;
-use crate::tree::routing::{routing_backward, BatchLoss, PairBatch, RoutingGrads};
+use crate::tree::routing::{routing_backward, RoutingGrads};
 
 /// Parameters of a simple-node tree, flat (the layout of the burn reference module's tensors).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

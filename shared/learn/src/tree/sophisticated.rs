@@ -14,17 +14,18 @@
 //! against burn's autodiff.
 
 use ddt_core::format::{Conv2dSpec, InputSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION};
-use ddt_core::inference::patch_row;
 use ddt_core::{ConvGeometry, RewardTree};
 use ndarray::{Array2, ArrayView2, ArrayViewMut2};
 use serde::{Deserialize, Serialize};
 
 use crate::adam::Adam;
 use crate::config::{uniform, LeafConfig, NodeConfig, RewardDdtConfig};
+use crate::conv::{leaky, patches};
 use crate::error::LearnError;
+use crate::loss::{BatchLoss, PairBatch};
 use crate::parallel::{parallel_map, run_chunks};
 use crate::rng::Rng;
-use crate::tree::routing::{routing_backward, BatchLoss, PairBatch, RoutingGrads};
+use crate::tree::routing::{routing_backward, RoutingGrads};
 
 /// States per work item.
 pub const CHUNK: usize = 16;
@@ -139,23 +140,6 @@ pub fn geometry(config: &RewardDdtConfig) -> Result<(ConvGeometry, f32), LearnEr
         },
         *leaky_relu_slope,
     ))
-}
-
-/// LeakyReLU with `slope` for negative inputs.
-pub fn leaky(v: f32, slope: f32) -> f32 {
-    if v >= 0.0 {
-        v
-    } else {
-        v * slope
-    }
-}
-
-/// All patches of one state, [P, C*K*K].
-pub fn patches(g: &ConvGeometry, x: &[f32], cols: &mut [f32]) {
-    let row = g.out_width * g.patch_len();
-    for (oy, chunk) in cols.chunks_exact_mut(row).enumerate() {
-        patch_row(g, x, oy, chunk);
-    }
 }
 
 impl SophisticatedTree {
