@@ -85,34 +85,17 @@ fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &presets::PresetValues) 
     }
 }
 
-/// The model and training settings of a new run, from the preset, the TOML file and the flags.
-fn new_run_config(
+/// The model of a new run: the flags, then the TOML file, then the preset.
+fn model_from_args(
     a: &TrainArgs,
+    file: &TrainFile,
+    p: &presets::PresetValues,
+    which: ModelArg,
     data: &std::path::Path,
     dataset: &PreferenceDataset,
-) -> Result<RunConfig> {
-    let file: TrainFile = match &a.config {
-        Some(p) => toml::from_str(
-            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-        )
-        .with_context(|| format!("{}: not a valid training config", p.display()))?,
-        None => TrainFile::default(),
-    };
-    let which = a.model.or(file.model).unwrap_or(ModelArg::Ddt);
-    let p = presets::preset_values(
-        &dataset.meta.environment,
-        match a.preset {
-            Preset::Fast => presets::Preset::Fast,
-            Preset::Paper => presets::Preset::Paper,
-        },
-        match which {
-            ModelArg::Ddt => presets::ModelKind::Ddt,
-            ModelArg::Mlp => presets::ModelKind::Mlp,
-            ModelArg::Cnn => presets::ModelKind::Cnn,
-        },
-    );
+) -> Result<ModelConfig> {
     let input = presets::input_spec(dataset);
-    let model = match which {
+    Ok(match which {
         ModelArg::Ddt => ModelConfig::Ddt(RewardDdtConfig {
             input,
             depth: a.depth.or(file.depth).unwrap_or(p.depth),
@@ -135,7 +118,7 @@ fn new_run_config(
                     leaky_relu_slope: 0.01,
                 },
             },
-            leaves: leaves_from_args(a, &file, &p),
+            leaves: leaves_from_args(a, file, p),
         }),
         ModelArg::Mlp => ModelConfig::Mlp(MlpRewardConfig {
             input: model_features(dataset).len(),
@@ -171,7 +154,36 @@ fn new_run_config(
             c.shapes()?;
             ModelConfig::Cnn(c)
         }
+    })
+}
+
+/// The model and training settings of a new run, from the preset, the TOML file and the flags.
+fn new_run_config(
+    a: &TrainArgs,
+    data: &std::path::Path,
+    dataset: &PreferenceDataset,
+) -> Result<RunConfig> {
+    let file: TrainFile = match &a.config {
+        Some(p) => toml::from_str(
+            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        )
+        .with_context(|| format!("{}: not a valid training config", p.display()))?,
+        None => TrainFile::default(),
     };
+    let which = a.model.or(file.model).unwrap_or(ModelArg::Ddt);
+    let p = presets::preset_values(
+        &dataset.meta.environment,
+        match a.preset {
+            Preset::Fast => presets::Preset::Fast,
+            Preset::Paper => presets::Preset::Paper,
+        },
+        match which {
+            ModelArg::Ddt => presets::ModelKind::Ddt,
+            ModelArg::Mlp => presets::ModelKind::Mlp,
+            ModelArg::Cnn => presets::ModelKind::Cnn,
+        },
+    );
+    let model = model_from_args(a, &file, &p, which, data, dataset)?;
     let train = TrainConfig {
         epochs: a.epochs.or(file.epochs).unwrap_or(p.epochs),
         batch_pairs: a.batch_pairs.or(file.batch_pairs).unwrap_or(p.batch_pairs),
