@@ -3,11 +3,12 @@
 //! exported model (trees through ddt-core, the code the browser runs) and early stopping on the
 //! validation loss.
 //!
-//! [`TrainSession`] is driven one batch at a time ([`TrainSession::step`]) or until a deadline
-//! ([`TrainSession::run_while`]), so a browser can train in slices without blocking its page;
-//! [`TrainSession::run`] goes to the end. Per-epoch randomness is derived from the seed and the
-//! epoch number alone, so a session resumed from its [`Checkpoint`] reaches the same result as
-//! one never stopped. What a step does is the [`Learner`]'s: the hand-derived models here
+//! [`crate::TrainSession`] is driven one batch at a time ([`crate::TrainSession::step`]) or
+//! while a caller's closure says so ([`crate::TrainSession::run_while`], e.g. until a deadline),
+//! so a browser can train in slices without blocking its page. Per-epoch randomness is derived
+//! from the seed and the epoch number alone, so a session resumed from its [`Checkpoint`]
+//! reaches the same result as one never stopped. What a step does is the [`Learner`]'s: the
+//! hand-derived models here
 //! ([`NativeLearner`]), or ddt-train's burn modules.
 
 use std::path::Path;
@@ -382,7 +383,7 @@ pub fn default_clock() -> Clock {
     }
 }
 
-/// What one [`TrainSession::step`] did.
+/// What one [`crate::TrainSession::step`] did.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Step {
     /// One optimiser step.
