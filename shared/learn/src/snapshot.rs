@@ -7,7 +7,6 @@
 
 use std::path::Path;
 
-use ddt_core::format::{Conv2dSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION};
 use ddt_core::RewardTree;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
@@ -50,6 +49,12 @@ pub fn check_lengths(
     expected: &[usize],
     found: &[Vec<f32>],
 ) -> Result<(), LearnError> {
+    let found: Vec<usize> = found.iter().map(Vec::len).collect();
+    check_slot_lengths(model, expected, &found)
+}
+
+/// [`check_lengths`] on the lengths alone.
+fn check_slot_lengths(model: &str, expected: &[usize], found: &[usize]) -> Result<(), LearnError> {
     if found.len() != expected.len() {
         return Err(LearnError::input(
             format!("{model} parameters"),
@@ -57,12 +62,12 @@ pub fn check_lengths(
             found.len(),
         ));
     }
-    for (k, (p, &n)) in found.iter().zip(expected).enumerate() {
-        if p.len() != n {
+    for (k, (&p, &n)) in found.iter().zip(expected).enumerate() {
+        if p != n {
             return Err(LearnError::input(
                 format!("{model} parameter {k}"),
                 format!("{n} values"),
-                p.len(),
+                p,
             ));
         }
     }
@@ -94,7 +99,14 @@ impl Snapshot {
                 config: ModelConfig::Ddt(c),
                 params,
             } => check_lengths("tree", &tree_lengths(c)?, params),
-            Self::SimpleTree(_) | Self::SophisticatedTree(_) => Ok(()),
+            // A checkpoint's trees are checked too: their vectors are read as [input, nodes]
+            // matrices and must have the config's lengths.
+            Self::SimpleTree(t) => {
+                check_slot_lengths("tree", &tree_slot_lengths(&t.config)?, &t.slot_lengths())
+            }
+            Self::SophisticatedTree(t) => {
+                check_slot_lengths("tree", &tree_slot_lengths(&t.config)?, &t.slot_lengths())
+            }
         }
     }
 
@@ -109,7 +121,11 @@ impl Snapshot {
             Self::Burn {
                 config: ModelConfig::Ddt(c),
                 params,
-            } => tree_from_visit_order(c, params, metadata)?,
+            } => match tree_from_visit_order(c, params)? {
+                Self::SimpleTree(t) => t.export(metadata),
+                Self::SophisticatedTree(t) => t.export(metadata),
+                Self::Burn { .. } => unreachable!("a tree from its parameters"),
+            },
             Self::Burn { .. } => return Ok(None),
         };
         exported
@@ -138,85 +154,91 @@ impl Snapshot {
 
 /// The parameter lengths of a tree in burn's visiting order: simple nodes' weights
 /// [input_len, n] and biases [n], or per sophisticated node its kernels, their biases, the
-/// linear weights and bias; then the leaf logits [n + 1, c], then log beta if trained.
+/// linear weights and bias; then the leaf logits [n + 1, c], then log beta if trained. Sizes
+/// that overflow are an error (nothing is allocated from them).
 pub fn tree_lengths(c: &RewardDdtConfig) -> Result<Vec<usize>, LearnError> {
     let (input_len, conv) = c.check()?;
     let n = c.n_nodes();
+    let mul = |a: usize, b: usize| {
+        a.checked_mul(b).ok_or_else(|| {
+            LearnError::config("tree shapes", "sizes that fit in memory", "an overflow")
+        })
+    };
     let mut lengths = match (conv, &c.node, &c.input) {
-        (None, _, _) => vec![input_len * n, n],
+        (None, _, _) => vec![mul(input_len, n)?, n],
         (
             Some((o, h, w)),
             NodeConfig::Sophisticated { kernel, .. },
             ddt_core::format::InputSpec::Image { channels, .. },
-        ) => [o * channels * kernel * kernel, o, o * h * w, 1].repeat(n),
+        ) => {
+            let kernels = mul(mul(mul(o, *channels)?, *kernel)?, *kernel)?;
+            [kernels, o, mul(mul(o, h)?, w)?, 1].repeat(n)
+        }
         _ => unreachable!("checked: sophisticated nodes read images"),
     };
-    lengths.push((n + 1) * c.leaves.rewards().len());
+    lengths.push(mul(n + 1, c.leaves.rewards().len())?);
     if c.train_beta {
         lengths.push(1);
     }
     Ok(lengths)
 }
 
-/// The tree whose parameters `params` are in burn's visiting order ([`tree_lengths`]).
-fn tree_from_visit_order(
-    c: &RewardDdtConfig,
-    params: &[Vec<f32>],
-    metadata: serde_json::Map<String, serde_json::Value>,
-) -> Result<Result<RewardTree, ddt_core::FormatError>, LearnError> {
+/// The lengths of a hand-derived tree's slots ([`SimpleTree`]'s are the visiting order's;
+/// [`SophisticatedTree`] concatenates each kind of node parameter over the nodes).
+fn tree_slot_lengths(c: &RewardDdtConfig) -> Result<Vec<usize>, LearnError> {
+    let lengths = tree_lengths(c)?;
+    if c.node == NodeConfig::Simple {
+        return Ok(lengths);
+    }
+    let nodes = 4 * c.n_nodes();
+    let mut slots: Vec<usize> = (0..4)
+        .map(|k| lengths[..nodes].iter().skip(k).step_by(4).sum())
+        .collect();
+    slots.extend(&lengths[nodes..]);
+    Ok(slots)
+}
+
+/// The hand-derived tree holding parameters `params` given in burn's visiting order
+/// ([`tree_lengths`]).
+fn tree_from_visit_order(c: &RewardDdtConfig, params: &[Vec<f32>]) -> Result<Snapshot, LearnError> {
     check_lengths("tree", &tree_lengths(c)?, params)?;
     let n = c.n_nodes();
-    let per_node = if c.node == NodeConfig::Simple { 0 } else { 4 };
-    let leaves_at = if per_node == 0 { 2 } else { 4 * n };
-    let beta = if c.train_beta {
-        params[leaves_at + 1][0].exp()
-    } else {
-        c.beta
+    let (leaves_at, node_params) = match c.node {
+        NodeConfig::Simple => (2, 2),
+        NodeConfig::Sophisticated { .. } => (4 * n, 4 * n),
     };
-    let nodes = (0..n)
-        .map(|i| match &c.node {
-            NodeConfig::Simple => NodeSpec::Simple {
-                weights: params[0].iter().skip(i).step_by(n).copied().collect(),
-                bias: params[1][i],
-            },
-            NodeConfig::Sophisticated {
-                out_channels,
-                kernel,
-                stride,
-                padding,
-                leaky_relu_slope,
-            } => {
-                let p = &params[4 * i..4 * i + 4];
-                NodeSpec::Sophisticated {
-                    conv: Conv2dSpec {
-                        out_channels: *out_channels,
-                        kernel: *kernel,
-                        stride: *stride,
-                        padding: *padding,
-                        weights: p[0].clone(),
-                        bias: p[1].clone(),
-                    },
-                    leaky_relu_slope: *leaky_relu_slope,
-                    weights: p[2].clone(),
-                    bias: p[3][0],
-                }
-            }
-        })
-        .collect();
-    let classes = c.leaves.rewards().len();
-    let logits = params[leaves_at]
-        .chunks(classes)
-        .map(<[f32]>::to_vec)
-        .collect();
-    Ok(RewardTree::from_file(TreeFile {
-        format: FORMAT_NAME.into(),
-        version: FORMAT_VERSION,
-        input: c.input.clone(),
-        depth: c.depth,
-        beta,
-        nodes,
-        leaves: c.leaves.spec(logits),
-        metadata,
+    let log_beta = if c.train_beta {
+        params[leaves_at + 1][0]
+    } else {
+        c.beta.ln()
+    };
+    let leaf_logits = params[leaves_at].clone();
+    if c.node == NodeConfig::Simple {
+        return Ok(Snapshot::SimpleTree(SimpleTree {
+            config: c.clone(),
+            weights: params[0].clone(),
+            bias: params[1].clone(),
+            leaf_logits,
+            log_beta,
+        }));
+    }
+    let kind = |k: usize| -> Vec<f32> {
+        params[..node_params]
+            .iter()
+            .skip(k)
+            .step_by(4)
+            .flatten()
+            .copied()
+            .collect()
+    };
+    Ok(Snapshot::SophisticatedTree(SophisticatedTree {
+        config: c.clone(),
+        conv_weights: kind(0),
+        conv_bias: kind(1),
+        linear_weights: kind(2),
+        linear_bias: kind(3),
+        leaf_logits,
+        log_beta,
     }))
 }
 

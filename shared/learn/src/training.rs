@@ -344,7 +344,14 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// Parses and checks a checkpoint's text; `path` names it in errors.
     pub fn parse(path: &Path, text: &[u8]) -> Result<Self, LearnError> {
-        crate::snapshot::parse_json(path, text, CHECKPOINT_FORMAT)
+        let checkpoint: Self = crate::snapshot::parse_json(path, text, CHECKPOINT_FORMAT)?;
+        let best = checkpoint.best.as_ref().map(|b| ("best.model", &b.model));
+        for (field, model) in std::iter::once(("model", &checkpoint.model)).chain(best) {
+            model.check().map_err(|e| {
+                LearnError::invalid(path, field, "parameters matching the model's config", e)
+            })?;
+        }
+        Ok(checkpoint)
     }
 
     /// Writes atomically (temp file, then rename): a crash leaves the previous checkpoint.
