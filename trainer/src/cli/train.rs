@@ -13,7 +13,7 @@ use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_learn::training::Checkpoint;
 use ddt_train::error::DataError;
 use ddt_train::prefs::dataset::{PreferenceDataset, Split};
-use ddt_train::prefs::file::read_dataset;
+use ddt_train::prefs::file::read_dataset_with_record;
 use ddt_train::presets;
 use ddt_train::progress::{ProgressMode, Reporter};
 use ddt_train::recipes::{self, GridworldDataConfig};
@@ -228,7 +228,14 @@ fn device(arg: DeviceArg) -> Result<burn::tensor::Device> {
 
 /// A new run: settings from the flags, a fresh directory. A resumed one: the run's own, and its
 /// checkpoint.
-fn run_config(a: &TrainArgs) -> Result<(RunConfig, PathBuf, Option<Checkpoint>)> {
+/// A dataset as read, with its file record for tree metadata.
+type ReadDataset = (PreferenceDataset, serde_json::Value);
+
+/// The run's config, directory and (resuming) checkpoint; a new run also returns its dataset,
+/// read once.
+fn run_config(
+    a: &TrainArgs,
+) -> Result<(RunConfig, PathBuf, Option<Checkpoint>, Option<ReadDataset>)> {
     Ok(match &a.resume {
         Some(dir) => {
             let path = dir.join("config.json");
@@ -244,11 +251,11 @@ fn run_config(a: &TrainArgs) -> Result<(RunConfig, PathBuf, Option<Checkpoint>)>
             if let Some(e) = a.epochs {
                 cfg.train.epochs = e;
             }
-            (cfg, dir.clone(), Some(checkpoint))
+            (cfg, dir.clone(), Some(checkpoint), None)
         }
         None => {
             let data = a.data.clone().context("--data is required")?;
-            let dataset = read_dataset(&data)?;
+            let (dataset, record) = read_dataset_with_record(&data)?;
             let cfg = new_run_config(a, &data, &dataset)?;
             let run = a.runs.join(format!(
                 "{}__{}__{}__{}",
@@ -257,7 +264,7 @@ fn run_config(a: &TrainArgs) -> Result<(RunConfig, PathBuf, Option<Checkpoint>)>
                 cfg.train.seed,
                 utc_stamp()
             ));
-            (cfg, run, None)
+            (cfg, run, None, Some((dataset, record)))
         }
     })
 }
@@ -267,15 +274,13 @@ fn run_config(a: &TrainArgs) -> Result<(RunConfig, PathBuf, Option<Checkpoint>)>
 fn run_metadata(
     cfg: &RunConfig,
     dataset: &PreferenceDataset,
+    mut record: serde_json::Value,
 ) -> Result<serde_json::Map<String, serde_json::Value>> {
     let mut metadata = serde_json::Map::new();
     metadata.insert(
         "environment".into(),
         dataset.meta.environment.clone().into(),
     );
-    let bytes = std::fs::read(&cfg.dataset)
-        .with_context(|| format!("reading {}", cfg.dataset.display()))?;
-    let mut record = ddt_learn::dataset::file::file_record(&cfg.dataset, &bytes);
     record["source"] = dataset.meta.source.clone().into();
     record["seed"] = serde_json::json!(dataset.meta.seed);
     metadata.insert("dataset".into(), record);
@@ -386,7 +391,7 @@ fn resampler(cfg: &RunConfig, dataset: &PreferenceDataset) -> Result<Option<Epoc
 }
 
 pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
-    let (cfg, run, resume) = run_config(&a)?;
+    let (cfg, run, resume, read) = run_config(&a)?;
     // The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
     anyhow::ensure!(
         a.device == DeviceArg::Cpu
@@ -395,7 +400,10 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
         "--device wgpu: trees and CNNs train on hand-derived CPU gradients by default; add --gradient autodiff to train this {} on burn's GPU backend",
         cfg.model.short_name()
     );
-    let dataset = read_dataset(&cfg.dataset)?;
+    let (dataset, record) = match read {
+        Some(read) => read,
+        None => read_dataset_with_record(&cfg.dataset)?,
+    };
     #[cfg(feature = "burn")]
     let device = device(a.device)?;
     #[cfg(not(feature = "burn"))]
@@ -418,7 +426,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
             serde_json::to_string_pretty(&cfg)?.as_bytes(),
         )?;
     }
-    let metadata = run_metadata(&cfg, &dataset)?;
+    let metadata = run_metadata(&cfg, &dataset, record)?;
     let mode = match a.progress {
         ProgressArg::Bar => ProgressMode::Bar,
         ProgressArg::Json => ProgressMode::Json,

@@ -182,6 +182,22 @@ pub fn file_record(path: &Path, bytes: &[u8]) -> serde_json::Value {
 /// Reads and validates a dataset file.
 #[cfg(not(target_arch = "wasm32"))]
 pub fn read_dataset(path: &Path) -> Result<PreferenceDataset, LearnError> {
+    parse_dataset(path, &read_bounded(path)?)
+}
+
+/// Reads and validates a dataset file, and returns with it the [`file_record`] of the same
+/// bytes (the file is read once).
+#[cfg(not(target_arch = "wasm32"))]
+pub fn read_dataset_with_record(
+    path: &Path,
+) -> Result<(PreferenceDataset, serde_json::Value), LearnError> {
+    let bytes = read_bounded(path)?;
+    Ok((parse_dataset(path, &bytes)?, file_record(path, &bytes)))
+}
+
+/// A dataset file's bytes, its size and header length checked before the rest is read.
+#[cfg(not(target_arch = "wasm32"))]
+fn read_bounded(path: &Path) -> Result<Vec<u8>, LearnError> {
     use std::io::Read;
     let len = std::fs::metadata(path).map_err(LearnError::io(path))?.len();
     check_lengths(path, len, None)?;
@@ -193,7 +209,7 @@ pub fn read_dataset(path: &Path) -> Result<PreferenceDataset, LearnError> {
     let mut bytes = Vec::with_capacity(len as usize);
     bytes.extend_from_slice(&prefix);
     file.read_to_end(&mut bytes).map_err(LearnError::io(path))?;
-    parse_dataset(path, &bytes)
+    Ok(bytes)
 }
 
 /// Checks a file of `len` bytes and, once read, its header length `n`.
