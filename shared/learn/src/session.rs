@@ -315,7 +315,8 @@ impl<'a, L: Learner> TrainSession<'a, L> {
         Ok(m)
     }
 
-    /// Everything needed to continue from the last finished epoch.
+    /// Everything needed to continue from the last finished epoch; take it right after a
+    /// [`Step::Epoch`] (mid-epoch, the model would be ahead of `epochs_done`).
     pub fn checkpoint(&self) -> Checkpoint {
         Checkpoint {
             format: CHECKPOINT_FORMAT.into(),
