@@ -24,6 +24,14 @@ pub enum DataError {
         /// The file names tried.
         candidates: String,
     },
+    /// A figure could not be drawn or encoded.
+    #[error("drawing {figure}: {detail}")]
+    Draw {
+        /// The figure.
+        figure: String,
+        /// What went wrong.
+        detail: String,
+    },
     /// An external command (npm) failed.
     #[error("`{command}` failed: {detail}")]
     Command {

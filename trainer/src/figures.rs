@@ -12,6 +12,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use base64::Engine as _;
 use ddt_core::explain::color::diverging;
 use ddt_core::explain::layout::TreeLayout;
 use ddt_core::explain::picture::{routing_map_spec, thumbnails, Thumbnail};
@@ -41,24 +42,6 @@ pub fn enlarge(t: &Thumbnail, k: usize) -> Thumbnail {
         rgba,
         legend: t.legend.clone(),
     }
-}
-
-fn base64(bytes: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for c in bytes.chunks(3) {
-        let n = (u32::from(c[0]) << 16)
-            | (u32::from(*c.get(1).unwrap_or(&0)) << 8)
-            | u32::from(*c.get(2).unwrap_or(&0));
-        for k in 0..4 {
-            if k <= c.len() {
-                s.push(A[((n >> (18 - 6 * k)) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
 }
 
 /// The tree as a standalone SVG with embedded pictures.
@@ -108,7 +91,7 @@ pub fn tree_svg(
                 r#"<image x="{}" y="{}" width="{thumb}" height="{thumb}" preserveAspectRatio="none" style="image-rendering:pixelated" href="data:image/png;base64,{}"/>"#,
                 x + (node_w - thumb) / 2.0,
                 y + 8.0,
-                base64(&png)
+                base64::engine::general_purpose::STANDARD.encode(&png)
             );
         }
         let _ = write!(
@@ -306,7 +289,7 @@ pub fn explain(
                 let probs: Vec<String> = picks.iter().map(|e| format!("{:.3}", e.p_left)).collect();
                 let labels: Vec<String> = probs.iter().map(|p| format!("p={p}")).collect();
                 let (w, h, rgba) =
-                    trace_strip(states.view(), &rows, (channels, height, width), &labels);
+                    trace_strip(states.view(), &rows, (channels, height, width), &labels)?;
                 put(
                     &format!("trace-node-{}.png", t.node),
                     &png_bytes(w, h, &rgba)?,
@@ -319,9 +302,10 @@ pub fn explain(
     Ok(files)
 }
 
-/// Height of the label band under each row of a trace strip: 7-pixel glyphs at 2x, and a gap.
-const LABEL_BAND: usize = 7 * LABEL_PX + 8;
-const LABEL_PX: usize = 2;
+/// Height of the label band under each row of a trace strip: a 14-pixel font placed 6 pixels
+/// under the image (its tallest glyphs reach 2 above that), and room for descenders.
+const LABEL_BAND: usize = LABEL_SIZE as usize + 8;
+const LABEL_SIZE: u32 = 14;
 
 /// The picked states of a trace as one image: for single-channel inputs the states side by side
 /// (ink dark on white, 4x), for stacks one row per state with its channels (frames) left to right
@@ -332,7 +316,7 @@ pub fn trace_strip(
     rows: &[usize],
     (channels, height, width): (usize, usize, usize),
     labels: &[String],
-) -> (usize, usize, Vec<u8>) {
+) -> Result<(usize, usize, Vec<u8>), DataError> {
     let k = (112 / height.max(1)).max(1);
     let gap = 6;
     let (cw, ch) = (width * k, height * k);
@@ -366,17 +350,17 @@ pub fn trace_strip(
             }
         }
         if let Some(label) = labels.get(slot) {
-            let baseline = gy * row_height + ch + 4 + 7 * LABEL_PX;
+            let top = gy * row_height + ch + 6;
             draw_label(
                 &mut rgba,
                 (w, h),
-                (gx * (cw + gap) + 2, baseline),
+                (gx * (cw + gap) + 2, top),
                 label,
-                LABEL_PX,
-            );
+                LABEL_SIZE,
+            )?;
         }
     }
-    (w, h, rgba)
+    Ok((w, h, rgba))
 }
 
 #[cfg(test)]
@@ -387,7 +371,7 @@ mod tests {
     fn trace_strips_lay_out_states_and_frames() {
         // Two states of a 2-channel 2x2 input (k = 56): a row per state, a column per channel.
         let states = ndarray::array![[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5], [0.0; 8]];
-        let (w, h, rgba) = trace_strip(states.view(), &[0, 1], (2, 2, 2), &[]);
+        let (w, h, rgba) = trace_strip(states.view(), &[0, 1], (2, 2, 2), &[]).unwrap();
         assert_eq!((w, h), (2 * (112 + 6), 2 * (112 + 6)));
         let at = |x: usize, y: usize| rgba[(y * w + x) * 4];
         assert_eq!(
@@ -400,33 +384,40 @@ mod tests {
         assert_eq!(at(0, 118), 0, "state 1 is black");
         // Single channel: states side by side, ink dark.
         let one = ndarray::array![[1.0, 0.0, 0.0, 0.0]];
-        let (w1, h1, px) = trace_strip(one.view(), &[0], (1, 2, 2), &[]);
+        let (w1, h1, px) = trace_strip(one.view(), &[0], (1, 2, 2), &[]).unwrap();
         assert_eq!((w1, h1), (118, 118));
         assert_eq!(px[0], 0);
     }
 
     #[test]
     fn trace_strip_labels_go_in_a_band_under_each_state() {
-        // One 2x2 state (k = 56, a 112-pixel image), labelled "1": the band adds 7 * 2 + 8 rows;
-        // the glyph's top row is its middle column (x = 2 + 2 * 2, 2 pixels wide), 4 pixels
-        // below the image.
-        let one = ndarray::array![[0.0, 0.0, 0.0, 0.0]];
-        let (w, h, rgba) = trace_strip(one.view(), &[0], (1, 2, 2), &["1".to_string()]);
-        assert_eq!((w, h), (118, 112 + 22 + 6));
-        let at = |x: usize, y: usize| rgba[(y * w + x) * 4];
-        assert_eq!(at(6, 116), 0x22, "the 1's stem");
-        assert_eq!(at(7, 117), 0x22, "2x2 font pixels");
-        assert_eq!(at(5, 116), 255, "left of the stem");
-        assert_eq!(at(6, 115), 255, "above the glyph");
-        assert_eq!(at(6, 111), 255, "the white image above");
-    }
-
-    #[test]
-    fn base64_known_values() {
-        assert_eq!(base64(b""), "");
-        assert_eq!(base64(b"f"), "Zg==");
-        assert_eq!(base64(b"fo"), "Zm8=");
-        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+        // Two 2x2 states side by side (k = 56, 112-pixel images, a 6-pixel gap), labelled: the
+        // band adds 14 + 8 rows, and each label's ink lies in the band under its own state.
+        let two = ndarray::array![[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]];
+        let labels = ["p=1.000".to_string(), "p=0.5".to_string()];
+        let (w, h, rgba) = trace_strip(two.view(), &[0, 1], (1, 2, 2), &labels).unwrap();
+        assert_eq!((w, h), (2 * 118, 112 + 22 + 6));
+        let ink: Vec<(usize, usize)> = rgba
+            .chunks_exact(4)
+            .enumerate()
+            .filter(|(_, p)| p[0] < 0x80)
+            .map(|(i, _)| (i % w, i / w))
+            .collect();
+        assert!(!ink.is_empty());
+        assert!(
+            ink.iter().all(|&(_, y)| (112 + 2..112 + 22).contains(&y)),
+            "ink only in the band, at least 2 rows under the images"
+        );
+        let under = |x0: usize, x1: usize| ink.iter().filter(|(x, _)| (x0..x1).contains(x)).count();
+        assert!(
+            under(2, 112) > 20 && under(120, 230) > 20,
+            "each state has its label"
+        );
+        assert_eq!(
+            under(112, 120),
+            0,
+            "labels start 2 pixels into their own column"
+        );
     }
 
     #[test]

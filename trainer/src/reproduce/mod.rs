@@ -935,7 +935,7 @@ fn write_chart(
 ) -> Result<(), DataError> {
     write_text(
         &out.join(format!("{stem}.svg")),
-        &line_chart(title, x_label, y_label, series),
+        &line_chart(title, x_label, y_label, series)?,
     )?;
     let png = out.join(format!("{stem}.png"));
     ddt_core::io::write_atomic(&png, &line_chart_png(title, x_label, y_label, series)?)
