@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Tensor, TensorData};
 use ddt_core::format::InputSpec;
+use ddt_core::RewardTree;
 
 use ddt_learn::adam::{Adam, AdamSettings};
 use ddt_learn::baselines::NativeCnn;
@@ -41,6 +42,113 @@ pub struct BenchResult {
     pub inference_states_per_second: f64,
 }
 
+/// One case's random inputs: `m` = batch x 2 x snippet images of 784 pixels, the selection
+/// matrix that sums each snippet, and the pairs' labels.
+struct BenchInputs {
+    batch: usize,
+    snippet: usize,
+    m: usize,
+    pixels: Vec<f32>,
+    sel: Vec<f32>,
+    labels: Vec<f32>,
+}
+
+impl BenchInputs {
+    fn draw(batch: usize, snippet: usize, rng: &mut Rng) -> Self {
+        let m = batch * 2 * snippet;
+        let pixels: Vec<f32> = (0..m * 784).map(|_| rng.uniform() as f32).collect();
+        let sel: Vec<f32> = (0..m)
+            .flat_map(|r| (0..2 * batch).map(move |c| if r / snippet == c { 1.0 } else { 0.0 }))
+            .collect();
+        let labels: Vec<f32> = (0..batch)
+            .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
+            .collect();
+        Self {
+            batch,
+            snippet,
+            m,
+            pixels,
+            sel,
+            labels,
+        }
+    }
+
+    /// The states as a fresh array (every step copies them, as training does from a dataset).
+    fn states(&self) -> ndarray::Array2<f32> {
+        ndarray::Array2::from_shape_vec((self.m, 784), self.pixels.clone())
+            .unwrap_or_else(|e| panic!("{e}"))
+    }
+}
+
+/// Runs `step` 10 times to warm up, then for at least `min_time`; returns the steps timed and
+/// the seconds they took.
+fn timed(min_time: Duration, mut step: impl FnMut()) -> (usize, f64) {
+    for _ in 0..10 {
+        step();
+    }
+    let (t0, mut steps) = (Instant::now(), 0);
+    while t0.elapsed() < min_time {
+        step();
+        steps += 1;
+    }
+    (steps, t0.elapsed().as_secs_f64())
+}
+
+/// Times burn-autodiff training steps of `model`; returns the trained model, steps and seconds.
+fn burn_steps(
+    model: crate::model::RewardDdt,
+    inputs: &BenchInputs,
+    min_time: Duration,
+) -> (crate::model::RewardDdt, usize, f64) {
+    let device = cpu_device().autodiff();
+    let mut optim = AdamConfig::new().init();
+    let (m, batch) = (inputs.m, inputs.batch);
+    let mut step = |model: crate::model::RewardDdt| {
+        // Tensors are rebuilt every step, as training does from the dataset.
+        let x = Tensor::<2>::from_data(TensorData::new(inputs.pixels.clone(), [m, 784]), &device);
+        let s =
+            Tensor::<2>::from_data(TensorData::new(inputs.sel.clone(), [m, 2 * batch]), &device);
+        let y = Tensor::<1>::from_data(TensorData::new(inputs.labels.clone(), [batch]), &device);
+        let loss = bradley_terry_loss(model.forward(x).soft_reward, s, y);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        optim.step(1e-3, model, grads)
+    };
+    // `step` consumes the model and returns the updated one.
+    let mut slot = Some(model);
+    let (steps, seconds) = timed(min_time, || slot = slot.take().map(&mut step));
+    let model = slot.unwrap_or_else(|| panic!("every step returns the model"));
+    (model, steps, seconds)
+}
+
+/// Times hand-derived training steps of `tree`'s simple twin; returns steps and seconds.
+fn native_steps(tree: &RewardTree, inputs: &BenchInputs, min_time: Duration) -> (usize, f64) {
+    let mut simple = SimpleTree::from_tree(tree, false).unwrap_or_else(|e| panic!("{e}"));
+    let mut adam = Adam::new(AdamSettings::new(1e-3, 0.0), &simple.slot_lengths());
+    let snippet = inputs.snippet;
+    let ranges: Vec<_> = (0..inputs.batch)
+        .map(|k| {
+            let a = 2 * k * snippet;
+            (a..a + snippet, a + snippet..a + 2 * snippet)
+        })
+        .collect();
+    timed(min_time, || {
+        let ps = PairStates {
+            states: inputs.states(),
+            ranges: ranges.clone(),
+            labels: inputs.labels.clone(),
+        };
+        let (_, grads) = simple.loss_and_grads(
+            &PairBatch {
+                states: ps.states.view(),
+                ranges: &ps.ranges,
+                labels: &ps.labels,
+            },
+            0.0,
+        );
+        simple.apply(&mut adam, &grads);
+    })
+}
+
 /// Times `depth`-deep IL trees on batches of `batch` pairs of two `snippet`-image snippets.
 pub fn bench_case(
     name: &str,
@@ -66,77 +174,16 @@ pub fn bench_case(
         node: NodeConfig::Simple,
         leaves: LeafConfig::Interpolation { r_min: 0.0, r_max },
     };
-    let mut model = config
+    let model = config
         .init(&device, &mut rng)
         .unwrap_or_else(|e| panic!("bench config: {e}"));
-    let mut optim = AdamConfig::new().init();
-    let m = batch * 2 * snippet;
-    let pixels: Vec<f32> = (0..m * 784).map(|_| rng.uniform() as f32).collect();
-    let sel: Vec<f32> = (0..m)
-        .flat_map(|r| (0..2 * batch).map(move |c| if r / snippet == c { 1.0 } else { 0.0 }))
-        .collect();
-    let labels: Vec<f32> = (0..batch)
-        .map(|_| if rng.bernoulli(0.5) { 1.0 } else { 0.0 })
-        .collect();
-    let step = |model: crate::model::RewardDdt, optim: &mut burn::optim::ModuleOptimizer| {
-        // Tensors are rebuilt every step, as training does from the dataset.
-        let x = Tensor::<2>::from_data(TensorData::new(pixels.clone(), [m, 784]), &device);
-        let s = Tensor::<2>::from_data(TensorData::new(sel.clone(), [m, 2 * batch]), &device);
-        let y = Tensor::<1>::from_data(TensorData::new(labels.clone(), [batch]), &device);
-        let loss = bradley_terry_loss(model.forward(x).soft_reward, s, y);
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        optim.step(1e-3, model, grads)
-    };
-    for _ in 0..10 {
-        model = step(model, &mut optim);
-    }
-    let (t0, mut steps) = (Instant::now(), 0);
-    while t0.elapsed() < min_time {
-        model = step(model, &mut optim);
-        steps += 1;
-    }
-    let train = (steps * batch) as f64 / t0.elapsed().as_secs_f64();
+    let inputs = BenchInputs::draw(batch, snippet, &mut rng);
+    let (model, steps, train_seconds) = burn_steps(model, &inputs, min_time);
     let tree = model
         .export(Default::default())
         .unwrap_or_else(|e| panic!("export: {e}"));
-    // The hand-derived path: the batch's states are copied into a fresh array every step, as
-    // the burn path rebuilds its tensors.
-    let mut simple = SimpleTree::from_tree(&tree, false).unwrap_or_else(|e| panic!("{e}"));
-    let mut adam = Adam::new(AdamSettings::new(1e-3, 0.0), &simple.slot_lengths());
-    let ranges: Vec<_> = (0..batch)
-        .map(|k| {
-            let a = 2 * k * snippet;
-            (a..a + snippet, a + snippet..a + 2 * snippet)
-        })
-        .collect();
-    let native_step = |simple: &mut SimpleTree, adam: &mut Adam| {
-        let ps = PairStates {
-            states: ndarray::Array2::from_shape_vec((m, 784), pixels.clone())
-                .unwrap_or_else(|e| panic!("{e}")),
-            ranges: ranges.clone(),
-            labels: labels.clone(),
-        };
-        let (_, grads) = simple.loss_and_grads(
-            &PairBatch {
-                states: ps.states.view(),
-                ranges: &ps.ranges,
-                labels: &ps.labels,
-            },
-            0.0,
-        );
-        simple.apply(adam, &grads);
-    };
-    for _ in 0..10 {
-        native_step(&mut simple, &mut adam);
-    }
-    let (t2, mut native_steps) = (Instant::now(), 0);
-    while t2.elapsed() < min_time {
-        native_step(&mut simple, &mut adam);
-        native_steps += 1;
-    }
-    let native = (native_steps * batch) as f64 / t2.elapsed().as_secs_f64();
-    let states =
-        ndarray::Array2::from_shape_vec((m, 784), pixels.clone()).unwrap_or_else(|e| panic!("{e}"));
+    let (native_steps, native_seconds) = native_steps(&tree, &inputs, min_time);
+    let states = inputs.states();
     let (t1, mut calls) = (Instant::now(), 0);
     while t1.elapsed() < min_time / 4 {
         std::hint::black_box(
@@ -149,9 +196,9 @@ pub fn bench_case(
         name: name.into(),
         steps,
         native_steps,
-        native_pairs_per_second: native,
-        train_pairs_per_second: train,
-        inference_states_per_second: (calls * m) as f64 / t1.elapsed().as_secs_f64(),
+        native_pairs_per_second: (native_steps * batch) as f64 / native_seconds,
+        train_pairs_per_second: (steps * batch) as f64 / train_seconds,
+        inference_states_per_second: (calls * inputs.m) as f64 / t1.elapsed().as_secs_f64(),
     }
 }
 
@@ -282,7 +329,7 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
     let tree = model
         .export(Default::default())
         .unwrap_or_else(|e| panic!("export: {e}"));
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = ddt_learn::parallel::threads();
     let native = |threads: usize| {
         let mut conv = SophisticatedTree::from_tree(&tree, false).unwrap_or_else(|e| panic!("{e}"));
         let mut adam = Adam::new(AdamSettings::new(1e-4, 0.0), &conv.slot_lengths());
@@ -378,7 +425,7 @@ pub fn bench_cnn(
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(1e-4, model.clone(), grads);
     });
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = ddt_learn::parallel::threads();
     let native = |threads: usize| {
         let mut cnn = native_model.clone();
         let mut adam = Adam::new(AdamSettings::new(1e-4, 0.0), &cnn.slot_lengths());

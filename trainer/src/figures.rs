@@ -167,6 +167,21 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
     ddt_core::io::write_atomic(path, bytes).map_err(DataError::io(path))
 }
 
+/// The files `explain` writes, into one directory, in order.
+struct Written<'a> {
+    dir: &'a Path,
+    files: Vec<PathBuf>,
+}
+
+impl Written<'_> {
+    fn put(&mut self, name: &str, bytes: &[u8]) -> Result<(), DataError> {
+        let p = self.dir.join(name);
+        write(&p, bytes)?;
+        self.files.push(p);
+        Ok(())
+    }
+}
+
 /// Writes every figure of `tree` into `out_dir`; returns the files written.
 pub fn explain(
     tree: &RewardTree,
@@ -175,131 +190,171 @@ pub fn explain(
     title: &str,
 ) -> Result<Vec<PathBuf>, DataError> {
     std::fs::create_dir_all(out_dir).map_err(DataError::io(out_dir))?;
-    let mut files = Vec::new();
-    let put = |name: &str, bytes: &[u8], files: &mut Vec<PathBuf>| -> Result<(), DataError> {
-        let p = out_dir.join(name);
-        write(&p, bytes)?;
-        files.push(p);
-        Ok(())
+    let mut out = Written {
+        dir: out_dir,
+        files: Vec::new(),
     };
-    put("tree.txt", tree.render_text().as_bytes(), &mut files)?;
+    out.put("tree.txt", tree.render_text().as_bytes())?;
     let pictures = thumbnails(tree);
-    put(
-        "tree.svg",
-        tree_svg(tree, &pictures, title)?.as_bytes(),
-        &mut files,
-    )?;
+    out.put("tree.svg", tree_svg(tree, &pictures, title)?.as_bytes())?;
     for (i, t) in pictures.iter().enumerate() {
         let k = (280 / t.width.max(1)).max(1);
         let big = enlarge(t, k);
-        put(
+        out.put(
             &format!("node-{i}.png"),
             &png_bytes(big.width, big.height, &big.rgba)?,
-            &mut files,
         )?;
     }
     if let Some(spec) = routing_map_spec(tree) {
-        // Inside the region where the true CartPole reward is 1 when the features are
-        // (cart position, pole angle); the display ranges otherwise.
-        let cartpole = matches!(tree.input(), InputSpec::Features { names, .. } if names == &["cart_position", "pole_angle"]);
-        let region = if cartpole {
-            RoutingMapSpec {
-                x_range: [-2.4, 2.4],
-                y_range: [-0.2094, 0.2094],
-                ..spec.clone()
-            }
-        } else {
-            spec.clone()
-        };
-        let mut text = format!(
-            "Mean change of p(left) across the grid, along each feature ({} in [{}, {}], {} in [{}, {}]):\n",
-            tree.feature_name(0), region.x_range[0], region.x_range[1], tree.feature_name(1), region.y_range[0], region.y_range[1]
-        );
-        for (i, (ax, ay)) in routing_variation(tree, &region)?.iter().enumerate() {
-            let _ = writeln!(
-                text,
-                "node {i}: along {} {ax:.3}, along {} {ay:.3}",
-                tree.feature_name(0),
-                tree.feature_name(1)
-            );
-        }
-        put("routing-variation.txt", text.as_bytes(), &mut files)?;
-        if cartpole {
-            let probe = crate::rl::reward_probe::probe_text(tree, &[-2.4, -1.2, 0.0, 1.2, 2.4])?;
-            put("edge-probe.txt", probe.as_bytes(), &mut files)?;
-        }
+        routing_texts(tree, &spec, &mut out)?;
     }
     if let Some(d) = dataset {
-        let features = model_features(d);
-        // At most 20,000 states and 256 MB of f32 (Atari stacks are 113 KB each), spread evenly
-        // over the dataset: demonstrations are stored in order of return.
-        let total = d.observations.len();
-        let n = total
-            .min(20_000)
-            .min((EXPLAIN_STATE_BYTES / (4 * features.len().max(1))).max(1));
-        let mut flat = Vec::with_capacity(n * features.len());
-        let mut buf = vec![0.0; d.observations.row_len()];
-        for k in 0..n {
-            d.observations.row_into(k * total / n, &mut buf);
-            flat.extend(features.iter().map(|&j| buf[j]));
+        let states = sample_states(d)?;
+        out.put("leaf-usage.txt", leaf_usage_text(tree, &states)?.as_bytes())?;
+        trace_figures(tree, &states.states, &mut out)?;
+    }
+    Ok(out.files)
+}
+
+/// `routing-variation.txt` for two-feature trees, and `edge-probe.txt` for CartPole.
+fn routing_texts(
+    tree: &RewardTree,
+    spec: &RoutingMapSpec,
+    out: &mut Written<'_>,
+) -> Result<(), DataError> {
+    // Inside the region where the true CartPole reward is 1 when the features are
+    // (cart position, pole angle); the display ranges otherwise.
+    let cartpole = matches!(tree.input(), InputSpec::Features { names, .. } if names == &["cart_position", "pole_angle"]);
+    let region = if cartpole {
+        RoutingMapSpec {
+            x_range: [-2.4, 2.4],
+            y_range: [-0.2094, 0.2094],
+            ..spec.clone()
         }
-        let states = ndarray::Array2::from_shape_vec((n, features.len()), flat)
-            .map_err(|e| DataError::parameter("states", "a matrix", e))?;
-        let err = |e: ddt_core::InputError| {
-            DataError::parameter("dataset observations", "the tree's input", e)
-        };
-        let usage = tree.leaf_usage(states.view()).map_err(err)?;
-        let mut text = format!(
-            "Leaf usage over {} observations of the dataset{}:\n",
-            usage.states,
-            if n < total {
-                format!(" (every {:.1}th of {total})", total as f64 / n as f64)
+    } else {
+        spec.clone()
+    };
+    let mut text = format!(
+        "Mean change of p(left) across the grid, along each feature ({} in [{}, {}], {} in [{}, {}]):\n",
+        tree.feature_name(0), region.x_range[0], region.x_range[1], tree.feature_name(1), region.y_range[0], region.y_range[1]
+    );
+    for (i, (ax, ay)) in routing_variation(tree, &region)?.iter().enumerate() {
+        let _ = writeln!(
+            text,
+            "node {i}: along {} {ax:.3}, along {} {ay:.3}",
+            tree.feature_name(0),
+            tree.feature_name(1)
+        );
+    }
+    out.put("routing-variation.txt", text.as_bytes())?;
+    if cartpole {
+        let probe = crate::rl::reward_probe::probe_text(tree, &[-2.4, -1.2, 0.0, 1.2, 2.4])?;
+        out.put("edge-probe.txt", probe.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The dataset states `explain` looks at: the model's features of evenly spread observations.
+struct SampledStates {
+    states: ndarray::Array2<f32>,
+    /// Observations in the dataset.
+    total: usize,
+}
+
+/// At most 20,000 states and 256 MB of f32 (Atari stacks are 113 KB each), spread evenly over
+/// the dataset: demonstrations are stored in order of return.
+fn sample_states(d: &PreferenceDataset) -> Result<SampledStates, DataError> {
+    let features = model_features(d);
+    let total = d.observations.len();
+    let n = total
+        .min(20_000)
+        .min((EXPLAIN_STATE_BYTES / (4 * features.len().max(1))).max(1));
+    let mut flat = Vec::with_capacity(n * features.len());
+    let mut buf = vec![0.0; d.observations.row_len()];
+    for k in 0..n {
+        d.observations.row_into(k * total / n, &mut buf);
+        flat.extend(features.iter().map(|&j| buf[j]));
+    }
+    let states = ndarray::Array2::from_shape_vec((n, features.len()), flat)
+        .map_err(|e| DataError::parameter("states", "a matrix", e))?;
+    Ok(SampledStates { states, total })
+}
+
+fn observations_error(e: ddt_core::InputError) -> DataError {
+    DataError::parameter("dataset observations", "the tree's input", e)
+}
+
+/// `leaf-usage.txt`: how often each leaf is the argmax leaf, dead leaves flagged.
+fn leaf_usage_text(tree: &RewardTree, sampled: &SampledStates) -> Result<String, DataError> {
+    let usage = tree
+        .leaf_usage(sampled.states.view())
+        .map_err(observations_error)?;
+    let (n, total) = (sampled.states.nrows(), sampled.total);
+    let mut text = format!(
+        "Leaf usage over {} observations of the dataset{}:\n",
+        usage.states,
+        if n < total {
+            format!(" (every {:.1}th of {total})", total as f64 / n as f64)
+        } else {
+            String::new()
+        }
+    );
+    for l in 0..tree.n_leaves() {
+        let _ = writeln!(
+            text,
+            "leaf {l}: argmax for {:.1}% of states, mean path probability {:.3}{}",
+            100.0 * usage.argmax_fraction(l),
+            usage.mean_path_probability[l],
+            if usage.argmax_count[l] == 0 {
+                "  DEAD (never the argmax leaf)"
             } else {
-                String::new()
+                ""
             }
         );
-        for l in 0..tree.n_leaves() {
-            let _ = writeln!(
-                text,
-                "leaf {l}: argmax for {:.1}% of states, mean path probability {:.3}{}",
-                100.0 * usage.argmax_fraction(l),
-                usage.mean_path_probability[l],
-                if usage.argmax_count[l] == 0 {
-                    "  DEAD (never the argmax leaf)"
-                } else {
-                    ""
-                }
-            );
-        }
-        put("leaf-usage.txt", text.as_bytes(), &mut files)?;
-        if let InputSpec::Image {
-            channels,
-            height,
-            width,
-            ..
-        } = *tree.input()
-        {
-            let traces = tree.synthetic_traces(states.view()).map_err(err)?;
-            for t in &traces {
-                let picks: Vec<_> = t.nearest(&TRACE_TARGETS).into_iter().flatten().collect();
-                if picks.is_empty() {
-                    continue;
-                }
-                let rows: Vec<usize> = picks.iter().map(|e| e.state).collect();
-                let probs: Vec<String> = picks.iter().map(|e| format!("{:.3}", e.p_left)).collect();
-                let labels: Vec<String> = probs.iter().map(|p| format!("p={p}")).collect();
-                let (w, h, rgba) =
-                    trace_strip(states.view(), &rows, (channels, height, width), &labels)?;
-                put(
-                    &format!("trace-node-{}.png", t.node),
-                    &png_bytes(w, h, &rgba)?,
-                    &mut files,
-                )?;
-                put(&format!("trace-node-{}.txt", t.node), format!("states nearest p(left) = 1, .75, .5, .25, 0 (of {} reaching node {}): p = {}\n", t.entries.len(), t.node, probs.join(", ")).as_bytes(), &mut files)?;
-            }
-        }
     }
-    Ok(files)
+    Ok(text)
+}
+
+/// `trace-node-<i>.png` and `.txt` for image inputs: the states nearest each target p(left).
+fn trace_figures(
+    tree: &RewardTree,
+    states: &ndarray::Array2<f32>,
+    out: &mut Written<'_>,
+) -> Result<(), DataError> {
+    let InputSpec::Image {
+        channels,
+        height,
+        width,
+        ..
+    } = *tree.input()
+    else {
+        return Ok(());
+    };
+    let traces = tree
+        .synthetic_traces(states.view())
+        .map_err(observations_error)?;
+    for t in &traces {
+        let picks: Vec<_> = t.nearest(&TRACE_TARGETS).into_iter().flatten().collect();
+        if picks.is_empty() {
+            continue;
+        }
+        let rows: Vec<usize> = picks.iter().map(|e| e.state).collect();
+        let probs: Vec<String> = picks.iter().map(|e| format!("{:.3}", e.p_left)).collect();
+        let labels: Vec<String> = probs.iter().map(|p| format!("p={p}")).collect();
+        let (w, h, rgba) = trace_strip(states.view(), &rows, (channels, height, width), &labels)?;
+        out.put(
+            &format!("trace-node-{}.png", t.node),
+            &png_bytes(w, h, &rgba)?,
+        )?;
+        let text = format!(
+            "states nearest p(left) = 1, .75, .5, .25, 0 (of {} reaching node {}): p = {}\n",
+            t.entries.len(),
+            t.node,
+            probs.join(", ")
+        );
+        out.put(&format!("trace-node-{}.txt", t.node), text.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Height of the label band under each row of a trace strip: a 14-pixel font placed 6 pixels

@@ -8,5 +8,13 @@ use anyhow::Result;
 use clap::Parser;
 
 fn main() -> Result<()> {
-    cli::run(cli::args::Cli::parse().command)
+    let args = cli::args::Cli::parse();
+    // The thread count is chosen once, before any work: the flag, else DDT_THREADS (checked).
+    match args.threads {
+        Some(n) => ddt_learn::parallel::set_threads(n)?,
+        None => {
+            ddt_learn::parallel::threads_from_env()?;
+        }
+    }
+    cli::run(args.command)
 }

@@ -1,11 +1,17 @@
-//! Hyperparameter presets per environment (`--preset paper|fast`), and the input a model
-//! declares for a dataset. Shared by `ddt-train train` and `ddt-train reproduce`.
+//! Hyperparameter presets per environment (`--preset paper|fast`), the input a model declares
+//! for a dataset, and each kind's default model and training settings: the one place
+//! `ddt-train train` (which then applies its flags) and `ddt-train reproduce` take them from.
 
 use ddt_core::format::InputSpec;
 
+use crate::error::DataError;
 use crate::prefs::dataset::PreferenceDataset;
 use crate::train::model_features;
-use ddt_learn::config::LeafConfig;
+use ddt_learn::config::{
+    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
+};
+use ddt_learn::training::TrainConfig;
+use ddt_learn::LearnError;
 
 /// Which preset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,6 +150,96 @@ pub fn preset_values(environment: &str, preset: Preset, model: ModelKind) -> Pre
             patience: 2,
             ..paper
         },
+    }
+}
+
+/// The paper's sophisticated node for Atari frame stacks (the `--conv-*` flags' defaults): a
+/// 4-channel 7x7 convolution with stride 2.
+pub const CONV_CHANNELS: usize = 4;
+/// See [`CONV_CHANNELS`].
+pub const CONV_KERNEL: usize = 7;
+/// See [`CONV_CHANNELS`].
+pub const CONV_STRIDE: usize = 2;
+
+/// A sophisticated node: no padding, LeakyReLU slope 0.01 (PyTorch's default).
+pub fn sophisticated_node(out_channels: usize, kernel: usize, stride: usize) -> NodeConfig {
+    NodeConfig::Sophisticated {
+        out_channels,
+        kernel,
+        stride,
+        padding: 0,
+        leaky_relu_slope: 0.01,
+    }
+}
+
+/// The baseline MLP's hidden widths.
+pub const MLP_HIDDEN: [usize; 2] = [16, 16];
+
+/// The default model of `kind` for `dataset`: a tree of the preset's depth and leaves (simple
+/// nodes, sophisticated on Atari frame stacks, beta 1 and fixed); the MLP on the model's
+/// features; the MNIST CNN on one-channel images and T-REX's on frame stacks, sized to the
+/// dataset's images. A CNN on feature observations is a configuration error.
+pub fn default_model(
+    dataset: &PreferenceDataset,
+    kind: ModelKind,
+    preset: &PresetValues,
+) -> Result<ModelConfig, DataError> {
+    let input = input_spec(dataset);
+    Ok(match kind {
+        ModelKind::Ddt => ModelConfig::Ddt(RewardDdtConfig {
+            node: if dataset.meta.environment.starts_with("atari-") {
+                sophisticated_node(CONV_CHANNELS, CONV_KERNEL, CONV_STRIDE)
+            } else {
+                NodeConfig::Simple
+            },
+            input,
+            depth: preset.depth,
+            beta: 1.0,
+            train_beta: false,
+            leaves: preset.leaves.clone(),
+        }),
+        ModelKind::Mlp => ModelConfig::Mlp(MlpRewardConfig {
+            input: model_features(dataset).len(),
+            hidden: MLP_HIDDEN.to_vec(),
+        }),
+        ModelKind::Cnn => {
+            let InputSpec::Image {
+                channels,
+                height,
+                width,
+                ..
+            } = input
+            else {
+                return Err(LearnError::config(
+                    "model",
+                    "a CNN on image observations",
+                    format!("{} (feature observations)", dataset.meta.environment),
+                )
+                .into());
+            };
+            let mut c = if channels == 4 {
+                CnnRewardConfig::trex()
+            } else {
+                CnnRewardConfig::mnist()
+            };
+            (c.channels, c.height, c.width) = (channels, height, width);
+            c.shapes()?;
+            ModelConfig::Cnn(c)
+        }
+    })
+}
+
+/// The preset's training settings (no routing penalty, seed 0, the automatic gradient).
+pub fn default_train(preset: &PresetValues) -> TrainConfig {
+    TrainConfig {
+        epochs: preset.epochs,
+        batch_pairs: preset.batch_pairs,
+        learning_rate: preset.learning_rate,
+        weight_decay: preset.weight_decay,
+        patience: preset.patience,
+        penalty_lambda: 0.0,
+        seed: 0,
+        gradient: Default::default(),
     }
 }
 

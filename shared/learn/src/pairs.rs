@@ -124,7 +124,7 @@ impl StateRewards for RewardTree {
         &self,
         states: ArrayView2<'_, f32>,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), LearnError> {
-        let threads = crate::parallel::cores();
+        let threads = crate::parallel::threads();
         let rows = states.nrows();
         let per = rows.div_ceil(threads).max(256);
         // A few rows (PPO's per-step call) are not worth a thread.

@@ -4,9 +4,11 @@
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use ndarray::{ArrayViewMut2, Axis};
+
+use crate::error::LearnError;
 
 /// `f` of every job, `threads` jobs at a time, in `jobs` order. Each result depends only on its
 /// job, so the thread count changes the wall time, not the results. After a failure no new job
@@ -51,9 +53,62 @@ pub fn map_on_threads<J: Sync, T: Send, E: Send>(
     done.into_iter().map(|(_, r)| r).collect()
 }
 
-/// The machine's cores (1 when unknown, and on wasm32).
-pub fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+static THREADS: OnceLock<usize> = OnceLock::new();
+
+/// The environment variable that sets the thread count when no caller has.
+pub const THREADS_VARIABLE: &str = "DDT_THREADS";
+
+/// How many threads every parallel job of this process uses, chosen once: by [`set_threads`]
+/// (the CLI's `--threads`) if it came first, else `DDT_THREADS` (a positive integer), else the
+/// machine's cores (1 when unknown, and always 1 on wasm32).
+pub fn threads() -> usize {
+    *THREADS.get_or_init(|| {
+        threads_from_env()
+            .ok()
+            .flatten()
+            .unwrap_or_else(machine_cores)
+    })
+}
+
+/// Chooses the thread count before any parallel work runs. Fails on 0, and when the count was
+/// already chosen as another number.
+pub fn set_threads(n: usize) -> Result<(), LearnError> {
+    if n == 0 {
+        return Err(LearnError::config("threads", "at least 1", 0));
+    }
+    let chosen = *THREADS.get_or_init(|| if cfg!(target_arch = "wasm32") { 1 } else { n });
+    if chosen == n || cfg!(target_arch = "wasm32") {
+        Ok(())
+    } else {
+        Err(LearnError::config(
+            "threads",
+            format!("{n} before any parallel work"),
+            format!("{chosen} already in use"),
+        ))
+    }
+}
+
+/// `DDT_THREADS` as a count: `Ok(None)` when unset, an error when not a positive integer.
+pub fn threads_from_env() -> Result<Option<usize>, LearnError> {
+    match std::env::var(THREADS_VARIABLE) {
+        Err(_) => Ok(None),
+        Ok(v) => match v.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(Some(n)),
+            _ => Err(LearnError::config(
+                THREADS_VARIABLE,
+                "a positive integer",
+                format!("{v:?}"),
+            )),
+        },
+    }
+}
+
+fn machine_cores() -> usize {
+    if cfg!(target_arch = "wasm32") {
+        1
+    } else {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    }
 }
 
 /// `f` of every item on up to `threads` threads; results in item order.
@@ -118,7 +173,17 @@ pub fn run_chunks(
 #[cfg(not(target_arch = "wasm32"))]
 mod tests {
     use super::*;
-    use crate::error::LearnError;
+
+    #[test]
+    fn the_thread_count_is_chosen_once() {
+        let n = threads();
+        assert!(n >= 1);
+        assert!(set_threads(n).is_ok(), "choosing the same count again is fine");
+        let err = set_threads(n + 1).unwrap_err().to_string();
+        assert!(err.contains(&format!("{n} already in use")), "{err}");
+        assert!(set_threads(0).is_err());
+        assert_eq!(threads(), n);
+    }
 
     #[test]
     fn results_come_back_in_job_order() {

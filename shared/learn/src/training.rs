@@ -22,7 +22,7 @@ use crate::config::{ModelConfig, NodeConfig};
 use crate::dataset::{PreferenceDataset, Split};
 use crate::error::LearnError;
 use crate::pairs::PairStates;
-use crate::parallel::cores;
+use crate::parallel::threads;
 use crate::rng::Rng;
 use crate::snapshot::Snapshot;
 use crate::tree::{PairBatch, SimpleTree, SophisticatedTree};
@@ -243,7 +243,7 @@ impl Learner for NativeLearner {
                 total
             }
             Self::Sophisticated(t) => {
-                let (loss, grads) = t.loss_and_grads(&batch, lambda, cores())?;
+                let (loss, grads) = t.loss_and_grads(&batch, lambda, threads())?;
                 let total = loss.total();
                 if total.is_finite() {
                     t.apply(adam, &grads);
@@ -251,7 +251,7 @@ impl Learner for NativeLearner {
                 total
             }
             Self::Cnn(t) => {
-                let (loss, grads) = t.loss_and_grads(&batch, cores())?;
+                let (loss, grads) = t.loss_and_grads(&batch, threads())?;
                 let total = loss.total();
                 if total.is_finite() {
                     t.apply(adam, &grads);

@@ -73,71 +73,12 @@ impl RewardTree {
         let mut on = vec![0.0; n];
         let on = self.normalized(&on_raw, &mut on).to_vec();
 
-        let beta = self.beta();
-        let mut values = vec![0.0f32; n];
-        let z_blank;
-        match &self.spec.nodes[node] {
+        let (z_blank, values) = match &self.spec.nodes[node] {
             NodeSpec::Simple { weights, bias } => {
-                z_blank = beta * (dot(weights, &blank) + bias);
-                let p_blank = sigmoid(z_blank);
-                for (j, v) in values.iter_mut().enumerate() {
-                    let z_on = z_blank + beta * weights[j] * (on[j] - blank[j]);
-                    *v = sigmoid(z_on) - p_blank;
-                }
+                simple_heatmap(weights, *bias, self.beta(), &blank, &on)
             }
-            NodeSpec::Sophisticated {
-                conv,
-                leaky_relu_slope: slope,
-                weights: lin,
-                bias,
-            } => {
-                let Some(g) = self.conv_geometry(node) else {
-                    return Err(InputError::OutOfRange {
-                        what: "node",
-                        expected: "a node with convolution geometry".into(),
-                        found: node.to_string(),
-                    });
-                };
-                let mut pre = vec![0.0f32; g.out_len()];
-                let mut cols = vec![0.0f32; g.out_width * g.patch_len()];
-                conv2d(&g, &conv.weights, &conv.bias, &blank, &mut cols, &mut pre);
-                let act: Vec<f32> = pre.iter().map(|&v| leaky_relu(v, *slope)).collect();
-                z_blank = beta * (dot(lin, &act) + bias);
-                let p_blank = sigmoid(z_blank);
-                let (k, s, p) = (g.kernel, g.stride, g.padding);
-                let (oh, ow) = (g.out_height, g.out_width);
-                // Output positions o_pos with o_pos*s + kk - p == pos for some kk in 0..k.
-                let outputs_covering = |pos: usize, limit: usize| {
-                    (0..k).filter_map(move |kk| {
-                        let t = (pos + p).checked_sub(kk)?;
-                        (t % s == 0 && t / s < limit).then_some((kk, t / s))
-                    })
-                };
-                for c in 0..channels {
-                    for y in 0..height {
-                        for x in 0..width {
-                            let j = (c * height + y) * width + x;
-                            let d = on[j] - blank[j];
-                            let mut dz = 0.0f32;
-                            for o in 0..g.out_channels {
-                                let wbase = (o * channels + c) * k * k;
-                                for (ky, oy) in outputs_covering(y, oh) {
-                                    for (kx, ox) in outputs_covering(x, ow) {
-                                        let q = (o * oh + oy) * ow + ox;
-                                        let changed = leaky_relu(
-                                            pre[q] + conv.weights[wbase + ky * k + kx] * d,
-                                            *slope,
-                                        );
-                                        dz += lin[q] * (changed - act[q]);
-                                    }
-                                }
-                            }
-                            values[j] = sigmoid(z_blank + beta * dz) - p_blank;
-                        }
-                    }
-                }
-            }
-        }
+            NodeSpec::Sophisticated { .. } => self.sophisticated_heatmap(node, &blank, &on)?,
+        };
         let values = Array3::from_shape_vec((channels, height, width), values).map_err(|_| {
             InputError::Shape {
                 what: "heatmap",
@@ -151,4 +92,90 @@ impl RewardTree {
             values,
         })
     }
+
+    /// Sophisticated node `node`: (z of the blank image, p(pixel on) - p(blank) per element),
+    /// changing only the convolution outputs whose window covers the pixel.
+    fn sophisticated_heatmap(
+        &self,
+        node: usize,
+        blank: &[f32],
+        on: &[f32],
+    ) -> Result<(f32, Vec<f32>), InputError> {
+        let (
+            NodeSpec::Sophisticated {
+                conv,
+                leaky_relu_slope: slope,
+                weights: lin,
+                bias,
+            },
+            Some(g),
+        ) = (&self.spec.nodes[node], self.conv_geometry(node))
+        else {
+            return Err(InputError::OutOfRange {
+                what: "node",
+                expected: "a sophisticated node with convolution geometry".into(),
+                found: node.to_string(),
+            });
+        };
+        let beta = self.beta();
+        let mut pre = vec![0.0f32; g.out_len()];
+        let mut cols = vec![0.0f32; g.out_width * g.patch_len()];
+        conv2d(&g, &conv.weights, &conv.bias, blank, &mut cols, &mut pre);
+        let act: Vec<f32> = pre.iter().map(|&v| leaky_relu(v, *slope)).collect();
+        let z_blank = beta * (dot(lin, &act) + bias);
+        let p_blank = sigmoid(z_blank);
+        let (k, s, p) = (g.kernel, g.stride, g.padding);
+        let (oh, ow) = (g.out_height, g.out_width);
+        let (channels, height, width) = (g.in_channels, g.in_height, g.in_width);
+        // Output positions o_pos with o_pos*s + kk - p == pos for some kk in 0..k.
+        let outputs_covering = |pos: usize, limit: usize| {
+            (0..k).filter_map(move |kk| {
+                let t = (pos + p).checked_sub(kk)?;
+                (t % s == 0 && t / s < limit).then_some((kk, t / s))
+            })
+        };
+        let mut values = vec![0.0f32; blank.len()];
+        for c in 0..channels {
+            for y in 0..height {
+                for x in 0..width {
+                    let j = (c * height + y) * width + x;
+                    let d = on[j] - blank[j];
+                    let mut dz = 0.0f32;
+                    for o in 0..g.out_channels {
+                        let wbase = (o * channels + c) * k * k;
+                        for (ky, oy) in outputs_covering(y, oh) {
+                            for (kx, ox) in outputs_covering(x, ow) {
+                                let q = (o * oh + oy) * ow + ox;
+                                let changed = leaky_relu(
+                                    pre[q] + conv.weights[wbase + ky * k + kx] * d,
+                                    *slope,
+                                );
+                                dz += lin[q] * (changed - act[q]);
+                            }
+                        }
+                    }
+                    values[j] = sigmoid(z_blank + beta * dz) - p_blank;
+                }
+            }
+        }
+        Ok((z_blank, values))
+    }
+}
+
+/// A simple node: (z of the blank image, p(pixel on) - p(blank) per element), in closed form.
+fn simple_heatmap(
+    weights: &[f32],
+    bias: f32,
+    beta: f32,
+    blank: &[f32],
+    on: &[f32],
+) -> (f32, Vec<f32>) {
+    let z_blank = beta * (dot(weights, blank) + bias);
+    let p_blank = sigmoid(z_blank);
+    let values = weights
+        .iter()
+        .zip(on.iter().zip(blank))
+        .map(|(w, (on, blank))| sigmoid(z_blank + beta * w * (on - blank)) - p_blank)
+        .collect();
+    (z_blank, values)
 }

@@ -11,6 +11,10 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 pub(crate) struct Cli {
     #[command(subcommand)]
     pub(crate) command: Command,
+    /// Threads for all parallel work (training chunks, RL seeds, report cells); default: the
+    /// DDT_THREADS environment variable, else the machine's cores. Results do not depend on it.
+    #[arg(long, global = true)]
+    pub(crate) threads: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -134,9 +138,6 @@ pub(crate) enum RlCommand {
         /// Write the per-seed returns and training curves here (JSON).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Seeds run at once (default: the machine's cores). Results do not depend on it.
-        #[arg(long)]
-        threads: Option<usize>,
     },
     /// The paper's MNIST score: value iteration (gamma 0.9) on the learned per-cell reward of
     /// random grids of validation images, the greedy policy evaluated exactly under the true
@@ -339,13 +340,13 @@ pub(crate) struct TrainArgs {
     #[arg(long, value_enum)]
     pub(crate) node: Option<NodeArg>,
     /// Sophisticated nodes: convolution output channels.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = ddt_train::presets::CONV_CHANNELS)]
     pub(crate) conv_channels: usize,
     /// Sophisticated nodes: convolution kernel size.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = ddt_train::presets::CONV_KERNEL)]
     pub(crate) conv_kernel: usize,
     /// Sophisticated nodes: convolution stride.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = ddt_train::presets::CONV_STRIDE)]
     pub(crate) conv_stride: usize,
     /// MLP: hidden widths, comma separated.
     #[arg(long, value_delimiter = ',')]

@@ -37,7 +37,6 @@ fn cartpole(command: RlCommand) -> Result<()> {
         episodes,
         steps,
         out,
-        threads,
     } = command
     else {
         unreachable!("dispatched on the variant")
@@ -66,7 +65,7 @@ fn cartpole(command: RlCommand) -> Result<()> {
         total_steps: steps,
         ..PpoConfig::default()
     };
-    let threads = threads.unwrap_or_else(ddt_learn::parallel::cores);
+    let threads = ddt_learn::parallel::threads();
     let seed_list: Vec<u64> = (0..seeds).collect();
     let report = |r: &ddt_train::rl::ppo::SeedRun| {
         let s = ReturnStats::of(&r.returns);

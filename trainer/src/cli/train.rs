@@ -5,10 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
-use ddt_core::format::InputSpec;
-use ddt_learn::config::{
-    CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
-};
+use ddt_learn::config::{CnnRewardConfig, LeafConfig, ModelConfig, NodeConfig};
 use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_learn::training::Checkpoint;
 use ddt_train::error::DataError;
@@ -17,7 +14,7 @@ use ddt_train::prefs::file::read_dataset_with_record;
 use ddt_train::presets;
 use ddt_train::progress::{ProgressMode, Reporter};
 use ddt_train::recipes::{self, GridworldDataConfig};
-use ddt_train::train::{model_features, train, GradientEngine, TrainConfig, TrainRequest};
+use ddt_train::train::{train, GradientEngine, TrainConfig, TrainRequest};
 
 use super::args::*;
 use super::data::load_mnist;
@@ -85,76 +82,53 @@ fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &presets::PresetValues) 
     }
 }
 
-/// The model of a new run: the flags, then the TOML file, then the preset.
+/// The model of a new run: the flags, then the TOML file, then the kind's default
+/// ([`presets::default_model`]).
 fn model_from_args(
     a: &TrainArgs,
     file: &TrainFile,
     p: &presets::PresetValues,
-    which: ModelArg,
+    kind: presets::ModelKind,
     data: &std::path::Path,
     dataset: &PreferenceDataset,
 ) -> Result<ModelConfig> {
-    let input = presets::input_spec(dataset);
-    Ok(match which {
-        ModelArg::Ddt => ModelConfig::Ddt(RewardDdtConfig {
-            input,
-            depth: a.depth.or(file.depth).unwrap_or(p.depth),
-            beta: a.beta.or(file.beta).unwrap_or(1.0),
-            train_beta: a.train_beta || file.train_beta.unwrap_or(false),
-            // Frame stacks get the paper's sophisticated nodes unless told otherwise.
-            node: match a.node.or(file.node).unwrap_or(
-                if dataset.meta.environment.starts_with("atari-") {
-                    NodeArg::Sophisticated
-                } else {
-                    NodeArg::Simple
-                },
-            ) {
-                NodeArg::Simple => NodeConfig::Simple,
-                NodeArg::Sophisticated => NodeConfig::Sophisticated {
-                    out_channels: a.conv_channels,
-                    kernel: a.conv_kernel,
-                    stride: a.conv_stride,
-                    padding: 0,
-                    leaky_relu_slope: 0.01,
-                },
-            },
-            leaves: leaves_from_args(a, file, p),
-        }),
-        ModelArg::Mlp => ModelConfig::Mlp(MlpRewardConfig {
-            input: model_features(dataset).len(),
-            hidden: a
-                .hidden
-                .clone()
-                .or(file.hidden.clone())
-                .unwrap_or_else(|| vec![16, 16]),
-        }),
-        ModelArg::Cnn => {
-            let InputSpec::Image {
-                channels,
-                height,
-                width,
-                ..
-            } = input
-            else {
-                anyhow::bail!(
-                    "{}: --model cnn needs image observations, found features",
-                    data.display()
-                );
+    let mut model = presets::default_model(dataset, kind, p)
+        .with_context(|| format!("{}: the model", data.display()))?;
+    match &mut model {
+        ModelConfig::Ddt(tree) => {
+            tree.depth = a.depth.or(file.depth).unwrap_or(tree.depth);
+            tree.beta = a.beta.or(file.beta).unwrap_or(tree.beta);
+            tree.train_beta = a.train_beta || file.train_beta.unwrap_or(tree.train_beta);
+            let node = a.node.or(file.node);
+            let sophisticated = matches!(tree.node, NodeConfig::Sophisticated { .. });
+            tree.node = match node {
+                Some(NodeArg::Simple) => NodeConfig::Simple,
+                None if !sophisticated => NodeConfig::Simple,
+                Some(NodeArg::Sophisticated) | None => {
+                    presets::sophisticated_node(a.conv_channels, a.conv_kernel, a.conv_stride)
+                }
             };
-            let arch = a.cnn.or(file.cnn).unwrap_or(if channels == 4 {
-                CnnArg::Trex
-            } else {
-                CnnArg::Mnist
-            });
-            let mut c = match arch {
-                CnnArg::Mnist => CnnRewardConfig::mnist(),
-                CnnArg::Trex => CnnRewardConfig::trex(),
-            };
-            (c.channels, c.height, c.width) = (channels, height, width);
-            c.shapes()?;
-            ModelConfig::Cnn(c)
+            tree.leaves = leaves_from_args(a, file, p);
         }
-    })
+        ModelConfig::Mlp(mlp) => {
+            if let Some(hidden) = a.hidden.clone().or(file.hidden.clone()) {
+                mlp.hidden = hidden;
+            }
+        }
+        ModelConfig::Cnn(cnn) => {
+            if let Some(arch) = a.cnn.or(file.cnn) {
+                let mut chosen = match arch {
+                    CnnArg::Mnist => CnnRewardConfig::mnist(),
+                    CnnArg::Trex => CnnRewardConfig::trex(),
+                };
+                (chosen.channels, chosen.height, chosen.width) =
+                    (cnn.channels, cnn.height, cnn.width);
+                chosen.shapes()?;
+                *cnn = chosen;
+            }
+        }
+    }
+    Ok(model)
 }
 
 /// The model and training settings of a new run, from the preset, the TOML file and the flags.
@@ -170,34 +144,32 @@ fn new_run_config(
         .with_context(|| format!("{}: not a valid training config", p.display()))?,
         None => TrainFile::default(),
     };
-    let which = a.model.or(file.model).unwrap_or(ModelArg::Ddt);
-    let p = presets::preset_values(
-        &dataset.meta.environment,
-        match a.preset {
-            Preset::Fast => presets::Preset::Fast,
-            Preset::Paper => presets::Preset::Paper,
-        },
-        match which {
-            ModelArg::Ddt => presets::ModelKind::Ddt,
-            ModelArg::Mlp => presets::ModelKind::Mlp,
-            ModelArg::Cnn => presets::ModelKind::Cnn,
-        },
-    );
-    let model = model_from_args(a, &file, &p, which, data, dataset)?;
+    let kind = match a.model.or(file.model).unwrap_or(ModelArg::Ddt) {
+        ModelArg::Ddt => presets::ModelKind::Ddt,
+        ModelArg::Mlp => presets::ModelKind::Mlp,
+        ModelArg::Cnn => presets::ModelKind::Cnn,
+    };
+    let preset = match a.preset {
+        Preset::Fast => presets::Preset::Fast,
+        Preset::Paper => presets::Preset::Paper,
+    };
+    let p = presets::preset_values(&dataset.meta.environment, preset, kind);
+    let model = model_from_args(a, &file, &p, kind, data, dataset)?;
+    let d = presets::default_train(&p);
     let train = TrainConfig {
-        epochs: a.epochs.or(file.epochs).unwrap_or(p.epochs),
-        batch_pairs: a.batch_pairs.or(file.batch_pairs).unwrap_or(p.batch_pairs),
+        epochs: a.epochs.or(file.epochs).unwrap_or(d.epochs),
+        batch_pairs: a.batch_pairs.or(file.batch_pairs).unwrap_or(d.batch_pairs),
         learning_rate: a
             .learning_rate
             .or(file.learning_rate)
-            .unwrap_or(p.learning_rate),
+            .unwrap_or(d.learning_rate),
         weight_decay: a
             .weight_decay
             .or(file.weight_decay)
-            .unwrap_or(p.weight_decay),
-        patience: a.patience.or(file.patience).unwrap_or(p.patience),
-        penalty_lambda: a.penalty.or(file.penalty).unwrap_or(0.0),
-        seed: a.seed.or(file.seed).unwrap_or(0),
+            .unwrap_or(d.weight_decay),
+        patience: a.patience.or(file.patience).unwrap_or(d.patience),
+        penalty_lambda: a.penalty.or(file.penalty).unwrap_or(d.penalty_lambda),
+        seed: a.seed.or(file.seed).unwrap_or(d.seed),
         gradient: match a.gradient {
             GradientArg::Auto => GradientEngine::Auto,
             GradientArg::Autodiff => GradientEngine::Autodiff,

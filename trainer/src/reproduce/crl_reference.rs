@@ -5,9 +5,10 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{io, pct, Kind, Run};
+use super::{io, paper, pct, Kind, Run, TrainedCell};
 use crate::error::DataError;
 use crate::prefs::dataset::Split;
+use crate::rl::gridworld_score::GridworldScores;
 use crate::train::{model_features, train, Silent, TrainRequest};
 use ddt_learn::pairs::evaluate_rewards;
 
@@ -27,14 +28,12 @@ fn reference_optimiser(env: &str) -> Option<(f64, f32)> {
     }
 }
 
-/// The paper's CRL numbers: validation accuracy soft / argmax (%), RL soft / argmax (% of
-/// optimal).
+/// The paper's CRL numbers ([`paper`]'s first two columns): validation accuracy soft / argmax
+/// (%), RL soft / argmax (% of optimal); `None` where the paper reports none.
 fn paper_crl(env: &str) -> Option<([f64; 2], [f64; 2])> {
-    match env {
-        "mnist-0-3" => Some(([77.57, 77.10], [71.7, 71.7])),
-        "mnist-0-9" => Some(([72.71, 68.46], [79.6, 79.6])),
-        _ => None,
-    }
+    let acc = paper::MNIST_ACCURACY.iter().find(|(e, _)| *e == env)?.1;
+    let rl = paper::MNIST_RL.iter().find(|(e, _)| *e == env)?.1;
+    Some(([acc[0]?, acc[1]?], [rl[0]?, rl[1]?]))
 }
 
 /// One tree trained with the reference's settings; fractions in [0, 1].
@@ -77,6 +76,14 @@ fn spread(values: impl Iterator<Item = f64>) -> String {
     format!("{mean:.2} ({lo:.2}-{hi:.2})")
 }
 
+/// The reference's training settings: (train, validation) pairs, epochs, and per task Adam's
+/// (learning rate, weight decay).
+struct ReferenceSettings {
+    pairs: (usize, usize),
+    epochs: usize,
+    optimiser: (f64, f32),
+}
+
 /// Trains `run.sizes.reference_seeds` CRL trees per task with the reference code's settings and
 /// writes the section comparing them with this project's CRL trees and the paper's.
 pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
@@ -86,105 +93,22 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
     md.push_str(&format!("### CRL trees with the reference code's settings\n\nThe reference trained its CRL trees on {} training and {} validation pairs, in batches of {REFERENCE_BATCH_PAIRS} for {epochs} epochs without early stopping, at Adam lr 0.5 / weight decay 0.09 (0-3) and lr 1e-3 / weight decay 1e-3 (0-9); it gives no CRL settings for 0/1 (and it never zeroed the gradients, which is not copied). The same here, initialisation seeds 0 to {}, the best epoch chosen by the small validation set's loss as in every cell; accuracy on the small set and on the tables' validation pairs, RL on the tables' grids; mean (min-max) over seeds, in %:\n\n| task | CRL trees | seeds | val. acc. soft / argmax, own {} pairs | val. acc. soft / argmax, tables' pairs | RL soft / argmax |\n|---|---|---|---|---|---|\n", pairs.0, pairs.1, n.saturating_sub(1), pairs.1));
     let mut findings = Vec::new();
     for env in ["mnist-0-3", "mnist-0-9"] {
-        let (Some((lr, wd)), Some((paper_acc, paper_rl))) =
-            (reference_optimiser(env), paper_crl(env))
-        else {
+        let (Some(optimiser), Some(paper)) = (reference_optimiser(env), paper_crl(env)) else {
             continue;
         };
         let ours_trained = run.trained(env, Kind::Crl)?;
         let ours_rl = run.gridworld(env, Kind::Crl)?;
-        let cell: CrlReferenceCell =
-            run.cell(&format!("crl-reference__{env}__{n}seeds"), |run| {
-                let t0 = Instant::now();
-                let small =
-                    run.dataset_file(env, &format!("{env}-reference"), false, Some(pairs), 0)?;
-                let main = run.dataset(env)?;
-                let features = model_features(&main);
-                let main_validation = main.pair_indices(Split::Validation);
-                let (model, mut config) = run.model_config(&small, Kind::Crl);
-                (config.epochs, config.patience) = (epochs, epochs);
-                config.batch_pairs = REFERENCE_BATCH_PAIRS;
-                (config.learning_rate, config.weight_decay) = (lr, wd);
-                let dir = run.out.join("runs").join(format!("crl-reference__{env}"));
-                std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-                let mut seeds = Vec::new();
-                for seed in 0..n {
-                    config.seed = seed;
-                    let out = train(
-                        TrainRequest::new(&small, &model, &config),
-                        &mut Silent as &mut dyn crate::train::Progress,
-                    )?;
-                    let tree = out.best_tree.ok_or_else(|| {
-                        DataError::parameter("CRL reference model", "a tree", "no tree exported")
-                    })?;
-                    let path = dir.join(format!("tree-seed{seed}.json"));
-                    ddt_core::io::write_tree_file(&path, &tree)
-                        .map_err(|e| DataError::parameter("tree file", "writable", e))?;
-                    // A tree always has an argmax reward.
-                    let argmax = |v: Option<f64>| {
-                        v.ok_or_else(|| {
-                            DataError::parameter("CRL reference tree", "an argmax reward", "none")
-                        })
-                    };
-                    let best = &out.history[out.best_epoch - 1];
-                    let scores = evaluate_rewards(&tree, &main, &main_validation, &features)?;
-                    let rl = run.gridworld_scores(env, &tree)?;
-                    seeds.push(SeedResult {
-                        seed,
-                        best_epoch: out.best_epoch,
-                        own_validation: [best.accuracy_soft, argmax(best.accuracy_argmax)?],
-                        validation: [
-                            scores.soft.accuracy,
-                            argmax(scores.argmax.map(|a| a.accuracy))?,
-                        ],
-                        rl: [rl.soft, argmax(rl.argmax)?],
-                    });
-                }
-                Ok(CrlReferenceCell {
-                    train_pairs: pairs.0,
-                    validation_pairs: pairs.1,
-                    seeds,
-                    seconds: t0.elapsed().as_secs_f64(),
-                })
-            })?;
-        let s = &cell.seeds;
-        let both = |f: &dyn Fn(&SeedResult) -> [f64; 2]| {
-            format!(
-                "{} / {}",
-                spread(s.iter().map(|r| f(r)[0])),
-                spread(s.iter().map(|r| f(r)[1]))
-            )
+        let settings = ReferenceSettings {
+            pairs,
+            epochs,
+            optimiser,
         };
-        md.push_str(&format!(
-            "| {env} | this project's settings (tables above) | 1 | — | {} / {} | {} / {} |\n",
-            pct(Some(ours_trained.accuracy_soft)),
-            pct(ours_trained.accuracy_argmax),
-            pct(Some(ours_rl.soft)),
-            pct(ours_rl.argmax)
-        ));
-        md.push_str(&format!(
-            "| {env} | the reference code's settings | {} | {} | {} | {} |\n",
-            s.len(),
-            both(&|r| r.own_validation),
-            both(&|r| r.validation),
-            both(&|r| r.rl)
-        ));
-        md.push_str(&format!(
-            "| {env} | the paper | — | {} / {} | — | {} / {} |\n",
-            paper_acc[0], paper_acc[1], paper_rl[0], paper_rl[1]
-        ));
-        // How far the reference's settings move our soft RL score towards the paper's.
-        let mean_rl = s.iter().map(|r| r.rl[0]).sum::<f64>() / s.len().max(1) as f64;
-        let gap = 100.0 * ours_rl.soft - paper_rl[0];
-        if gap.abs() >= 1.0 {
-            findings.push(format!(
-                "{env}: {:.0}% of the soft RL gap ({:.2} -> {:.2}, paper {})",
-                100.0 * (100.0 * ours_rl.soft - 100.0 * mean_rl) / gap,
-                100.0 * ours_rl.soft,
-                100.0 * mean_rl,
-                paper_rl[0]
-            ));
-        }
+        let cell: CrlReferenceCell = run
+            .cell(&format!("crl-reference__{env}__{n}seeds"), |run| {
+                reference_seeds(run, env, &settings)
+            })?;
+        write_rows(md, env, &ours_trained, &ours_rl, &cell, paper);
+        findings.extend(finding(env, &ours_rl, &cell, paper));
     }
     if !findings.is_empty() {
         md.push_str(&format!(
@@ -194,6 +118,122 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
     }
     md.push('\n');
     Ok(())
+}
+
+/// Trains one tree per seed on a reference-sized dataset of `env` and scores each.
+fn reference_seeds(
+    run: &mut Run<'_>,
+    env: &str,
+    settings: &ReferenceSettings,
+) -> Result<CrlReferenceCell, DataError> {
+    let t0 = Instant::now();
+    let pairs = settings.pairs;
+    let small = run.dataset_file(env, &format!("{env}-reference"), false, Some(pairs), 0)?;
+    let main = run.dataset(env)?;
+    let features = model_features(&main);
+    let main_validation = main.pair_indices(Split::Validation);
+    let (model, mut config) = run.model_config(&small, Kind::Crl)?;
+    (config.epochs, config.patience) = (settings.epochs, settings.epochs);
+    config.batch_pairs = REFERENCE_BATCH_PAIRS;
+    (config.learning_rate, config.weight_decay) = settings.optimiser;
+    let dir = run.out.join("runs").join(format!("crl-reference__{env}"));
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let mut seeds = Vec::new();
+    for seed in 0..run.sizes.reference_seeds {
+        config.seed = seed;
+        let out = train(
+            TrainRequest::new(&small, &model, &config),
+            &mut Silent as &mut dyn crate::train::Progress,
+        )?;
+        let tree = out.best_tree.ok_or_else(|| {
+            DataError::parameter("CRL reference model", "a tree", "no tree exported")
+        })?;
+        let path = dir.join(format!("tree-seed{seed}.json"));
+        ddt_core::io::write_tree_file(&path, &tree)
+            .map_err(|e| DataError::parameter("tree file", "writable", e))?;
+        // A tree always has an argmax reward.
+        let argmax = |v: Option<f64>| {
+            v.ok_or_else(|| DataError::parameter("CRL reference tree", "an argmax reward", "none"))
+        };
+        let best = &out.history[out.best_epoch - 1];
+        let scores = evaluate_rewards(&tree, &main, &main_validation, &features)?;
+        let rl = run.gridworld_scores(env, &tree)?;
+        seeds.push(SeedResult {
+            seed,
+            best_epoch: out.best_epoch,
+            own_validation: [best.accuracy_soft, argmax(best.accuracy_argmax)?],
+            validation: [
+                scores.soft.accuracy,
+                argmax(scores.argmax.map(|a| a.accuracy))?,
+            ],
+            rl: [rl.soft, argmax(rl.argmax)?],
+        });
+    }
+    Ok(CrlReferenceCell {
+        train_pairs: pairs.0,
+        validation_pairs: pairs.1,
+        seeds,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The task's three rows: this project's settings, the reference's, the paper's.
+fn write_rows(
+    md: &mut String,
+    env: &str,
+    ours_trained: &TrainedCell,
+    ours_rl: &GridworldScores,
+    cell: &CrlReferenceCell,
+    (paper_acc, paper_rl): ([f64; 2], [f64; 2]),
+) {
+    let s = &cell.seeds;
+    let both = |f: &dyn Fn(&SeedResult) -> [f64; 2]| {
+        format!(
+            "{} / {}",
+            spread(s.iter().map(|r| f(r)[0])),
+            spread(s.iter().map(|r| f(r)[1]))
+        )
+    };
+    md.push_str(&format!(
+        "| {env} | this project's settings (tables above) | 1 | — | {} / {} | {} / {} |\n",
+        pct(Some(ours_trained.accuracy_soft)),
+        pct(ours_trained.accuracy_argmax),
+        pct(Some(ours_rl.soft)),
+        pct(ours_rl.argmax)
+    ));
+    md.push_str(&format!(
+        "| {env} | the reference code's settings | {} | {} | {} | {} |\n",
+        s.len(),
+        both(&|r| r.own_validation),
+        both(&|r| r.validation),
+        both(&|r| r.rl)
+    ));
+    md.push_str(&format!(
+        "| {env} | the paper | — | {} / {} | — | {} / {} |\n",
+        paper_acc[0], paper_acc[1], paper_rl[0], paper_rl[1]
+    ));
+}
+
+/// How far the reference's settings move our soft RL score towards the paper's (when our gap to
+/// the paper is at least a point).
+fn finding(
+    env: &str,
+    ours_rl: &GridworldScores,
+    cell: &CrlReferenceCell,
+    (_, paper_rl): ([f64; 2], [f64; 2]),
+) -> Option<String> {
+    let s = &cell.seeds;
+    let mean_rl = s.iter().map(|r| r.rl[0]).sum::<f64>() / s.len().max(1) as f64;
+    let gap = 100.0 * ours_rl.soft - paper_rl[0];
+    (gap.abs() >= 1.0).then(|| {
+        format!(
+            "{env}: {:.0}% of the soft RL gap ({:.2} -> {:.2}, paper {})",
+            100.0 * (100.0 * ours_rl.soft - 100.0 * mean_rl) / gap,
+            100.0 * ours_rl.soft,
+            100.0 * mean_rl,
+            paper_rl[0]
+        )
+    })
 }
 
 #[cfg(test)]

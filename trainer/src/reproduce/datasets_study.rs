@@ -13,7 +13,7 @@ use crate::prefs::dataset::PreferenceDataset;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
 use ddt_learn::pairs::StateRewards;
-use ddt_learn::parallel::{cores, map_on_threads};
+use ddt_learn::parallel::{map_on_threads, threads};
 
 /// The rewards trained per dataset, in the order their PPO runs are stored.
 const SOURCES: [(Kind, bool); 3] = [(Kind::Crl, false), (Kind::Crl, true), (Kind::Mlp, false)];
@@ -59,116 +59,22 @@ pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), D
     let mlps: Vec<TrainedCell> = (0..n)
         .map(|d| run.trained_on("cartpole", d, Kind::Mlp, 0))
         .collect::<Result<_, _>>()?;
-    let out = StartDistribution::OutOfDistribution;
-    let truth = run.ppo(PpoReward::Truth, out)?;
-    // One cell for every run, so they share the cores.
-    let cell: DatasetsCell = run.cell(&format!("datasets__out__{n}datasets"), |run| {
-        let t0 = Instant::now();
-        let mut jobs: Vec<(Box<dyn StateRewards>, bool)> = Vec::new();
-        for (tree, mlp) in trees.iter().zip(&mlps) {
-            for (kind, argmax) in SOURCES {
-                let model = if kind == Kind::Crl { tree } else { mlp };
-                jobs.push((run.scorer(model)?, argmax));
-            }
-        }
-        let config = PpoConfig {
-            seed: 0,
-            ..run.ppo_config()
-        };
-        let episodes = run.sizes.episodes;
-        let returns = map_on_threads(&jobs, cores(), |(model, argmax)| {
-            let source = RewardSource::Learned {
-                model: model.as_ref(),
-                argmax: *argmax,
-            };
-            let policy = train_ppo(&config, out, &source)?;
-            Ok::<_, DataError>(evaluate_policy(&policy, out, episodes, 1_000))
-        })?;
-        let mut per_dataset = Vec::new();
-        let mut it = returns.into_iter();
-        while let (Some(a), Some(b), Some(c)) = (it.next(), it.next(), it.next()) {
-            per_dataset.push([a, b, c]);
-        }
-        Ok(DatasetsCell {
-            returns: per_dataset,
-            seconds: t0.elapsed().as_secs_f64(),
-        })
-    })?;
-
-    let inside = StartDistribution::InDistribution;
-    let in_cell: InDistributionCell = run.cell(&format!("datasets__in__{n}datasets"), |run| {
-        let t0 = Instant::now();
-        let scorers: Vec<Box<dyn StateRewards>> = trees
-            .iter()
-            .map(|t| run.scorer(t))
-            .collect::<Result<_, _>>()?;
-        let config = PpoConfig {
-            seed: 0,
-            ..run.ppo_config()
-        };
-        let episodes = run.sizes.episodes;
-        let returns = map_on_threads(&scorers, cores(), |model| {
-            let source = RewardSource::Learned {
-                model: model.as_ref(),
-                argmax: false,
-            };
-            let policy = train_ppo(&config, inside, &source)?;
-            Ok::<_, DataError>(evaluate_policy(&policy, inside, episodes, 1_000))
-        })?;
-        Ok(InDistributionCell {
-            returns,
-            seconds: t0.elapsed().as_secs_f64(),
-        })
-    })?;
-
+    let truth = run.ppo(PpoReward::Truth, StartDistribution::OutOfDistribution)?;
+    let cell = out_of_distribution_cell(run, &trees, &mlps)?;
+    let in_cell = in_distribution_cell(run, &trees)?;
     md.push_str(&format!("## CartPole out of distribution across datasets
 
 The tables above use one dataset (data seed 0), as the paper used one. Here the same recipe draws {n} datasets (data seeds 0 to {}: different random-play episodes, the same sizes), a CRL tree and an MLP are trained on each as above, and PPO ({} steps, one seed, {} episodes) runs from the out-of-distribution start on each reward, and from the usual start on each tree's soft reward. theta* is the pole angle the reward prefers at the track's edge (x = 2.4, read off the model before RL): theta* > 0 asks the policy to hold the pole leaning outwards, which an inverted pendulum does only while the cart accelerates off the track. The last column is the dataset's mean pole angle over its in-bounds states with the cart in (+0.1, +0.5].\n\n| data seed (tree) | tree val. acc. soft / argmax (%) | tree theta* at x = 2.4 | MLP theta* at x = 2.4 | in-distribution return: CRL soft | OOD return: CRL soft | CRL argmax | MLP | data: pole angle right of centre |\n|---|---|---|---|---|---|---|---|---|\n",
         n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
-    let deg = |rad: f64| rad.to_degrees();
-    let (mut outwards, mut agree) = (Vec::new(), 0usize);
-    let mut inwards = Vec::new();
-    let mut all: [Vec<f64>; 3] = Default::default();
-    let (mut all_in, mut in_means) = (Vec::new(), Vec::new());
-    for (d, (((tree, mlp), returns), in_returns)) in trees
-        .iter()
-        .zip(&mlps)
-        .zip(&cell.returns)
-        .zip(&in_cell.returns)
-        .enumerate()
-    {
-        let in_stats = ReturnStats::of(in_returns);
-        all_in.extend_from_slice(in_returns);
-        in_means.push(in_stats.mean);
-        let (tree_edge, _) = preferred_pole_angle(run.scorer(tree)?.as_ref(), X_THRESHOLD)?;
-        let (mlp_edge, _) = preferred_pole_angle(run.scorer(mlp)?.as_ref(), X_THRESHOLD)?;
-        let stats = returns.each_ref().map(|r| ReturnStats::of(r));
-        for (a, r) in all.iter_mut().zip(returns) {
-            a.extend_from_slice(r);
-        }
-        if tree_edge > 0.0 {
-            outwards.push(stats[0].mean);
-        } else {
-            inwards.push(stats[0].mean);
-        }
-        let data_angle = right_of_centre_angle(&run.dataset_with_seed("cartpole", d as u64)?);
-        if data_angle.is_some_and(|a| (a > 0.0) == (tree_edge > 0.0)) {
-            agree += 1;
-        }
-        md.push_str(&format!(
-            "| [{d}]({}) | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} | {:.1} | {:.1} | {:.1} | {} |\n",
-            tree_figure(&tree.model_file),
-            pct(Some(tree.accuracy_soft)),
-            pct(tree.accuracy_argmax),
-            deg(tree_edge),
-            deg(mlp_edge),
-            in_stats.mean,
-            stats[0].mean,
-            stats[1].mean,
-            stats[2].mean,
-            data_angle.map_or("—".into(), |a| format!("{:+.2} deg", deg(a)))
-        ));
-    }
+    let tally = table_rows(run, md, &trees, &mlps, &cell, &in_cell)?;
+    let Tally {
+        outwards,
+        inwards,
+        agree,
+        all,
+        all_in,
+        in_means,
+    } = tally;
     let total = all.each_ref().map(|r| ReturnStats::of(r));
     md.push_str(&format!(
         "| all {n} datasets: mean (std), IQM | | | | {} | {} | {} | {} | |\n\n",
@@ -207,6 +113,152 @@ The tables above use one dataset (data seed 0), as the paper used one. Here the 
         }
     }
     Ok(())
+}
+
+/// What the table's rows add up to, for the totals row and the closing sentences.
+#[derive(Default)]
+struct Tally {
+    /// OOD CRL soft mean returns of the trees preferring an outward lean at the edge.
+    outwards: Vec<f64>,
+    /// The same for the trees leaning inwards.
+    inwards: Vec<f64>,
+    /// Datasets whose mean pole angle right of centre has the sign of the tree's theta*.
+    agree: usize,
+    /// Every OOD episode return, per [`SOURCES`] entry.
+    all: [Vec<f64>; 3],
+    /// Every in-distribution episode return.
+    all_in: Vec<f64>,
+    /// Per dataset: the tree's in-distribution mean return.
+    in_means: Vec<f64>,
+}
+
+/// One PPO run per dataset and [`SOURCES`] entry from the out-of-distribution start, in one
+/// cell so they share the cores.
+fn out_of_distribution_cell(
+    run: &mut Run<'_>,
+    trees: &[TrainedCell],
+    mlps: &[TrainedCell],
+) -> Result<DatasetsCell, DataError> {
+    let n = run.sizes.data_seeds;
+    let out = StartDistribution::OutOfDistribution;
+    run.cell(&format!("datasets__out__{n}datasets"), |run| {
+        let t0 = Instant::now();
+        let mut jobs: Vec<(Box<dyn StateRewards>, bool)> = Vec::new();
+        for (tree, mlp) in trees.iter().zip(mlps) {
+            for (kind, argmax) in SOURCES {
+                let model = if kind == Kind::Crl { tree } else { mlp };
+                jobs.push((run.scorer(model)?, argmax));
+            }
+        }
+        let config = PpoConfig {
+            seed: 0,
+            ..run.ppo_config()
+        };
+        let episodes = run.sizes.episodes;
+        let returns = map_on_threads(&jobs, threads(), |(model, argmax)| {
+            let source = RewardSource::Learned {
+                model: model.as_ref(),
+                argmax: *argmax,
+            };
+            let policy = train_ppo(&config, out, &source)?;
+            Ok::<_, DataError>(evaluate_policy(&policy, out, episodes, 1_000))
+        })?;
+        let mut per_dataset = Vec::new();
+        let mut it = returns.into_iter();
+        while let (Some(a), Some(b), Some(c)) = (it.next(), it.next(), it.next()) {
+            per_dataset.push([a, b, c]);
+        }
+        Ok(DatasetsCell {
+            returns: per_dataset,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    })
+}
+
+/// One PPO run per dataset's tree (soft reward) from the usual start.
+fn in_distribution_cell(
+    run: &mut Run<'_>,
+    trees: &[TrainedCell],
+) -> Result<InDistributionCell, DataError> {
+    let n = run.sizes.data_seeds;
+    let inside = StartDistribution::InDistribution;
+    run.cell(&format!("datasets__in__{n}datasets"), |run| {
+        let t0 = Instant::now();
+        let scorers: Vec<Box<dyn StateRewards>> = trees
+            .iter()
+            .map(|t| run.scorer(t))
+            .collect::<Result<_, _>>()?;
+        let config = PpoConfig {
+            seed: 0,
+            ..run.ppo_config()
+        };
+        let episodes = run.sizes.episodes;
+        let returns = map_on_threads(&scorers, threads(), |model| {
+            let source = RewardSource::Learned {
+                model: model.as_ref(),
+                argmax: false,
+            };
+            let policy = train_ppo(&config, inside, &source)?;
+            Ok::<_, DataError>(evaluate_policy(&policy, inside, episodes, 1_000))
+        })?;
+        Ok(InDistributionCell {
+            returns,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    })
+}
+
+/// Writes one table row per dataset; returns what they add up to.
+fn table_rows(
+    run: &mut Run<'_>,
+    md: &mut String,
+    trees: &[TrainedCell],
+    mlps: &[TrainedCell],
+    cell: &DatasetsCell,
+    in_cell: &InDistributionCell,
+) -> Result<Tally, DataError> {
+    let mut tally = Tally::default();
+    let deg = |rad: f64| rad.to_degrees();
+    for (d, (((tree, mlp), returns), in_returns)) in trees
+        .iter()
+        .zip(mlps)
+        .zip(&cell.returns)
+        .zip(&in_cell.returns)
+        .enumerate()
+    {
+        let in_stats = ReturnStats::of(in_returns);
+        tally.all_in.extend_from_slice(in_returns);
+        tally.in_means.push(in_stats.mean);
+        let (tree_edge, _) = preferred_pole_angle(run.scorer(tree)?.as_ref(), X_THRESHOLD)?;
+        let (mlp_edge, _) = preferred_pole_angle(run.scorer(mlp)?.as_ref(), X_THRESHOLD)?;
+        let stats = returns.each_ref().map(|r| ReturnStats::of(r));
+        for (a, r) in tally.all.iter_mut().zip(returns) {
+            a.extend_from_slice(r);
+        }
+        if tree_edge > 0.0 {
+            tally.outwards.push(stats[0].mean);
+        } else {
+            tally.inwards.push(stats[0].mean);
+        }
+        let data_angle = right_of_centre_angle(&run.dataset_with_seed("cartpole", d as u64)?);
+        if data_angle.is_some_and(|a| (a > 0.0) == (tree_edge > 0.0)) {
+            tally.agree += 1;
+        }
+        md.push_str(&format!(
+            "| [{d}]({}) | {} / {} | {:+.2} deg | {:+.2} deg | {:.1} | {:.1} | {:.1} | {:.1} | {} |\n",
+            tree_figure(&tree.model_file),
+            pct(Some(tree.accuracy_soft)),
+            pct(tree.accuracy_argmax),
+            deg(tree_edge),
+            deg(mlp_edge),
+            in_stats.mean,
+            stats[0].mean,
+            stats[1].mean,
+            stats[2].mean,
+            data_angle.map_or("—".into(), |a| format!("{:+.2} deg", deg(a)))
+        ));
+    }
+    Ok(tally)
 }
 
 /// The explanation SVG of the tree in `runs/<cell>/tree.json`: `figures/<cell>/tree.svg`.

@@ -11,7 +11,7 @@ use crate::error::DataError;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::preferred_pole_angle;
 use ddt_learn::pairs::StateRewards;
-use ddt_learn::parallel::{cores, map_on_threads};
+use ddt_learn::parallel::{map_on_threads, threads};
 
 /// Out-of-distribution PPO (seed 0) on the soft reward of each CartPole tree seed.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -47,7 +47,7 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
             ..run.ppo_config()
         };
         let episodes = run.sizes.episodes;
-        let stats = map_on_threads(&scorers, cores(), |model| {
+        let stats = map_on_threads(&scorers, threads(), |model| {
             let source = RewardSource::Learned {
                 model: model.as_ref(),
                 argmax: false,

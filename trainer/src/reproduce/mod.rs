@@ -25,11 +25,11 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::env::cartpole::StartDistribution;
 use crate::error::DataError;
-use crate::model::{CnnRewardConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig};
+use crate::model::ModelConfig;
 use crate::plot::{line_chart, line_chart_png, Series};
 use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::prefs::file::{read_dataset, write_dataset};
-use crate::presets::{input_spec, preset_values, ModelKind, Preset};
+use crate::presets::{default_model, default_train, preset_values, ModelKind, Preset};
 use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use crate::rl::gridworld_score::{gridworld_scores, GridworldRlConfig, GridworldScores};
 use crate::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
@@ -40,7 +40,7 @@ use crate::train::{
 use crl_reference::crl_reference_study;
 use datasets_study::datasets_study;
 use ddt_learn::pairs::{evaluate_rewards, StateRewards};
-use ddt_learn::parallel::cores;
+use ddt_learn::parallel::threads;
 use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_learn::training::Checkpoint;
 use edge_study::edge_study;
@@ -339,41 +339,23 @@ impl Run<'_> {
         Ok(read_dataset(&path)?)
     }
 
-    fn model_config(&self, dataset: &PreferenceDataset, kind: Kind) -> (ModelConfig, TrainConfig) {
+    fn model_config(
+        &self,
+        dataset: &PreferenceDataset,
+        kind: Kind,
+    ) -> Result<(ModelConfig, TrainConfig), DataError> {
         let env = dataset.meta.environment.as_str();
         let p = preset_values(env, self.sizes.train_preset, kind.model_kind());
-        let input = input_spec(dataset);
-        let leaves = match kind {
-            Kind::Crl => p.leaves.as_classes(),
-            Kind::Il => p.leaves.as_interpolation(),
-            Kind::Mlp | Kind::Cnn => p.leaves.clone(),
-        };
-        let model = match kind {
-            Kind::Mlp => ModelConfig::Mlp(MlpRewardConfig {
-                input: model_features(dataset).len(),
-                hidden: vec![16, 16],
-            }),
-            Kind::Cnn => ModelConfig::Cnn(CnnRewardConfig::mnist()),
-            Kind::Crl | Kind::Il => ModelConfig::Ddt(RewardDdtConfig {
-                input,
-                depth: p.depth,
-                beta: 1.0,
-                train_beta: false,
-                node: NodeConfig::Simple,
-                leaves,
-            }),
-        };
-        let train = TrainConfig {
-            epochs: self.sizes.epochs.unwrap_or(p.epochs),
-            batch_pairs: p.batch_pairs,
-            learning_rate: p.learning_rate,
-            weight_decay: p.weight_decay,
-            patience: p.patience,
-            penalty_lambda: 0.0,
-            seed: 0,
-            gradient: Default::default(),
-        };
-        (model, train)
+        let mut model = default_model(dataset, kind.model_kind(), &p)?;
+        if let ModelConfig::Ddt(tree) = &mut model {
+            tree.leaves = match kind {
+                Kind::Crl => p.leaves.as_classes(),
+                _ => p.leaves.as_interpolation(),
+            };
+        }
+        let mut train = default_train(&p);
+        train.epochs = self.sizes.epochs.unwrap_or(p.epochs);
+        Ok((model, train))
     }
 
     fn trained(&mut self, env: &str, kind: Kind) -> Result<TrainedCell, DataError> {
@@ -407,7 +389,7 @@ impl Run<'_> {
         };
         self.cell(&name.clone(), |run| {
             let dataset = run.dataset_with_seed(env, data_seed)?;
-            let (model, mut config) = run.model_config(&dataset, kind);
+            let (model, mut config) = run.model_config(&dataset, kind)?;
             config.seed = seed;
             let dir = run.out.join("runs").join(&name);
             std::fs::create_dir_all(&dir).map_err(io(&dir))?;
@@ -585,7 +567,7 @@ impl Run<'_> {
                 start,
                 &source,
                 run.sizes.episodes,
-                cores(),
+                threads(),
                 &|_| {},
             )?;
             let all: Vec<f64> = done

@@ -192,6 +192,139 @@ fn sample_action(logits: &[f32], rng: &mut Rng) -> (usize, f32) {
     (a, lp)
 }
 
+/// The parallel environments, their random streams and the running episodes' lengths and
+/// true returns.
+struct Envs {
+    envs: Vec<CartPole>,
+    rngs: Vec<Rng>,
+    lengths: Vec<usize>,
+    true_returns: Vec<f64>,
+}
+
+/// One rollout of `n_steps` x `n_envs` transitions, time-major (index t * n_envs + env).
+struct Rollout {
+    obs: Vec<f32>,
+    actions: Vec<usize>,
+    logps: Vec<f32>,
+    vals: Vec<f64>,
+    rewards: Vec<f64>,
+    /// The episode ended after this step.
+    done: Vec<bool>,
+    /// The critic's value of the state a time limit cut off (0 when the episode terminated).
+    boot: Vec<f64>,
+    /// Episodes finished in this rollout, and the sum of their true returns.
+    finished: usize,
+    finished_sum: f64,
+}
+
+/// The reward of each environment's step: the learned model's on the next states' features, or
+/// `None` for the true reward.
+fn learned_rewards(
+    reward: &RewardSource<'_>,
+    next_xy: &Array2<f32>,
+) -> Result<Option<Vec<f32>>, DataError> {
+    match reward {
+        RewardSource::GroundTruth => Ok(None),
+        RewardSource::Learned { model, argmax } => {
+            let (soft, hard) = model.rewards(next_xy.view())?;
+            if *argmax {
+                let hard = hard.ok_or_else(|| {
+                    DataError::parameter("reward", "a tree (for argmax)", "a network")
+                })?;
+                Ok(Some(hard))
+            } else {
+                Ok(Some(soft))
+            }
+        }
+    }
+}
+
+/// Steps every environment `config.n_steps` times with the sampled actions of `actor`.
+fn collect_rollout(
+    config: &PpoConfig,
+    envs: &mut Envs,
+    (actor, critic): (&PlainMlp, &PlainMlp),
+    act_rng: &mut Rng,
+    reward: &RewardSource<'_>,
+) -> Result<Rollout, DataError> {
+    let (n, t_max) = (config.n_envs, config.n_steps);
+    let m = n * t_max;
+    let mut r = Rollout {
+        obs: vec![0.0; m * 4],
+        actions: vec![0; m],
+        logps: vec![0.0; m],
+        vals: vec![0.0; m],
+        rewards: vec![0.0; m],
+        done: vec![false; m],
+        boot: vec![0.0; m],
+        finished: 0,
+        finished_sum: 0.0,
+    };
+    let mut next_xy = Array2::<f32>::zeros((n, 2));
+    for t in 0..t_max {
+        for (k, e) in envs.envs.iter_mut().enumerate() {
+            let i = t * n + k;
+            r.obs[i * 4..i * 4 + 4].copy_from_slice(e.observation());
+            let (a, lp) = sample_action(&actor.forward(e.observation()), act_rng);
+            r.actions[i] = a;
+            r.logps[i] = lp;
+            r.vals[i] = f64::from(critic.forward(e.observation())[0]);
+            e.step(a, &mut envs.rngs[k]);
+            envs.lengths[k] += 1;
+            for (j, &f) in REWARD_FEATURES.iter().enumerate() {
+                next_xy[[k, j]] = e.observation()[f];
+            }
+        }
+        let learned = learned_rewards(reward, &next_xy)?;
+        for (k, e) in envs.envs.iter_mut().enumerate() {
+            let i = t * n + k;
+            r.rewards[i] = learned
+                .as_ref()
+                .map_or(f64::from(e.true_reward()), |l| f64::from(l[k]));
+            envs.true_returns[k] += f64::from(e.true_reward());
+            if envs.lengths[k] >= HORIZON {
+                r.done[i] = true;
+                r.boot[i] = f64::from(critic.forward(e.observation())[0]);
+                r.finished += 1;
+                r.finished_sum += envs.true_returns[k];
+                envs.lengths[k] = 0;
+                envs.true_returns[k] = 0.0;
+                e.reset(&mut envs.rngs[k]);
+            }
+        }
+    }
+    Ok(r)
+}
+
+/// GAE over each environment's sequence, bootstrapping the rollout's last state.
+fn advantages(config: &PpoConfig, r: &Rollout, envs: &Envs, critic: &PlainMlp) -> Vec<f64> {
+    let (n, t_max) = (config.n_envs, config.n_steps);
+    let mut adv = vec![0.0f64; n * t_max];
+    for (k, env) in envs.envs.iter().enumerate() {
+        let mut last = 0.0;
+        let tail_value = f64::from(critic.forward(env.observation())[0]);
+        for t in (0..t_max).rev() {
+            let i = t * n + k;
+            let next_value = if r.done[i] {
+                r.boot[i]
+            } else if t + 1 < t_max {
+                r.vals[(t + 1) * n + k]
+            } else {
+                tail_value
+            };
+            let delta = r.rewards[i] + config.gamma * next_value - r.vals[i];
+            last = delta
+                + if r.done[i] {
+                    0.0
+                } else {
+                    config.gamma * config.gae_lambda * last
+                };
+            adv[i] = last;
+        }
+    }
+    adv
+}
+
 /// Trains PPO on CartPole from `start` with `reward`.
 pub fn train_ppo(
     config: &PpoConfig,
@@ -223,114 +356,39 @@ pub fn train_ppo(
         },
         &params::slot_lengths(&model),
     );
-    let (n, t_max) = (config.n_envs, config.n_steps);
-    let mut env_rngs: Vec<Rng> = (0..n).map(|i| root.fork(100 + i as u64)).collect();
+    let n = config.n_envs;
+    let mut envs = Envs {
+        rngs: (0..n).map(|i| root.fork(100 + i as u64)).collect(),
+        envs: (0..n).map(|_| CartPole::new(start)).collect(),
+        lengths: vec![0; n],
+        true_returns: vec![0.0; n],
+    };
     let mut act_rng = root.fork(1);
     let mut batch_rng = root.fork(2);
-    let mut envs: Vec<CartPole> = (0..n).map(|_| CartPole::new(start)).collect();
-    for (e, r) in envs.iter_mut().zip(&mut env_rngs) {
+    for (e, r) in envs.envs.iter_mut().zip(&mut envs.rngs) {
         e.reset(r);
     }
-    let mut lengths = vec![0usize; n];
-    let mut true_returns = vec![0.0f64; n];
-    let rollouts = config.total_steps.div_ceil(n * t_max);
+    let m = n * config.n_steps;
+    let rollouts = config.total_steps.div_ceil(m);
     let mut curve = Vec::with_capacity(rollouts);
-    let m = n * t_max;
     for rollout in 0..rollouts {
         let actor = PlainMlp::of(&model.actor);
         let critic = PlainMlp::of(&model.critic);
-        let mut obs = vec![0.0f32; m * 4];
-        let mut actions = vec![0usize; m];
-        let mut logps = vec![0.0f32; m];
-        let mut vals = vec![0.0f64; m];
-        let mut rewards = vec![0.0f64; m];
-        // done: the episode ended after this step; boot: the critic's value of the state a time
-        // limit cut off (0 when the episode terminated).
-        let mut done = vec![false; m];
-        let mut boot = vec![0.0f64; m];
-        let (mut finished, mut finished_sum) = (0usize, 0.0f64);
-        let mut next_xy = Array2::<f32>::zeros((n, 2));
-        for t in 0..t_max {
-            for (k, e) in envs.iter_mut().enumerate() {
-                let i = t * n + k;
-                obs[i * 4..i * 4 + 4].copy_from_slice(e.observation());
-                let (a, lp) = sample_action(&actor.forward(e.observation()), &mut act_rng);
-                actions[i] = a;
-                logps[i] = lp;
-                vals[i] = f64::from(critic.forward(e.observation())[0]);
-                e.step(a, &mut env_rngs[k]);
-                lengths[k] += 1;
-                for (j, &f) in REWARD_FEATURES.iter().enumerate() {
-                    next_xy[[k, j]] = e.observation()[f];
-                }
-            }
-            let learned = match reward {
-                RewardSource::GroundTruth => None,
-                RewardSource::Learned { model, argmax } => {
-                    let (soft, hard) = model.rewards(next_xy.view())?;
-                    Some(if *argmax {
-                        hard.ok_or_else(|| {
-                            DataError::parameter("reward", "a tree (for argmax)", "a network")
-                        })?
-                    } else {
-                        soft
-                    })
-                }
-            };
-            for (k, e) in envs.iter_mut().enumerate() {
-                let i = t * n + k;
-                rewards[i] = learned
-                    .as_ref()
-                    .map_or(f64::from(e.true_reward()), |r| f64::from(r[k]));
-                true_returns[k] += f64::from(e.true_reward());
-                if lengths[k] >= HORIZON {
-                    done[i] = true;
-                    boot[i] = f64::from(critic.forward(e.observation())[0]);
-                    finished += 1;
-                    finished_sum += true_returns[k];
-                    lengths[k] = 0;
-                    true_returns[k] = 0.0;
-                    e.reset(&mut env_rngs[k]);
-                }
-            }
-        }
-        // GAE over each environment's sequence, bootstrapping the rollout's last state.
-        let mut adv = vec![0.0f64; m];
-        for k in 0..n {
-            let mut last = 0.0;
-            let tail_value = f64::from(critic.forward(envs[k].observation())[0]);
-            for t in (0..t_max).rev() {
-                let i = t * n + k;
-                let next_value = if done[i] {
-                    boot[i]
-                } else if t + 1 < t_max {
-                    vals[(t + 1) * n + k]
-                } else {
-                    tail_value
-                };
-                let delta = rewards[i] + config.gamma * next_value - vals[i];
-                last = delta
-                    + if done[i] {
-                        0.0
-                    } else {
-                        config.gamma * config.gae_lambda * last
-                    };
-                adv[i] = last;
-            }
-        }
-        let returns: Vec<f64> = adv.iter().zip(&vals).map(|(a, v)| a + v).collect();
+        let r = collect_rollout(config, &mut envs, (&actor, &critic), &mut act_rng, reward)?;
+        let adv = advantages(config, &r, &envs, &critic);
+        let returns: Vec<f64> = adv.iter().zip(&r.vals).map(|(a, v)| a + v).collect();
         for _ in 0..config.epochs {
             let mut idx: Vec<usize> = (0..m).collect();
             batch_rng.shuffle(&mut idx);
             for chunk in idx.chunks(config.batch_size) {
                 model = update(
-                    &model, &mut adam, config, chunk, &obs, &actions, &logps, &adv, &returns,
+                    &model, &mut adam, config, chunk, &r.obs, &r.actions, &r.logps, &adv, &returns,
                     &device,
                 );
             }
         }
-        if finished > 0 {
-            curve.push(((rollout + 1) * m, finished_sum / finished as f64));
+        if r.finished > 0 {
+            curve.push(((rollout + 1) * m, r.finished_sum / r.finished as f64));
         }
     }
     Ok(TrainedPolicy {

@@ -30,7 +30,7 @@ use crate::conv::{leaky, patches};
 use crate::error::LearnError;
 use crate::loss::{bradley_terry_backward, BatchLoss, PairBatch};
 use crate::pairs::StateRewards;
-use crate::parallel::{cores, map_on_threads};
+use crate::parallel::{map_on_threads, threads};
 use crate::snapshot::check_lengths;
 
 /// States per work item.
@@ -453,7 +453,11 @@ impl StateRewards for NativeCnn {
         states: ArrayView2<'_, f32>,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), LearnError> {
         // A few states (PPO's per-step call) are not worth a thread.
-        let threads = if states.nrows() <= CHUNK { 1 } else { cores() };
+        let threads = if states.nrows() <= CHUNK {
+            1
+        } else {
+            threads()
+        };
         Ok((self.rewards_on(states, threads)?, None))
     }
 }
