@@ -24,6 +24,9 @@ pub enum DataError {
         /// The file names tried.
         candidates: String,
     },
+    /// A tree file could not be read or written, or is not a valid tree (names the file).
+    #[error(transparent)]
+    TreeFile(#[from] ddt_core::error::TreeFileError),
     /// A figure could not be drawn or encoded.
     #[error("drawing {figure}: {detail}")]
     Draw {
@@ -64,6 +67,15 @@ impl DataError {
         found: impl std::fmt::Display,
     ) -> Self {
         Self::Learn(LearnError::invalid(file, field, expected, found))
+    }
+
+    /// Data or a model that does not fit what it is used for ([`LearnError::Input`]).
+    pub(crate) fn input(
+        what: impl Into<String>,
+        expected: impl Into<String>,
+        found: impl std::fmt::Display,
+    ) -> Self {
+        Self::Learn(LearnError::input(what, expected, found))
     }
 
     /// A setting out of range ([`LearnError::Config`]).

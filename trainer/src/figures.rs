@@ -136,7 +136,7 @@ pub fn routing_variation(
 ) -> Result<Vec<(f32, f32)>, DataError> {
     let maps = tree
         .routing_maps(spec)
-        .map_err(|e| DataError::parameter("routing map", "a valid grid", e))?;
+        .map_err(|e| DataError::input("routing map", "a valid grid", e))?;
     Ok(maps
         .iter()
         .map(|m| {
@@ -276,12 +276,12 @@ fn sample_states(d: &PreferenceDataset) -> Result<SampledStates, DataError> {
         flat.extend(features.iter().map(|&j| buf[j]));
     }
     let states = ndarray::Array2::from_shape_vec((n, features.len()), flat)
-        .map_err(|e| DataError::parameter("states", "a matrix", e))?;
+        .map_err(|e| DataError::input("states", "a matrix", e))?;
     Ok(SampledStates { states, total })
 }
 
 fn observations_error(e: ddt_core::InputError) -> DataError {
-    DataError::parameter("dataset observations", "the tree's input", e)
+    DataError::input("dataset observations", "the tree's input", e)
 }
 
 /// `leaf-usage.txt`: how often each leaf is the argmax leaf, dead leaves flagged.

@@ -36,6 +36,7 @@ pub mod recipes;
 #[cfg(feature = "burn")]
 pub mod reproduce;
 pub mod rl;
+pub mod run_files;
 pub mod sources;
 pub mod train;
 

@@ -64,7 +64,7 @@ impl CartPoleDataConfig {
 /// Fails once `draws` exceeds the budget for `n` pairs (a labeler that only ever sees ties).
 fn draw_budget(n: usize, made: usize, draws: usize) -> Result<(), DataError> {
     if draws > n.max(1) * MAX_DRAWS_PER_PAIR {
-        return Err(DataError::parameter(
+        return Err(DataError::input(
             "pair labelling",
             format!("{n} pairs that are not ties"),
             format!("only {made} after {} draws", draws - 1),

@@ -178,7 +178,10 @@ mod tests {
     fn the_thread_count_is_chosen_once() {
         let n = threads();
         assert!(n >= 1);
-        assert!(set_threads(n).is_ok(), "choosing the same count again is fine");
+        assert!(
+            set_threads(n).is_ok(),
+            "choosing the same count again is fine"
+        );
         let err = set_threads(n + 1).unwrap_err().to_string();
         assert!(err.contains(&format!("{n} already in use")), "{err}");
         assert!(set_threads(0).is_err());

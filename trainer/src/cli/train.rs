@@ -6,7 +6,6 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use ddt_learn::config::{CnnRewardConfig, LeafConfig, ModelConfig, NodeConfig};
-use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_learn::training::Checkpoint;
 use ddt_train::error::DataError;
 use ddt_train::prefs::dataset::{PreferenceDataset, Split};
@@ -14,6 +13,7 @@ use ddt_train::prefs::file::read_dataset_with_record;
 use ddt_train::presets;
 use ddt_train::progress::{ProgressMode, Reporter};
 use ddt_train::recipes::{self, GridworldDataConfig};
+use ddt_train::run_files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
 use ddt_train::train::{train, GradientEngine, TrainConfig, TrainRequest};
 
 use super::args::*;
@@ -261,80 +261,6 @@ fn run_metadata(
     Ok(metadata)
 }
 
-/// Every epoch's metrics as `metrics.jsonl` and `metrics.csv` in the run directory.
-fn write_metrics(run: &std::path::Path, history: &[ddt_train::train::EpochMetrics]) -> Result<()> {
-    let mut jsonl = String::new();
-    let mut csv = String::from("epoch,train_loss,validation_loss,accuracy_soft,accuracy_argmax,tie_rate_soft,tie_rate_argmax,seconds\n");
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
-    for m in history {
-        jsonl.push_str(&serde_json::to_string(m)?);
-        jsonl.push('\n');
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
-            m.epoch,
-            m.train_loss,
-            m.validation_loss,
-            m.accuracy_soft,
-            opt(m.accuracy_argmax),
-            m.tie_rate_soft,
-            opt(m.tie_rate_argmax),
-            m.seconds
-        ));
-    }
-    ddt_core::io::write_atomic(&run.join("metrics.jsonl"), jsonl.as_bytes())?;
-    ddt_core::io::write_atomic(&run.join("metrics.csv"), csv.as_bytes())?;
-    Ok(())
-}
-
-/// Writes the best model: a tree as `tree.json` (with its metrics) and its explanations, a
-/// baseline as `model.json`; and to `--out` if given.
-fn write_best(
-    a: &TrainArgs,
-    run: &std::path::Path,
-    dataset: &PreferenceDataset,
-    outcome: ddt_train::train::TrainOutcome,
-    mut metadata: serde_json::Map<String, serde_json::Value>,
-    metrics: serde_json::Value,
-) -> Result<()> {
-    let name = outcome.best.config().short_name();
-    let best = &outcome.history[outcome.best_epoch - 1];
-    let argmax = best
-        .accuracy_argmax
-        .map_or(String::new(), |a| format!(", {:.1}% argmax", 100.0 * a));
-    match outcome.best_tree {
-        Some(mut tree) => {
-            tree.metadata_mut().insert("metrics".into(), metrics);
-            ddt_core::io::write_tree_file(&run.join("tree.json"), &tree)?;
-            if let Some(out) = &a.out {
-                if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    std::fs::create_dir_all(dir)?;
-                }
-                ddt_core::io::write_tree_file(out, &tree)?;
-            }
-            let title = format!(
-                "{} {name}: validation accuracy {:.1}% soft{argmax}",
-                dataset.meta.environment,
-                100.0 * best.accuracy_soft,
-            );
-            ddt_train::figures::explain(&tree, Some(dataset), &run.join("explain"), &title)?;
-        }
-        None => {
-            metadata.insert("metrics".into(), metrics);
-            let file = ModelFile {
-                format: MODEL_FORMAT.into(),
-                version: 1,
-                model: outcome.best,
-                metadata,
-            };
-            file.write(&run.join("model.json"))?;
-            if let Some(out) = &a.out {
-                file.write(out)?;
-            }
-        }
-    }
-    Ok(())
-}
-
 /// With `--resample-train-pairs`: fresh MNIST gridworld training pairs for every epoch.
 type EpochPairs = Box<dyn Fn(usize) -> Result<PreferenceDataset, ddt_train::error::LearnError>>;
 
@@ -432,18 +358,19 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
     request.resample = resampler.as_deref();
     let outcome = train(request, &mut Reporter::new(mode))
         .with_context(|| format!("training {name} (run directory {})", run.display()))?;
-    let best = &outcome.history[outcome.best_epoch - 1];
-    let metrics = serde_json::json!({
-        "best_epoch": outcome.best_epoch,
-        "validation_accuracy_soft": best.accuracy_soft,
-        "validation_accuracy_argmax": best.accuracy_argmax,
-        "validation_loss": best.validation_loss,
-        "train_seconds": t0.elapsed().as_secs_f64(),
-    });
     write_metrics(&run, &outcome.history)?;
-    let summary = (outcome.best_epoch, outcome.history.len(), best.clone());
-    write_best(&a, &run, &dataset, outcome, metadata, metrics)?;
-    let (best_epoch, epochs, best) = summary;
+    let output = BestModelOutput {
+        dir: &run,
+        figures: &run.join("explain"),
+        metadata,
+        metrics: best_metrics(&outcome, t0.elapsed().as_secs_f64()),
+    };
+    let (saved, _) = write_best_model(&outcome, &dataset, output)?;
+    if let Some(out) = &a.out {
+        saved.write(out)?;
+    }
+    let (best_epoch, epochs) = (outcome.best_epoch, outcome.history.len());
+    let best = &outcome.history[best_epoch - 1];
     println!(
         "best epoch {} of {}: validation accuracy soft {:.2}%{}{}; {:.1} s; run {}",
         best_epoch,

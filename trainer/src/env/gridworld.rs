@@ -49,7 +49,7 @@ impl Grid {
         }
         for &d in digits {
             if pool.get(usize::from(d)).is_none_or(|p| p.is_empty()) {
-                return Err(DataError::parameter(
+                return Err(DataError::input(
                     format!("images of digit {d}"),
                     "at least one",
                     0,

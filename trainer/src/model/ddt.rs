@@ -102,7 +102,7 @@ impl BurnInit for RewardDdtConfig {
                 SophisticatedTree::init(self, rng)?.export(Default::default())
             }
         }
-        .map_err(|e| DataError::parameter("initial tree", "a valid tree", e))?;
+        .map_err(|e| DataError::input("initial tree", "a valid tree", e))?;
         let mut module = RewardDdt::from_tree(&tree, self.train_beta, device)?;
         // The config as given (the exported tree's may differ in beta by a rounding of ln/exp).
         module.fixed.config = self.clone();
@@ -380,7 +380,7 @@ impl RewardDdt {
 }
 
 fn mixed_nodes() -> DataError {
-    DataError::parameter("nodes", "all simple or all sophisticated", "a mix")
+    DataError::input("nodes", "all simple or all sophisticated", "a mix")
 }
 
 /// A simple-node tree's weights [input_len, n_nodes] (column i is node i's) and biases.

@@ -40,7 +40,7 @@ pub fn module_of(
     device: &burn::tensor::Device,
 ) -> Result<RewardModel, DataError> {
     let tree = |t: Result<ddt_core::RewardTree, ddt_core::FormatError>, train_beta| {
-        let tree = t.map_err(|e| DataError::parameter("snapshot", "a valid tree", e))?;
+        let tree = t.map_err(|e| DataError::input("snapshot", "a valid tree", e))?;
         Ok(RewardModel::Ddt(RewardDdt::from_tree(
             &tree, train_beta, device,
         )?))
@@ -54,8 +54,7 @@ pub fn module_of(
     };
     snapshot.check()?;
     let module = config.init(device, &mut Rng::new(0))?;
-    load(module, values)
-        .map_err(|e| DataError::parameter("model parameters", "the model's shapes", e))
+    load(module, values).map_err(|e| DataError::input("model parameters", "the model's shapes", e))
 }
 
 /// Lengths of the parameter slots, in visiting order.

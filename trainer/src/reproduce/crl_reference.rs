@@ -5,9 +5,10 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{io, paper, pct, Kind, Run, TrainedCell};
+use super::{io, paper, pct, Kind, Run, Task, TrainedCell};
 use crate::error::DataError;
 use crate::prefs::dataset::Split;
+use crate::recipes::MnistTask;
 use crate::rl::gridworld_score::GridworldScores;
 use crate::train::{model_features, train, Silent, TrainRequest};
 use ddt_learn::pairs::evaluate_rewards;
@@ -20,19 +21,19 @@ const REFERENCE_EPOCHS: usize = 100;
 
 /// The reference code's CRL optimiser per task: Adam (learning rate, weight decay). It also
 /// never zeroed the gradients between steps, a bug not copied here. It gives none for 0/1.
-fn reference_optimiser(env: &str) -> Option<(f64, f32)> {
-    match env {
-        "mnist-0-3" => Some((0.5, 0.09)),
-        "mnist-0-9" => Some((1e-3, 1e-3)),
-        _ => None,
+fn reference_optimiser(task: MnistTask) -> Option<(f64, f32)> {
+    match task {
+        MnistTask::ZeroThree => Some((0.5, 0.09)),
+        MnistTask::ZeroNine => Some((1e-3, 1e-3)),
+        MnistTask::ZeroOne => None,
     }
 }
 
 /// The paper's CRL numbers ([`paper`]'s first two columns): validation accuracy soft / argmax
 /// (%), RL soft / argmax (% of optimal); `None` where the paper reports none.
-fn paper_crl(env: &str) -> Option<([f64; 2], [f64; 2])> {
-    let acc = paper::MNIST_ACCURACY.iter().find(|(e, _)| *e == env)?.1;
-    let rl = paper::MNIST_RL.iter().find(|(e, _)| *e == env)?.1;
+fn paper_crl(task: MnistTask) -> Option<([f64; 2], [f64; 2])> {
+    let acc = paper::MNIST_ACCURACY.iter().find(|(t, _)| *t == task)?.1;
+    let rl = paper::MNIST_RL.iter().find(|(t, _)| *t == task)?.1;
     Some(([acc[0]?, acc[1]?], [rl[0]?, rl[1]?]))
 }
 
@@ -92,10 +93,11 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
     let epochs = run.sizes.epochs.unwrap_or(REFERENCE_EPOCHS);
     md.push_str(&format!("### CRL trees with the reference code's settings\n\nThe reference trained its CRL trees on {} training and {} validation pairs, in batches of {REFERENCE_BATCH_PAIRS} for {epochs} epochs without early stopping, at Adam lr 0.5 / weight decay 0.09 (0-3) and lr 1e-3 / weight decay 1e-3 (0-9); it gives no CRL settings for 0/1 (and it never zeroed the gradients, which is not copied). The same here, initialisation seeds 0 to {}, the best epoch chosen by the small validation set's loss as in every cell; accuracy on the small set and on the tables' validation pairs, RL on the tables' grids; mean (min-max) over seeds, in %:\n\n| task | CRL trees | seeds | val. acc. soft / argmax, own {} pairs | val. acc. soft / argmax, tables' pairs | RL soft / argmax |\n|---|---|---|---|---|---|\n", pairs.0, pairs.1, n.saturating_sub(1), pairs.1));
     let mut findings = Vec::new();
-    for env in ["mnist-0-3", "mnist-0-9"] {
-        let (Some(optimiser), Some(paper)) = (reference_optimiser(env), paper_crl(env)) else {
+    for task in [MnistTask::ZeroThree, MnistTask::ZeroNine] {
+        let (Some(optimiser), Some(paper)) = (reference_optimiser(task), paper_crl(task)) else {
             continue;
         };
+        let env = Task::Mnist(task);
         let ours_trained = run.trained(env, Kind::Crl)?;
         let ours_rl = run.gridworld(env, Kind::Crl)?;
         let settings = ReferenceSettings {
@@ -123,7 +125,7 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
 /// Trains one tree per seed on a reference-sized dataset of `env` and scores each.
 fn reference_seeds(
     run: &mut Run<'_>,
-    env: &str,
+    env: Task,
     settings: &ReferenceSettings,
 ) -> Result<CrlReferenceCell, DataError> {
     let t0 = Instant::now();
@@ -145,15 +147,14 @@ fn reference_seeds(
             TrainRequest::new(&small, &model, &config),
             &mut Silent as &mut dyn crate::train::Progress,
         )?;
-        let tree = out.best_tree.ok_or_else(|| {
-            DataError::parameter("CRL reference model", "a tree", "no tree exported")
-        })?;
+        let tree = out
+            .best_tree
+            .ok_or_else(|| DataError::input("CRL reference model", "a tree", "no tree exported"))?;
         let path = dir.join(format!("tree-seed{seed}.json"));
-        ddt_core::io::write_tree_file(&path, &tree)
-            .map_err(|e| DataError::parameter("tree file", "writable", e))?;
+        ddt_core::io::write_tree_file(&path, &tree)?;
         // A tree always has an argmax reward.
         let argmax = |v: Option<f64>| {
-            v.ok_or_else(|| DataError::parameter("CRL reference tree", "an argmax reward", "none"))
+            v.ok_or_else(|| DataError::input("CRL reference tree", "an argmax reward", "none"))
         };
         let best = &out.history[out.best_epoch - 1];
         let scores = evaluate_rewards(&tree, &main, &main_validation, &features)?;
@@ -180,7 +181,7 @@ fn reference_seeds(
 /// The task's three rows: this project's settings, the reference's, the paper's.
 fn write_rows(
     md: &mut String,
-    env: &str,
+    env: Task,
     ours_trained: &TrainedCell,
     ours_rl: &GridworldScores,
     cell: &CrlReferenceCell,
@@ -217,7 +218,7 @@ fn write_rows(
 /// How far the reference's settings move our soft RL score towards the paper's (when our gap to
 /// the paper is at least a point).
 fn finding(
-    env: &str,
+    env: Task,
     ours_rl: &GridworldScores,
     cell: &CrlReferenceCell,
     (_, paper_rl): ([f64; 2], [f64; 2]),

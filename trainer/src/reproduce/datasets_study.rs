@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{pct, Kind, PpoReward, Run, TrainedCell};
+use super::{pct, Kind, PpoReward, Run, Task, TrainedCell};
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::DataError;
 use crate::prefs::dataset::PreferenceDataset;
@@ -54,10 +54,10 @@ fn right_of_centre_angle(dataset: &PreferenceDataset) -> Option<f64> {
 pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
     let n = run.sizes.data_seeds;
     let trees: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on("cartpole", d, Kind::Crl, 0))
+        .map(|d| run.trained_on(Task::CartPole, d, Kind::Crl, 0))
         .collect::<Result<_, _>>()?;
     let mlps: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on("cartpole", d, Kind::Mlp, 0))
+        .map(|d| run.trained_on(Task::CartPole, d, Kind::Mlp, 0))
         .collect::<Result<_, _>>()?;
     let truth = run.ppo(PpoReward::Truth, StartDistribution::OutOfDistribution)?;
     let cell = out_of_distribution_cell(run, &trees, &mlps)?;
@@ -240,7 +240,7 @@ fn table_rows(
         } else {
             tally.inwards.push(stats[0].mean);
         }
-        let data_angle = right_of_centre_angle(&run.dataset_with_seed("cartpole", d as u64)?);
+        let data_angle = right_of_centre_angle(&run.dataset_with_seed(Task::CartPole, d as u64)?);
         if data_angle.is_some_and(|a| (a > 0.0) == (tree_edge > 0.0)) {
             tally.agree += 1;
         }

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{pct, Kind, PpoReward, Run, TrainedCell};
+use super::{pct, Kind, PpoReward, Run, Task, TrainedCell};
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::DataError;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
@@ -32,7 +32,7 @@ pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataE
 
 A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the policy to hold the pole tilted, and an inverted pendulum is held tilted only by accelerating the cart towards the tilt. At the out-of-distribution start (x = 2.4) theta* < 0 therefore pulls the cart back onto the track and theta* > 0 pushes it off. theta* is the argmax of the soft reward over [-12, 12] degrees (0.01 degree grid), read off the model before any RL. {n} CartPole trees trained on the same data with initialisation seeds 0 to {}, each with one PPO run ({} steps, {} episodes) from the out-of-distribution start on its soft reward:\n\n| reward model | validation acc. soft / argmax (%) | theta* at x = 0 | theta* at x = 2.4 | out-of-distribution return mean (std) |\n|---|---|---|---|---|\n", n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
     let trees: Vec<TrainedCell> = (0..n)
-        .map(|seed| run.trained_with_seed("cartpole", Kind::Crl, seed))
+        .map(|seed| run.trained_with_seed(Task::CartPole, Kind::Crl, seed))
         .collect::<Result<_, _>>()?;
     let out = StartDistribution::OutOfDistribution;
     // One cell for all trees, so their PPO runs share the cores.
@@ -81,7 +81,7 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
             stats.std
         ));
     }
-    let mlp = run.trained("cartpole", Kind::Mlp)?;
+    let mlp = run.trained(Task::CartPole, Kind::Mlp)?;
     let scorer = run.scorer(&mlp)?;
     let (centre, _) = preferred_pole_angle(scorer.as_ref(), 0.0)?;
     let (edge, _) = preferred_pole_angle(scorer.as_ref(), X_THRESHOLD)?;

@@ -33,6 +33,7 @@ use crate::presets::{default_model, default_train, preset_values, ModelKind, Pre
 use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use crate::rl::gridworld_score::{gridworld_scores, GridworldRlConfig, GridworldScores};
 use crate::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
+use crate::run_files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
 use crate::sources::mnist::DigitImages;
 use crate::train::{
     model_features, train, EpochMetrics, Progress, Silent, TrainConfig, TrainRequest,
@@ -41,7 +42,6 @@ use crl_reference::crl_reference_study;
 use datasets_study::datasets_study;
 use ddt_learn::pairs::{evaluate_rewards, StateRewards};
 use ddt_learn::parallel::threads;
-use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 use ddt_learn::training::Checkpoint;
 use edge_study::edge_study;
 
@@ -172,9 +172,48 @@ struct Run<'a> {
     timings: Vec<(String, f64)>,
 }
 
+/// An environment of the report; its name is part of cell names, files and tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Task {
+    /// CartPole (cart position and pole angle).
+    CartPole,
+    /// An MNIST gridworld.
+    Mnist(MnistTask),
+}
+
+impl Task {
+    /// The three MNIST gridworlds, in the paper's order.
+    pub(crate) const MNIST: [Task; 3] = [
+        Task::Mnist(MnistTask::ZeroOne),
+        Task::Mnist(MnistTask::ZeroThree),
+        Task::Mnist(MnistTask::ZeroNine),
+    ];
+    /// Every environment, in the report's order.
+    pub(crate) const ALL: [Task; 4] = [
+        Task::CartPole,
+        Self::MNIST[0],
+        Self::MNIST[1],
+        Self::MNIST[2],
+    ];
+
+    /// The name datasets and run directories use.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Self::CartPole => "cartpole",
+            Self::Mnist(t) => t.name(),
+        }
+    }
+}
+
+impl std::fmt::Display for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The file stem (and cell-name part) of `env`'s dataset with data seed `seed`: `env` itself for
 /// seed 0, so the tables' cells keep their names.
-fn data_stem(env: &str, seed: u64) -> String {
+fn data_stem(env: Task, seed: u64) -> String {
     if seed == 0 {
         env.to_string()
     } else {
@@ -276,7 +315,7 @@ impl Run<'_> {
         let v = compute(self)?;
         std::fs::create_dir_all(self.out.join("cells")).map_err(io(&self.out))?;
         let text = serde_json::to_vec_pretty(&v)
-            .map_err(|e| DataError::parameter(name, "serialisable", e))?;
+            .map_err(|e| DataError::invalid(&path, "report cell", "serialisable values", e))?;
         ddt_core::io::write_atomic(&path, &text).map_err(io(&path))?;
         let seconds = t0.elapsed().as_secs_f64();
         (self.log)(&format!("{name}: finished in {seconds:.1} s"));
@@ -284,12 +323,12 @@ impl Run<'_> {
         Ok(v)
     }
 
-    fn dataset(&mut self, env: &str) -> Result<PreferenceDataset, DataError> {
+    fn dataset(&mut self, env: Task) -> Result<PreferenceDataset, DataError> {
         self.dataset_with_seed(env, 0)
     }
 
     /// `env`'s dataset drawn with data seed `seed` (0: the tables' dataset).
-    fn dataset_with_seed(&mut self, env: &str, seed: u64) -> Result<PreferenceDataset, DataError> {
+    fn dataset_with_seed(&mut self, env: Task, seed: u64) -> Result<PreferenceDataset, DataError> {
         let (fast, pairs) = (self.sizes.data_fast, self.sizes.pairs);
         let stem = data_stem(env, seed);
         self.dataset_file(env, &stem, fast, pairs, seed)
@@ -299,7 +338,7 @@ impl Run<'_> {
     /// or paper sizes, with `pairs` = (train, validation) instead if given) unless it exists.
     fn dataset_file(
         &mut self,
-        env: &str,
+        env: Task,
         stem: &str,
         fast: bool,
         pairs: Option<(usize, usize)>,
@@ -308,22 +347,7 @@ impl Run<'_> {
         let path = self.out.join("data").join(format!("{stem}.safetensors"));
         if !path.exists() {
             std::fs::create_dir_all(self.out.join("data")).map_err(io(&self.out))?;
-            let d = if env == "cartpole" {
-                let mut c = if fast {
-                    CartPoleDataConfig::fast()
-                } else {
-                    CartPoleDataConfig::paper()
-                };
-                if let Some((t, v)) = pairs {
-                    (c.train_pairs, c.validation_pairs) = (t, v);
-                }
-                recipes::cartpole(&c, seed)?
-            } else {
-                let task = match env {
-                    "mnist-0-1" => MnistTask::ZeroOne,
-                    "mnist-0-3" => MnistTask::ZeroThree,
-                    _ => MnistTask::ZeroNine,
-                };
+            let d = if let Task::Mnist(task) = env {
                 let mut c = if fast {
                     GridworldDataConfig::fast(task)
                 } else {
@@ -333,6 +357,16 @@ impl Run<'_> {
                     (c.train_pairs, c.validation_pairs) = (t, v);
                 }
                 recipes::gridworld(&c, self.images, seed)?
+            } else {
+                let mut c = if fast {
+                    CartPoleDataConfig::fast()
+                } else {
+                    CartPoleDataConfig::paper()
+                };
+                if let Some((t, v)) = pairs {
+                    (c.train_pairs, c.validation_pairs) = (t, v);
+                }
+                recipes::cartpole(&c, seed)?
             };
             write_dataset(&path, &d)?;
         }
@@ -358,14 +392,14 @@ impl Run<'_> {
         Ok((model, train))
     }
 
-    fn trained(&mut self, env: &str, kind: Kind) -> Result<TrainedCell, DataError> {
+    fn trained(&mut self, env: Task, kind: Kind) -> Result<TrainedCell, DataError> {
         self.trained_with_seed(env, kind, 0)
     }
 
     /// A model trained with initialisation and batch-order seed `seed` (same data).
     fn trained_with_seed(
         &mut self,
-        env: &str,
+        env: Task,
         kind: Kind,
         seed: u64,
     ) -> Result<TrainedCell, DataError> {
@@ -376,7 +410,7 @@ impl Run<'_> {
     /// batch-order seed `seed`.
     fn trained_on(
         &mut self,
-        env: &str,
+        env: Task,
         data_seed: u64,
         kind: Kind,
         seed: u64,
@@ -398,42 +432,20 @@ impl Run<'_> {
             request.checkpoint = Some(checkpoint.clone());
             request.resume = Checkpoint::read(&checkpoint).ok();
             let mut metadata = serde_json::Map::new();
-            metadata.insert("environment".into(), env.into());
+            metadata.insert("environment".into(), env.name().into());
             metadata.insert("reproduce".into(), name.clone().into());
             request.metadata = metadata.clone();
             let t0 = Instant::now();
             let out = train(request, &mut Silent as &mut dyn Progress)?;
-            let best = &out.history[out.best_epoch - 1];
-            let model_file = match &out.best_tree {
-                Some(tree) => {
-                    let path = dir.join("tree.json");
-                    ddt_core::io::write_tree_file(&path, tree)
-                        .map_err(|e| DataError::parameter("tree file", "writable", e))?;
-                    let title = format!(
-                        "{env} {}: validation accuracy {:.1}%",
-                        model.short_name(),
-                        100.0 * best.accuracy_soft
-                    );
-                    crate::figures::explain(
-                        tree,
-                        Some(&dataset),
-                        &run.out.join("figures").join(&name),
-                        &title,
-                    )?;
-                    path
-                }
-                None => {
-                    let path = dir.join("model.json");
-                    ModelFile {
-                        format: MODEL_FORMAT.into(),
-                        version: 1,
-                        model: out.best.clone(),
-                        metadata,
-                    }
-                    .write(&path)?;
-                    path
-                }
+            write_metrics(&dir, &out.history)?;
+            let output = BestModelOutput {
+                dir: &dir,
+                figures: &run.out.join("figures").join(&name),
+                metadata,
+                metrics: best_metrics(&out, t0.elapsed().as_secs_f64()),
             };
+            let (_, model_file) = write_best_model(&out, &dataset, output)?;
+            let best = &out.history[out.best_epoch - 1];
             Ok(TrainedCell {
                 accuracy_soft: best.accuracy_soft,
                 accuracy_argmax: best.accuracy_argmax,
@@ -453,7 +465,7 @@ impl Run<'_> {
         )?)
     }
 
-    fn gridworld(&mut self, env: &str, kind: Kind) -> Result<GridworldScores, DataError> {
+    fn gridworld(&mut self, env: Task, kind: Kind) -> Result<GridworldScores, DataError> {
         let trained = self.trained(env, kind)?;
         self.cell(&format!("gridworld__{env}__{kind}"), |run| {
             run.gridworld_scores(env, run.scorer(&trained)?.as_ref())
@@ -463,11 +475,12 @@ impl Run<'_> {
     /// The paper's RL score of `model` on `env`'s grids (the same grids for every model).
     fn gridworld_scores(
         &self,
-        env: &str,
+        env: Task,
         model: &dyn StateRewards,
     ) -> Result<GridworldScores, DataError> {
-        let task = MnistTask::from_name(env)
-            .ok_or_else(|| DataError::parameter("gridworld", "an MNIST gridworld", env))?;
+        let Task::Mnist(task) = env else {
+            return Err(DataError::parameter("gridworld", "an MNIST gridworld", env));
+        };
         let config = GridworldRlConfig {
             size: task.grid_size(),
             digits: task.digits(),
@@ -485,25 +498,23 @@ impl Run<'_> {
     /// The seed-0 CartPole tree with every cart-position weight negated: the mirror image of
     /// its tilt, with the same validation accuracy to within the data's asymmetry.
     fn mirrored_tree(&mut self) -> Result<TrainedCell, DataError> {
-        let base = self.trained("cartpole", Kind::Crl)?;
+        let base = self.trained(Task::CartPole, Kind::Crl)?;
         self.cell("train__cartpole__crl-mirrored", |run| {
             let t0 = Instant::now();
             let source = run.out.join(&base.model_file);
-            let tree = ddt_core::io::read_tree_file(&source)
-                .map_err(|e| DataError::parameter("tree file", "readable", e))?;
+            let tree = ddt_core::io::read_tree_file(&source)?;
             let mut spec: serde_json::Value = serde_json::from_str(&tree.to_json())
-                .map_err(|e| DataError::parameter("tree JSON", "valid JSON", e))?;
+                .map_err(|e| DataError::input("tree JSON", "valid JSON", e))?;
             for node in spec["nodes"].as_array_mut().into_iter().flatten() {
                 let w = &mut node["weights"][0];
                 *w = serde_json::json!(-w.as_f64().unwrap_or(0.0));
             }
             let mirrored = RewardTree::from_json(&spec.to_string())
-                .map_err(|e| DataError::parameter("mirrored tree", "a valid tree", e))?;
+                .map_err(|e| DataError::input("mirrored tree", "a valid tree", e))?;
             let relative = PathBuf::from("runs/train__cartpole__crl/tree-mirrored.json");
             let path = run.out.join(&relative);
-            ddt_core::io::write_tree_file(&path, &mirrored)
-                .map_err(|e| DataError::parameter("tree file", "writable", e))?;
-            let dataset = run.dataset("cartpole")?;
+            ddt_core::io::write_tree_file(&path, &mirrored)?;
+            let dataset = run.dataset(Task::CartPole)?;
             let scores = evaluate_rewards(
                 &mirrored,
                 &dataset,
@@ -541,7 +552,7 @@ impl Run<'_> {
         let trained = match reward {
             PpoReward::Truth => None,
             PpoReward::Mirrored => Some(self.mirrored_tree()?),
-            PpoReward::Learned { kind, .. } => Some(self.trained("cartpole", kind)?),
+            PpoReward::Learned { kind, .. } => Some(self.trained(Task::CartPole, kind)?),
         };
         let (kind, reward_name) = reward.names();
         let argmax = matches!(reward, PpoReward::Learned { argmax: true, .. });
@@ -748,7 +759,7 @@ fn cartpole_table(run: &mut Run<'_>, md: &mut String) -> Result<Vec<NamedCurve>,
 }
 
 /// Validation accuracy of a task's models: CRL soft and argmax, IL soft and argmax, CNN.
-type AccuracyRow = (&'static str, [Option<f64>; 5]);
+type AccuracyRow = (Task, [Option<f64>; 5]);
 
 /// The MNIST gridworld RL table; returns each task's validation accuracies (for the accuracy
 /// table) and the accuracy curves it wrote.
@@ -760,7 +771,8 @@ fn mnist_rl_table(
     let mut curve_files = Vec::new();
     md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
     let mut acc_rows = Vec::new();
-    for (env, paper) in paper::MNIST_RL {
+    for (task, paper) in paper::MNIST_RL {
+        let env = Task::Mnist(task);
         let (crl, il, cnn) = (
             run.gridworld(env, Kind::Crl)?,
             run.gridworld(env, Kind::Il)?,
@@ -845,7 +857,7 @@ fn figures_section(
         "\n## Figures\n\nEvery curve is written as PNG (shown here) and SVG beside it.\n\n",
     );
     if experiments.cartpole() {
-        let cartpole = run.trained("cartpole", Kind::Crl)?;
+        let cartpole = run.trained(Task::CartPole, Kind::Crl)?;
         write_chart(
             out,
             "curves/cartpole__crl",
@@ -877,7 +889,7 @@ fn figures_section(
         md.push_str(&format!("![{f}]({f})\n"));
     }
     md.push_str("\nTree explanations (SVG with every node's heatmap or routing map, PNG heatmaps, traces, leaf usage):\n\n");
-    for env in ["cartpole", "mnist-0-1", "mnist-0-3", "mnist-0-9"] {
+    for env in Task::ALL {
         for kind in [Kind::Crl, Kind::Il] {
             let dir = format!("figures/train__{env}__{kind}");
             if out.join(&dir).join("tree.svg").exists() {

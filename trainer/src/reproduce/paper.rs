@@ -1,6 +1,8 @@
 //! The paper's numbers (Kalra & Brown, RLC 2024) that the report prints beside ours, as named
 //! constants: one place to check them against the paper.
 
+use crate::recipes::MnistTask;
+
 /// Table 1, CartPole from the usual start: (mean, std, IQM) of the true return for the CRL
 /// tree's soft reward, its argmax reward, the neural network and the ground-truth reward.
 pub(super) const CARTPOLE_IN_DISTRIBUTION: [(f64, f64, f64); 4] = [
@@ -20,9 +22,9 @@ pub(super) const CARTPOLE_OUT_OF_DISTRIBUTION: [(f64, f64, f64); 4] = [
 
 /// MNIST gridworld RL, % of the optimal return: CRL soft, CRL argmax, IL soft, IL argmax, CNN,
 /// random policy (`None`: not reported).
-pub(super) const MNIST_RL: [(&str, [Option<f64>; 6]); 3] = [
+pub(super) const MNIST_RL: [(MnistTask, [Option<f64>; 6]); 3] = [
     (
-        "mnist-0-1",
+        MnistTask::ZeroOne,
         [
             Some(92.37),
             Some(82.27),
@@ -33,7 +35,7 @@ pub(super) const MNIST_RL: [(&str, [Option<f64>; 6]); 3] = [
         ],
     ),
     (
-        "mnist-0-3",
+        MnistTask::ZeroThree,
         [
             Some(71.7),
             Some(71.7),
@@ -44,7 +46,7 @@ pub(super) const MNIST_RL: [(&str, [Option<f64>; 6]); 3] = [
         ],
     ),
     (
-        "mnist-0-9",
+        MnistTask::ZeroNine,
         [
             Some(79.6),
             Some(79.6),
@@ -58,10 +60,10 @@ pub(super) const MNIST_RL: [(&str, [Option<f64>; 6]); 3] = [
 
 /// MNIST validation preference accuracy (%): CRL soft, CRL argmax, IL soft, IL argmax, CNN
 /// (0/1: not reported).
-pub(super) const MNIST_ACCURACY: [(&str, [Option<f64>; 5]); 3] = [
-    ("mnist-0-1", [None; 5]),
+pub(super) const MNIST_ACCURACY: [(MnistTask, [Option<f64>; 5]); 3] = [
+    (MnistTask::ZeroOne, [None; 5]),
     (
-        "mnist-0-3",
+        MnistTask::ZeroThree,
         [
             Some(77.57),
             Some(77.10),
@@ -71,7 +73,7 @@ pub(super) const MNIST_ACCURACY: [(&str, [Option<f64>; 5]); 3] = [
         ],
     ),
     (
-        "mnist-0-9",
+        MnistTask::ZeroNine,
         [
             Some(72.71),
             Some(68.46),

@@ -62,7 +62,7 @@ impl TabularMdp {
         max_sweeps: usize,
     ) -> Result<(Vec<f64>, usize), DataError> {
         if rewards.len() != self.n_states {
-            return Err(DataError::parameter(
+            return Err(DataError::input(
                 "rewards",
                 format!("{} values (one per state)", self.n_states),
                 rewards.len(),
@@ -90,7 +90,7 @@ impl TabularMdp {
                 return Ok((v, sweep));
             }
         }
-        Err(DataError::parameter(
+        Err(DataError::input(
             "value iteration",
             format!("convergence to {tolerance} within {max_sweeps} sweeps"),
             "no convergence",
