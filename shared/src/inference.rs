@@ -12,14 +12,19 @@
 //! nothing (the browser calls it on every stroke); [`RewardTree::forward_batch`] gives identical
 //! bits. For simple-node trees both compute every node's w . x with one register-blocked kernel
 //! ([`crate::math::dots`]: a batch's states four at a time against three nodes at a time, one
-//! state against all nodes), whose every sum runs in the same order whatever the block, so one
-//! state and a batch agree bit for bit. Sophisticated nodes run their convolution per state.
+//! state against all nodes), whose every sum runs in the same order whatever the block; a batch
+//! then routes eight states side by side (`lane_routing`) with the same per-state arithmetic,
+//! and the exponentials and logarithms are ddt-core's own f32 routines
+//! ([`crate::math::exp_nonpositive`], [`crate::math::ln_1p_unit`]) rather than the platform's
+//! libm, so one state and a batch, native and wasm32, agree bit for bit. Sophisticated nodes run
+//! their convolution per state.
 
 use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, Ix2};
 
 use crate::error::InputError;
 use crate::format::NodeSpec;
-use crate::math::{dot, dots, leaky_relu, sigmoid_and_logs};
+use crate::lane_routing::{LaneBuffers, LANES};
+use crate::math::{dot, dots, exp_nonpositive, leaky_relu, sigmoid_and_logs};
 use crate::tree::{ConvGeometry, RewardTree};
 
 /// States per call of the blocked kernel in [`RewardTree::forward_batch`] (bounds its scratch to
@@ -85,6 +90,39 @@ pub struct BatchOutput {
     pub argmax_leaf: Array1<usize>,
     /// [N]: argmax reward.
     pub argmax_reward: Array1<f32>,
+}
+
+impl BatchOutput {
+    /// Stores one state's routing and outputs as row `r`.
+    fn write_state(&mut self, r: usize, o: StateOutput, buffers: &InferenceBuffers) {
+        // Fresh arrays in standard layout: rows are contiguous slices.
+        if let (Some(routing), Some(path)) = (
+            self.routing.row_mut(r).into_slice(),
+            self.path.row_mut(r).into_slice(),
+        ) {
+            routing.copy_from_slice(&buffers.routing);
+            path.copy_from_slice(&buffers.path);
+        }
+        self.soft_reward[r] = o.soft_reward;
+        self.argmax_leaf[r] = o.argmax_leaf;
+        self.argmax_reward[r] = o.argmax_reward;
+    }
+
+    /// Stores lane `lane` of a routed lane group as row `r`.
+    fn write_lane(&mut self, r: usize, tree: &RewardTree, lanes: &LaneBuffers, lane: usize) {
+        // Fresh arrays in standard layout: rows are contiguous slices.
+        if let (Some(routing), Some(path)) = (
+            self.routing.row_mut(r).into_slice(),
+            self.path.row_mut(r).into_slice(),
+        ) {
+            lanes.routing_of(lane, routing);
+            lanes.path_of(lane, path);
+        }
+        let (soft, leaf) = lanes.output(lane);
+        self.soft_reward[r] = soft;
+        self.argmax_leaf[r] = leaf;
+        self.argmax_reward[r] = tree.leaf_argmax[leaf];
+    }
 }
 
 impl RewardTree {
@@ -173,51 +211,8 @@ impl RewardTree {
             argmax_reward: Array1::zeros(n),
         };
         let mut buffers = self.buffers();
-        let mut write = |r: usize, o: StateOutput, buffers: &InferenceBuffers| {
-            // Fresh arrays in standard layout: rows are contiguous slices.
-            if let (Some(routing), Some(path)) = (
-                out.routing.row_mut(r).into_slice(),
-                out.path.row_mut(r).into_slice(),
-            ) {
-                routing.copy_from_slice(&buffers.routing);
-                path.copy_from_slice(&buffers.path);
-            }
-            out.soft_reward[r] = o.soft_reward;
-            out.argmax_leaf[r] = o.argmax_leaf;
-            out.argmax_reward[r] = o.argmax_reward;
-        };
         if let Some(w) = &self.simple_weights {
-            // Chunks of rows through the blocked kernel, so scratch stays bounded.
-            let (nodes, f) = (self.n_nodes(), self.input_len);
-            let mut z = vec![0.0f32; BATCH_CHUNK.min(n) * nodes];
-            let mut rows_buf = Vec::new();
-            for start in (0..n).step_by(BATCH_CHUNK) {
-                let rows = BATCH_CHUNK.min(n - start);
-                let chunk = x.slice(ndarray::s![start..start + rows, ..]);
-                let states = match (&self.normalization, chunk.as_slice()) {
-                    (None, Some(s)) => s,
-                    _ => {
-                        rows_buf.clear();
-                        rows_buf.extend(chunk.iter().copied());
-                        if let Some(ms) = &self.normalization {
-                            for row in rows_buf.chunks_exact_mut(f) {
-                                for (v, &(mean, inv_std)) in row.iter_mut().zip(ms) {
-                                    *v = (*v - mean) * inv_std;
-                                }
-                            }
-                        }
-                        &rows_buf[..]
-                    }
-                };
-                dots(states, rows, w, nodes, f, &mut z);
-                for (k, zr) in z.chunks_exact(nodes).take(rows).enumerate() {
-                    for ((r, &v), &b) in buffers.routing.iter_mut().zip(zr).zip(&self.simple_bias) {
-                        *r = self.spec.beta * (v + b);
-                    }
-                    let o = self.route(&mut buffers);
-                    write(start + k, o, &buffers);
-                }
-            }
+            self.forward_batch_simple(x, w, &mut out);
             return Ok(out);
         }
         let mut row_copy = Vec::new();
@@ -231,9 +226,57 @@ impl RewardTree {
                 }
             };
             let o = self.forward_unchecked(state, &mut buffers);
-            write(r, o, &buffers);
+            out.write_state(r, o, &buffers);
         }
         Ok(out)
+    }
+
+    /// [`Self::forward_batch`] of a simple-node tree: chunks of rows through the blocked kernel
+    /// (so scratch stays bounded), then routed [`LANES`] states at a time; the last few states
+    /// of a chunk one at a time. Every path gives the bits of [`Self::forward_state`].
+    ///
+    /// # Shapes
+    /// - `x`: [N, input_len]; `w`: [n_nodes, input_len]
+    fn forward_batch_simple(&self, x: ArrayView2<'_, f32>, w: &[f32], out: &mut BatchOutput) {
+        let (n, f, nodes) = (x.nrows(), self.input_len, self.n_nodes());
+        let mut z = vec![0.0f32; BATCH_CHUNK.min(n) * nodes];
+        let mut rows_buf = Vec::new();
+        let (mut buffers, mut lanes) = (self.buffers(), LaneBuffers::new(self));
+        for start in (0..n).step_by(BATCH_CHUNK) {
+            let rows = BATCH_CHUNK.min(n - start);
+            let chunk = x.slice(ndarray::s![start..start + rows, ..]);
+            let states = match (&self.normalization, chunk.as_slice()) {
+                (None, Some(s)) => s,
+                _ => {
+                    rows_buf.clear();
+                    rows_buf.extend(chunk.iter().copied());
+                    if let Some(ms) = &self.normalization {
+                        for row in rows_buf.chunks_exact_mut(f) {
+                            for (v, &(mean, inv_std)) in row.iter_mut().zip(ms) {
+                                *v = (*v - mean) * inv_std;
+                            }
+                        }
+                    }
+                    &rows_buf[..]
+                }
+            };
+            dots(states, rows, w, nodes, f, &mut z);
+            let grouped = rows - rows % LANES;
+            for k in (0..grouped).step_by(LANES) {
+                self.route_lanes(&z[k * nodes..(k + LANES) * nodes], &mut lanes);
+                for lane in 0..LANES {
+                    out.write_lane(start + k + lane, self, &lanes, lane);
+                }
+            }
+            for k in grouped..rows {
+                let zr = &z[k * nodes..(k + 1) * nodes];
+                for ((r, &v), &b) in buffers.routing.iter_mut().zip(zr).zip(&self.simple_bias) {
+                    *r = self.spec.beta * (v + b);
+                }
+                let o = self.route(&mut buffers);
+                out.write_state(start + k, o, &buffers);
+            }
+        }
     }
 
     /// A batch given in its natural shape: [N, features] or [N, C, H, W].
@@ -385,7 +428,7 @@ impl RewardTree {
         let mut soft = 0.0f32;
         let mut best = 0;
         for (l, (&lr, p)) in leaves.iter().zip(b.path.iter_mut()).enumerate() {
-            *p = lr.exp();
+            *p = exp_nonpositive(lr);
             soft += *p * self.leaf_soft[l];
             if lr > leaves[best] {
                 best = l;

@@ -40,6 +40,7 @@ pub mod format;
 pub mod inference;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod io;
+mod lane_routing;
 pub mod math;
 pub mod samples;
 pub mod tree;

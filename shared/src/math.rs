@@ -201,13 +201,16 @@ unsafe fn dots_avx_fma(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: 
             let k = c * BLOCK_LANES;
             // SAFETY (all loads): rows si..si+S of x and ni..ni+N of w exist (checked by
             // `dots`), and k + 8 <= chunks * 8 <= f.
-            let xs: [_; S] = std::array::from_fn(|a| unsafe {
-                _mm256_loadu_ps(x.as_ptr().add((si + a) * f + k))
+            // N weight vectors stay in registers while each state's vector is loaded once and
+            // used N times: 12 accumulators + 3 weights + 1 state = the 16 AVX registers, so
+            // nothing spills (holding the 4 states instead would need 17).
+            let ws: [_; N] = std::array::from_fn(|b| unsafe {
+                _mm256_loadu_ps(w.as_ptr().add((ni + b) * f + k))
             });
-            for (b, row) in acc.iter_mut().enumerate() {
-                let wv = unsafe { _mm256_loadu_ps(w.as_ptr().add((ni + b) * f + k)) };
-                for (v, &xv) in row.iter_mut().zip(&xs) {
-                    *v = _mm256_fmadd_ps(xv, wv, *v);
+            for a in 0..S {
+                let xv = unsafe { _mm256_loadu_ps(x.as_ptr().add((si + a) * f + k)) };
+                for (row, &wv) in acc.iter_mut().zip(&ws) {
+                    row[a] = _mm256_fmadd_ps(xv, wv, row[a]);
                 }
             }
         }
@@ -253,32 +256,79 @@ unsafe fn dots_avx_fma(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: 
     }
 }
 
-/// The logistic function 1 / (1 + e^-z), without overflow for large |z|.
-#[inline]
-pub fn sigmoid(z: f32) -> f32 {
-    if z >= 0.0 {
-        1.0 / (1.0 + (-z).exp())
+/// e^x for x <= 0 in plain f32 arithmetic (no libm), so every target (native, wasm32, SIMD
+/// lanes or one value at a time) gets the same bits: Cephes' expf (round x / ln 2 to n by
+/// adding 1.5 * 2^23, a two-part ln 2, a degree-7 polynomial on [-ln 2 / 2, ln 2 / 2], within
+/// 2 ulp of e^x), scaled by 2^n through the exponent bits. Below ln(2^-126) (e^x under the
+/// smallest normal f32, 1.2e-38) it returns 0; NaN stays NaN.
+#[inline(always)]
+pub fn exp_nonpositive(x: f32) -> f32 {
+    const SHIFT: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let clamped = x.max(-87.336_55);
+    let shifted = clamped * std::f32::consts::LOG2_E + SHIFT;
+    let n = shifted - SHIFT;
+    let r = (clamped - n * LN2_HI) - n * LN2_LO;
+    let poly = (((((1.987_569_1e-4 * r + 1.398_2e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2)
+        * r
+        + 0.166_666_65)
+        * r
+        + 0.5)
+        * (r * r)
+        + r
+        + 1.0;
+    // n is an integer in [-126, 0], held in the low bits of `shifted` (1.5 * 2^23 + n): read it
+    // there rather than through a float-to-int conversion, which would not vectorise. 2^n has
+    // exponent bits n + 127 in 1..=127.
+    let n_int = shifted.to_bits().wrapping_sub(SHIFT.to_bits());
+    let scale = f32::from_bits(n_int.wrapping_add(127) << 23);
+    let e = poly * scale;
+    if x >= -87.336_55 {
+        e
+    } else if x.is_nan() {
+        x
     } else {
-        let e = z.exp();
-        e / (1.0 + e)
+        0.0
     }
 }
 
-/// log(sigmoid(z)) = -softplus(-z), finite for large |z| (no log of 0). ln(1 + e) rather than
-/// ln_1p(e): its absolute error (at most 6e-8) is a relative error of the path probability, and
-/// glibc's logf is markedly faster than log1pf on the hot path.
-#[inline]
-pub fn log_sigmoid(z: f32) -> f32 {
-    // -softplus(-z) = -(max(-z, 0) + ln(1 + e^-|z|))
-    -((-z).max(0.0) + (1.0 + (-z.abs()).exp()).ln())
+/// ln(1 + e) for e in [0, 1] (the softplus term of [`sigmoid_and_logs`]) in plain f32
+/// arithmetic, the same bits on every target: 2 atanh(s) with s = e / (2 + e) in [0, 1/3], the
+/// odd series to s^13 (the first term left out is under 2e-8 of the sum), accurate relative to
+/// the result also for tiny e.
+#[inline(always)]
+pub fn ln_1p_unit(e: f32) -> f32 {
+    let s = e / (2.0 + e);
+    let s2 = s * s;
+    let tail = (((((1.0 / 13.0) * s2 + 1.0 / 11.0) * s2 + 1.0 / 9.0) * s2 + 1.0 / 7.0) * s2
+        + 1.0 / 5.0)
+        * s2
+        + 1.0 / 3.0;
+    2.0 * s + 2.0 * s * s2 * tail
 }
 
-/// (sigmoid(z), log sigmoid(z), log sigmoid(-z)) from one exp and one ln_1p; the same bits
-/// as [`sigmoid`] and [`log_sigmoid`] computed separately.
+/// The logistic function 1 / (1 + e^-z), without overflow for large |z|; the same bits as the
+/// p of [`sigmoid_and_logs`].
 #[inline]
+pub fn sigmoid(z: f32) -> f32 {
+    sigmoid_and_logs(z).0
+}
+
+/// log(sigmoid(z)) = -softplus(-z), finite for large |z| (no log of 0); the same bits as the
+/// log-left of [`sigmoid_and_logs`].
+#[inline]
+pub fn log_sigmoid(z: f32) -> f32 {
+    sigmoid_and_logs(z).1
+}
+
+/// (sigmoid(z), log sigmoid(z), log sigmoid(-z)) from one [`exp_nonpositive`] and one
+/// [`ln_1p_unit`]: -softplus(-z) = -(max(-z, 0) + ln(1 + e^-|z|)). Branch-free apart from
+/// selects, so a loop over states vectorises it; every target computes the same bits.
+#[inline(always)]
 pub fn sigmoid_and_logs(z: f32) -> (f32, f32, f32) {
-    let e = (-z.abs()).exp();
-    let softplus = (1.0 + e).ln();
+    let e = exp_nonpositive(-z.abs());
+    let softplus = ln_1p_unit(e);
     let p = if z >= 0.0 {
         1.0 / (1.0 + e)
     } else {
@@ -356,6 +406,41 @@ mod tests {
                 assert!((f64::from(fast) - naive).abs() < 1e-4, "n = {n}");
             }
         }
+    }
+
+    /// |got - want| in units of f32's spacing at `want`.
+    fn ulps(got: f32, want: f64) -> f64 {
+        let spacing = f64::from(f32::EPSILON) * want.abs().max(f64::from(f32::MIN_POSITIVE));
+        (f64::from(got) - want).abs() / spacing
+    }
+
+    #[test]
+    fn exp_nonpositive_is_within_2_ulp_of_e_to_the_x() {
+        let mut worst = 0.0f64;
+        for k in 0..=200_000 {
+            let x = -87.3 * k as f32 / 200_000.0;
+            worst = worst.max(ulps(exp_nonpositive(x), f64::from(x).exp()));
+        }
+        assert!(worst <= 2.0, "worst {worst} ulp");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert_eq!(exp_nonpositive(-0.0), 1.0);
+        assert_eq!(exp_nonpositive(-88.0), 0.0, "below the normal range: 0");
+        assert_eq!(exp_nonpositive(f32::NEG_INFINITY), 0.0);
+        assert!(exp_nonpositive(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn ln_1p_unit_is_within_2_ulp_of_ln_1p_also_for_tiny_values() {
+        let mut worst = 0.0f64;
+        for k in 0..=100_000 {
+            let e = k as f32 / 100_000.0;
+            worst = worst.max(ulps(ln_1p_unit(e), f64::from(e).ln_1p()));
+        }
+        for e in [1e-30f32, 1e-12, 3e-8, 1e-4] {
+            worst = worst.max(ulps(ln_1p_unit(e), f64::from(e).ln_1p()));
+        }
+        assert!(worst <= 2.0, "worst {worst} ulp");
+        assert_eq!(ln_1p_unit(0.0), 0.0);
     }
 
     #[test]

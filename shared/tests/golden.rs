@@ -16,6 +16,11 @@ fn every_golden_case_matches_the_hand_computed_numbers() {
 }
 
 #[test]
+fn the_transcendentals_give_the_pinned_bits() {
+    golden_cases::check_pinned_transcendentals().unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
 fn golden_files_round_trip_through_json() {
     for text in [golden_cases::CARTPOLE, IMAGE_IL, SOPHISTICATED] {
         let tree = RewardTree::from_json(text).expect("golden file parses");

@@ -18,6 +18,11 @@ fn golden_cases_match_the_hand_computed_numbers_in_wasm() {
 }
 
 #[wasm_bindgen_test]
+fn the_transcendentals_give_the_native_bits_in_wasm() {
+    golden_cases::check_pinned_transcendentals().unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[wasm_bindgen_test]
 fn golden_heatmap_matches_in_wasm() {
     let tree = ddt_core::RewardTree::from_json(golden_cases::IMAGE_IL).unwrap();
     let h = tree.pixel_heatmap(0).unwrap();

@@ -148,3 +148,37 @@ pub fn check_case(case: &Case) -> Result<(), String> {
     }
     Ok(())
 }
+
+/// [`ddt_core::math::exp_nonpositive`] and [`ddt_core::math::ln_1p_unit`] are plain f32
+/// arithmetic: these bits (computed natively) must come out on every target.
+pub const PINNED_EXP: [(f32, u32); 6] = [
+    (-0.5, 0x3f1b_4598),
+    (-1.0, 0x3ebc_5ab2),
+    (-3.3, 0x3d17_12ce),
+    (-10.0, 0x383e_6bce),
+    (-50.25, 0x1b35_981c),
+    (-87.0, 0x00b3_3687),
+];
+
+/// See [`PINNED_EXP`].
+pub const PINNED_LN_1P: [(f32, u32); 3] =
+    [(0.25, 0x3e64_7fbe), (1e-6, 0x3586_37b9), (1.0, 0x3f31_7218)];
+
+/// Checks [`PINNED_EXP`] and [`PINNED_LN_1P`].
+pub fn check_pinned_transcendentals() -> Result<(), String> {
+    for (x, bits) in PINNED_EXP {
+        let got = ddt_core::math::exp_nonpositive(x).to_bits();
+        if got != bits {
+            return Err(format!("exp({x}): bits {got:#010x}, pinned {bits:#010x}"));
+        }
+    }
+    for (e, bits) in PINNED_LN_1P {
+        let got = ddt_core::math::ln_1p_unit(e).to_bits();
+        if got != bits {
+            return Err(format!(
+                "ln(1 + {e}): bits {got:#010x}, pinned {bits:#010x}"
+            ));
+        }
+    }
+    Ok(())
+}
