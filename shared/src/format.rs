@@ -20,6 +20,23 @@ pub const MAX_INPUT_LEN: usize = 1 << 22;
 pub const MAX_CONV_OUTPUT_LEN: usize = 1 << 22;
 /// Largest number of reward classes of a CRL leaf.
 pub const MAX_CLASSES: usize = 1 << 16;
+/// Most characters (Unicode scalar values) in a feature name.
+pub const MAX_NAME_CHARS: usize = 256;
+
+/// Checks one feature name: 1 ..= [`MAX_NAME_CHARS`] characters, none of them a control
+/// character (Unicode category Cc: U+0000-U+001F, U+007F-U+009F; so no newline or tab). Names
+/// travel between people and end up in figures and reports: the bound keeps a label a label.
+/// Returns what was found, for the error message, when the name is refused.
+pub fn check_name(name: &str) -> Result<(), String> {
+    let chars = name.chars().count();
+    if chars == 0 || chars > MAX_NAME_CHARS {
+        return Err(format!("{chars} characters"));
+    }
+    match name.char_indices().find(|(_, c)| c.is_control()) {
+        Some((at, c)) => Err(format!("control character {:?} at byte {at}", c)),
+        None => Ok(()),
+    }
+}
 
 /// One reward tree, as stored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

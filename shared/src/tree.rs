@@ -6,8 +6,8 @@
 
 use crate::error::FormatError;
 use crate::format::{
-    Conv2dSpec, InputSpec, LeafSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION, MAX_CLASSES,
-    MAX_CONV_OUTPUT_LEN, MAX_DEPTH, MAX_FILE_BYTES, MAX_INPUT_LEN,
+    check_name, Conv2dSpec, InputSpec, LeafSpec, NodeSpec, TreeFile, FORMAT_NAME, FORMAT_VERSION,
+    MAX_CLASSES, MAX_CONV_OUTPUT_LEN, MAX_DEPTH, MAX_FILE_BYTES, MAX_INPUT_LEN, MAX_NAME_CHARS,
 };
 
 /// The geometry of a sophisticated node's convolution, derived from the input and its spec.
@@ -383,6 +383,15 @@ fn check_input(input: &InputSpec) -> Result<usize, FormatError> {
                     format!("1..={MAX_INPUT_LEN} feature names"),
                     names.len(),
                 ));
+            }
+            for (j, name) in names.iter().enumerate() {
+                check_name(name).map_err(|found| {
+                    FormatError::invalid(
+                        format!("input.names[{j}]"),
+                        format!("1..={MAX_NAME_CHARS} characters without control characters"),
+                        found,
+                    )
+                })?;
             }
             if let Some(ranges) = display_ranges {
                 check_len(

@@ -82,6 +82,41 @@ fn wrong_lengths_name_the_array() {
 }
 
 #[test]
+fn feature_names_are_bounded_and_free_of_control_characters() {
+    for (name, found) in [
+        ("a\tb".to_string(), "control character '\\t' at byte 1"),
+        (
+            "\u{85}".to_string(),
+            "control character '\\u{85}' at byte 0",
+        ),
+        ("y".repeat(257), "257 characters"),
+        (String::new(), "0 characters"),
+    ] {
+        let text = mutated(CARTPOLE, |v| v["input"]["names"][1] = name.clone().into());
+        assert_message(
+            &text,
+            &[
+                "input.names[1]",
+                "expected 1..=256 characters without control characters",
+                found,
+            ],
+        );
+    }
+    // Markup, quotes and right-to-left marks are names like any other (escaped where drawn).
+    let text = mutated(CARTPOLE, |v| {
+        v["input"]["names"][1] = "<b>\"&\u{200F}".into()
+    });
+    assert!(RewardTree::from_json(&text).is_ok());
+    let text = mutated(CARTPOLE, |v| {
+        v["input"]["names"][1] = "\u{e9}".repeat(256).into()
+    });
+    assert!(
+        RewardTree::from_json(&text).is_ok(),
+        "256 characters (512 bytes) fit"
+    );
+}
+
+#[test]
 fn depth_out_of_range_is_rejected_before_allocating() {
     // 2^63 nodes would never fit: the depth check comes first.
     assert_message(

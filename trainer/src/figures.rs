@@ -21,6 +21,7 @@ use ddt_core::format::InputSpec;
 use ddt_core::RewardTree;
 
 use crate::error::DataError;
+use crate::escape::xml;
 use crate::plot::draw_label;
 pub use crate::plot::png_bytes;
 use crate::prefs::dataset::PreferenceDataset;
@@ -60,7 +61,8 @@ pub fn tree_svg(
         s,
         r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {w} {h}" width="{w}" height="{h}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="12" y="24" font-size="16">{title}</text><g transform="translate(0, 30)">"#,
         w = layout.width.max(640.0),
-        h = layout.height + 70.0
+        h = layout.height + 70.0,
+        title = xml(title)
     );
     for c in 1..layout.points.len() {
         let p = TreeLayout::parent(c).unwrap_or(0);
@@ -121,7 +123,7 @@ pub fn tree_svg(
             s,
             r##"<text x="12" y="{}" font-size="12" fill="#6a737d">{}</text>"##,
             layout.height + 28.0,
-            t.legend
+            xml(&t.legend)
         );
     }
     s.push_str("</g></svg>");

@@ -25,6 +25,7 @@
 pub mod bench;
 pub mod env;
 pub mod error;
+pub mod escape;
 pub mod figures;
 #[cfg(feature = "burn")]
 pub mod model;

@@ -54,3 +54,38 @@ fn loading_a_tree_shows_its_rewards_and_bad_text_shows_the_error() {
         assert!(state.tree.get_untracked().is_some());
     });
 }
+
+/// A tree whose feature names are markup (and whose file name is) renders them as text: the
+/// markup is escaped in the DOM, never parsed into elements.
+#[wasm_bindgen_test]
+fn hostile_names_are_shown_as_text_never_as_markup() {
+    use leptos::prelude::*;
+    use wasm_bindgen::JsCast;
+    let doc = document();
+    let container: web_sys::HtmlElement = doc.create_element("div").unwrap().unchecked_into();
+    doc.body().unwrap().append_child(&container).unwrap();
+    let handle = leptos::mount::mount_to(container.clone(), || {
+        let state = ddt_viewer::state::AppState::new();
+        provide_context(state);
+        state.load_text(
+            "evil<b>.json",
+            None,
+            include_str!("../../shared/tests/fixtures/hostile_names.json"),
+        );
+        view! {
+            <span id="hostile-name">{move || state.tree.get().map(|t| t.name.clone())}</span>
+            <ddt_viewer::input_panel::InputPanel />
+            <ddt_viewer::tree_view::TreeView />
+        }
+    });
+    let html = container.inner_html();
+    let text = container.text_content().unwrap();
+    assert!(!html.contains("<script") && !html.contains("<b>"), "{html}");
+    assert!(
+        html.contains("&lt;script&gt;alert(1)&lt;/script&gt;"),
+        "{html}"
+    );
+    assert!(text.contains("<script>alert(1)</script>"), "{text}");
+    assert!(text.contains("evil<b>.json"), "{text}");
+    drop(handle);
+}

@@ -12,6 +12,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::font::{ensure_fonts, FAMILY};
 use super::png::png_bytes_rgb;
 use crate::error::DataError;
+use crate::escape::printable;
 
 /// One series: a name and (x, y) points (non-finite points are skipped).
 pub struct Series<'a> {
@@ -110,7 +111,7 @@ fn draw<DB: DrawingBackend>(
     let px = |v: u32| (v * scale) as i32;
     let mut chart = ChartBuilder::on(&plot)
         .caption(
-            titles.title,
+            printable(titles.title),
             (FAMILY, px(14)).into_font().style(FontStyle::Bold),
         )
         .margin(px(8))
@@ -120,8 +121,8 @@ fn draw<DB: DrawingBackend>(
     let tick = (FAMILY, px(12)).into_font();
     chart
         .configure_mesh()
-        .x_desc(titles.x_label)
-        .y_desc(titles.y_label)
+        .x_desc(printable(titles.x_label))
+        .y_desc(printable(titles.y_label))
         .x_labels(7)
         .y_labels(6)
         .x_label_formatter(&|v| label(*v))
@@ -145,12 +146,17 @@ fn draw<DB: DrawingBackend>(
             colour.stroke_width(3 * scale),
         ))?;
         let style = TextStyle::from(tick.clone()).pos(Pos::new(HPos::Left, VPos::Center));
-        legend.draw(&Text::new(s.name.to_string(), (px(34), y), style))?;
+        legend.draw(&Text::new(
+            printable(s.name).into_owned(),
+            (px(34), y),
+            style,
+        ))?;
     }
     root.present()
 }
 
-/// An SVG line chart, 640 x 360 (texts XML-escaped by plotters' SVG backend).
+/// An SVG line chart, 640 x 360: texts as one printable line ([`printable`]), XML-escaped by
+/// plotters' SVG backend.
 pub fn line_chart(
     title: &str,
     x_label: &str,

@@ -25,6 +25,7 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::env::cartpole::StartDistribution;
 use crate::error::DataError;
+use crate::escape::code_span;
 use crate::model::ModelConfig;
 use crate::plot::{line_chart, line_chart_png, Series};
 use crate::prefs::dataset::{PreferenceDataset, Split};
@@ -909,7 +910,7 @@ fn timings_section(run: &Run<'_>, md: &mut String) {
     for (name, seconds) in &run.timings {
         total += seconds;
         if *seconds >= 1.0 {
-            md.push_str(&format!("| {name} | {seconds:.1} |\n"));
+            md.push_str(&format!("| {} | {seconds:.1} |\n", code_span(name)));
         }
     }
     md.push_str(&format!(

@@ -146,6 +146,19 @@ impl PreferenceDataset {
                 m.feature_names.len(),
             ));
         }
+        for (j, name) in m.feature_names.iter().enumerate() {
+            ddt_core::format::check_name(name).map_err(|found| {
+                LearnError::invalid(
+                    file,
+                    format!("metadata.feature_names[{j}]"),
+                    format!(
+                        "1..={} characters without control characters",
+                        ddt_core::format::MAX_NAME_CHARS
+                    ),
+                    found,
+                )
+            })?;
+        }
         if let Some(f) = m
             .reward_features
             .as_ref()
