@@ -276,6 +276,21 @@ fn the_documented_python_example_writes_a_readable_file() {
         doc.contains(save_fn.trim()),
         "trainer/DATASETS.md and examples/write_dataset.py differ"
     );
+    // The same `save` writes a teacher's per-state rewards for `ddt-train distill`.
+    let rewards = dir.join("rewards.safetensors");
+    let code = format!(
+        "import sys; sys.path.insert(0, {:?}); import numpy as np; from write_dataset import save; \
+         save({:?}, {{'rewards': np.linspace(-1, 1, 100).astype(np.float32)}}, {{}})",
+        script.parent().unwrap().display().to_string(),
+        rewards.display().to_string()
+    );
+    let status = std::process::Command::new(&python)
+        .args(["-c", &code])
+        .status()
+        .unwrap();
+    assert!(status.success(), "{code}");
+    let r = ddt_learn::distill::read_teacher_rewards(&rewards, d.observations.len()).unwrap();
+    assert_eq!((r.len(), r[0], r[99]), (100, -1.0, 1.0));
 }
 
 /// The bundled trees name their dataset by file name (and, where the dataset can be rebuilt

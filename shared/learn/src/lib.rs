@@ -25,6 +25,7 @@ pub mod baselines;
 pub mod config;
 pub mod conv;
 pub mod dataset;
+pub mod distill;
 pub mod error;
 pub mod loss;
 pub mod pairs;

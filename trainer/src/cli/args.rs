@@ -25,6 +25,9 @@ pub(crate) enum Command {
     Data(DataCommand),
     /// Train a reward tree on a dataset; writes a run directory with the exported tree.
     Train(TrainArgs),
+    /// Train a reward tree to agree with another reward model (the teacher) on a dataset's
+    /// pairs, and measure its fidelity: a run directory as `train` writes, plus fidelity.json.
+    Distill(DistillArgs),
     /// Preference accuracy of a tree or a trained baseline on a dataset's pairs.
     Eval {
         /// A tree file (.json), a baseline's model.json, or a run directory.
@@ -322,6 +325,26 @@ pub(crate) enum GradientArg {
     Auto,
     /// burn's autodiff for everything.
     Autodiff,
+}
+
+#[derive(Args)]
+pub(crate) struct DistillArgs {
+    /// The teacher: a tree file, a baseline's model.json, or a run directory; it is evaluated
+    /// on the same features of each observation as the tree.
+    #[arg(
+        long,
+        required_unless_present = "teacher_rewards",
+        conflicts_with = "teacher_rewards"
+    )]
+    pub(crate) teacher: Option<PathBuf>,
+    /// Or the teacher's reward of every observation row of the dataset, in order: a
+    /// safetensors file with one F32 tensor `rewards` [N] (trainer/DATASETS.md).
+    #[arg(long)]
+    pub(crate) teacher_rewards: Option<PathBuf>,
+    /// The dataset, the tree and its training settings, as for `train` (not --resume: resume
+    /// a distillation with `train --resume RUN`).
+    #[command(flatten)]
+    pub(crate) train: TrainArgs,
 }
 
 #[derive(Args)]

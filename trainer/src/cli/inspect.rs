@@ -44,6 +44,12 @@ pub(crate) fn eval(tree: PathBuf, data: PathBuf, split: SplitArg) -> Result<()> 
         100.0 * e.soft.tie_rate,
         e.soft.loss
     );
+    if let Some((teacher, fid)) = super::distill::recorded_fidelity(&tree) {
+        println!(
+            "distilled from {teacher}; recorded {}",
+            super::distill::fidelity_line(&fid)
+        );
+    }
     Ok(())
 }
 

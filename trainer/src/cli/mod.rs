@@ -5,6 +5,7 @@ pub(crate) mod args;
 #[cfg(feature = "burn")]
 pub(crate) mod bench;
 pub(crate) mod data;
+pub(crate) mod distill;
 pub(crate) mod inspect;
 pub(crate) mod rl;
 pub(crate) mod train;
@@ -16,7 +17,8 @@ use args::Command;
 /// Runs one parsed command.
 pub(crate) fn run(command: Command) -> Result<()> {
     match command {
-        Command::Train(a) => train::run_train(a),
+        Command::Train(a) => train::run_train(a).map(|_| ()),
+        Command::Distill(a) => distill::run_distill(a),
         Command::Data(c) => data::run(c),
         Command::Rl(c) => rl::run(c),
         #[cfg(feature = "burn")]

@@ -288,7 +288,8 @@ fn resampler(cfg: &RunConfig, dataset: &PreferenceDataset) -> Result<Option<Epoc
     })
 }
 
-pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
+/// Runs `ddt-train train`; returns the run directory.
+pub(crate) fn run_train(a: TrainArgs) -> Result<PathBuf> {
     let (cfg, run, resume, read) = run_config(&a)?;
     // The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
     anyhow::ensure!(
@@ -385,5 +386,5 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<()> {
         t0.elapsed().as_secs_f64(),
         run.display()
     );
-    Ok(())
+    Ok(run)
 }

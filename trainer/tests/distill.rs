@@ -1,0 +1,192 @@
+//! `ddt-train distill` end to end at toy sizes: a CartPole tree taught by another tree and by a
+//! file of per-state rewards; bad teachers are named errors that leave nothing behind.
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use ddt_learn::distill::teacher_rewards_bytes;
+use ddt_train::prefs::file::read_dataset;
+
+fn ddt_train(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ddt-train"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .unwrap()
+}
+
+fn ok(args: &[&str], cwd: &Path) -> String {
+    let out = ddt_train(args, cwd);
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "ddt-train {args:?} failed:\n{text}");
+    text
+}
+
+fn refused(args: &[&str], cwd: &Path) -> String {
+    let out = ddt_train(args, cwd);
+    assert!(
+        !out.status.success(),
+        "ddt-train {args:?} accepted a bad teacher"
+    );
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn fresh(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ddt-distill-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn fidelity_of(runs: &Path) -> serde_json::Value {
+    let run = std::fs::read_dir(runs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    serde_json::from_str(&std::fs::read_to_string(run.join("fidelity.json")).unwrap()).unwrap()
+}
+
+const FAST: [&str; 4] = ["--preset", "fast", "--progress", "none"];
+
+#[test]
+fn a_tree_learns_from_a_teacher_tree_and_records_its_fidelity() {
+    let dir = fresh("tree");
+    ok(
+        &[
+            "data",
+            "create",
+            "cartpole",
+            "--preset",
+            "fast",
+            "--out",
+            "cp.safetensors",
+        ],
+        &dir,
+    );
+    let mut args = vec![
+        "train",
+        "--data",
+        "cp.safetensors",
+        "--out",
+        "teacher.json",
+        "--runs",
+        "t",
+    ];
+    args.extend(FAST);
+    ok(&args, &dir);
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        "teacher.json",
+        "--data",
+        "cp.safetensors",
+        "--out",
+        "student.json",
+    ];
+    args.extend(FAST);
+    let out = ok(&args, &dir);
+    assert!(
+        out.contains("fidelity to the teacher on 100 held-out pairs"),
+        "{out}"
+    );
+    let fid = fidelity_of(&dir.join("runs"));
+    assert_eq!(fid["teacher"], "teacher.json");
+    let agreement = fid["fidelity"]["pair_agreement"].as_f64().unwrap();
+    assert!(agreement > 0.7, "{fid}");
+    assert!(dir
+        .join("runs/cp__taught-by__teacher.safetensors")
+        .is_file());
+    let student = std::fs::read_to_string(dir.join("student.json")).unwrap();
+    let student: serde_json::Value = serde_json::from_str(&student).unwrap();
+    assert_eq!(
+        student["metadata"]["distilled_from"]["fidelity"],
+        fid["fidelity"]
+    );
+    let eval = ok(&["eval", "student.json", "--data", "cp.safetensors"], &dir);
+    assert!(
+        eval.contains("distilled from teacher.json; recorded fidelity"),
+        "{eval}"
+    );
+}
+
+#[test]
+fn per_state_rewards_from_a_file_teach_and_bad_files_are_named() {
+    let dir = fresh("file");
+    ok(
+        &[
+            "data",
+            "create",
+            "cartpole",
+            "--preset",
+            "fast",
+            "--out",
+            "cp.safetensors",
+        ],
+        &dir,
+    );
+    let data = read_dataset(&dir.join("cp.safetensors")).unwrap();
+    // A user's reward: prefer an upright pole (the observation's third value).
+    let rewards: Vec<f32> = (0..data.observations.len())
+        .map(|r| -data.observations.row(r)[2].abs())
+        .collect();
+    std::fs::write(
+        dir.join("r.safetensors"),
+        teacher_rewards_bytes(&rewards).unwrap(),
+    )
+    .unwrap();
+    let mut args = vec![
+        "distill",
+        "--teacher-rewards",
+        "r.safetensors",
+        "--data",
+        "cp.safetensors",
+    ];
+    args.extend(FAST);
+    ok(&args, &dir);
+    let fid = fidelity_of(&dir.join("runs"));
+    assert!(fid["fidelity"]["spearman"].as_f64().unwrap() > 0.0, "{fid}");
+
+    let bad = fresh("bad");
+    std::fs::copy(dir.join("cp.safetensors"), bad.join("cp.safetensors")).unwrap();
+    let short = teacher_rewards_bytes(&rewards[1..]).unwrap();
+    std::fs::write(bad.join("short.safetensors"), short).unwrap();
+    let mut nan = rewards.clone();
+    nan[7] = f32::NAN;
+    std::fs::write(
+        bad.join("nan.safetensors"),
+        teacher_rewards_bytes(&nan).unwrap(),
+    )
+    .unwrap();
+    std::fs::write(
+        bad.join("image.json"),
+        include_str!("../../shared/tests/fixtures/image_depth1_il_normalized.json"),
+    )
+    .unwrap();
+    let n = rewards.len();
+    for (teacher, file, found) in [
+        (
+            "--teacher-rewards",
+            "short.safetensors",
+            format!("shape [{n}]"),
+        ),
+        (
+            "--teacher-rewards",
+            "nan.safetensors",
+            "reward of observation 7".to_string(),
+        ),
+        (
+            "--teacher",
+            "image.json",
+            "states matching the tree's input".to_string(),
+        ),
+    ] {
+        let mut args = vec!["distill", teacher, file, "--data", "cp.safetensors"];
+        args.extend(FAST);
+        let err = refused(&args, &bad);
+        assert!(err.contains(file) && err.contains(&found), "{err}");
+        assert!(!bad.join("runs").exists(), "nothing written after {file}");
+    }
+}
