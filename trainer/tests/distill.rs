@@ -3,41 +3,16 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use ddt_learn::distill::teacher_rewards_bytes;
 use ddt_train::prefs::file::read_dataset;
 
-fn ddt_train(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ddt-train"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap()
-}
+mod common;
 
-fn ok(args: &[&str], cwd: &Path) -> String {
-    let out = ddt_train(args, cwd);
-    let text =
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "ddt-train {args:?} failed:\n{text}");
-    text
-}
-
-fn refused(args: &[&str], cwd: &Path) -> String {
-    let out = ddt_train(args, cwd);
-    assert!(
-        !out.status.success(),
-        "ddt-train {args:?} accepted a bad teacher"
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
+use common::{ok, refused};
 
 fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ddt-distill-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::fresh("distill", name)
 }
 
 fn fidelity_of(runs: &Path) -> serde_json::Value {

@@ -6,7 +6,6 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use ddt_train::prefs::file::{read_dataset, write_dataset};
 
@@ -14,36 +13,12 @@ const HOSTILE_TREE: &str = include_str!("../../shared/tests/fixtures/hostile_nam
 const SCRIPT: &str = "<script>alert(1)</script>";
 const QUOTES: &str = "pole&angle \"q\" 'a' ]]> \u{200F}rtl";
 
-fn ddt_train(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ddt-train"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap()
-}
+mod common;
 
-fn ok(args: &[&str], cwd: &Path) -> String {
-    let out = ddt_train(args, cwd);
-    let text =
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "ddt-train {args:?} failed:\n{text}");
-    text
-}
-
-fn refused(args: &[&str], cwd: &Path) -> String {
-    let out = ddt_train(args, cwd);
-    assert!(
-        !out.status.success(),
-        "ddt-train {args:?} accepted a bad file"
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
+use common::{ok, refused};
 
 fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ddt-hostile-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::fresh("hostile", name)
 }
 
 /// Parses every SVG in `dir` as XML and checks it holds no script and no event attribute;

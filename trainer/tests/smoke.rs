@@ -6,26 +6,12 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn ddt_train(args: &[&str], cwd: &Path) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(out.status.success(), "ddt-train {args:?} failed:\n{text}");
-    text
-}
+mod common;
+
+use common::ok as ddt_train;
 
 fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ddt-smoke-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::fresh("smoke", name)
 }
 
 fn run_dir(runs: &Path) -> PathBuf {
