@@ -29,18 +29,7 @@ const FAST: [&str; 4] = ["--preset", "fast", "--progress", "none"];
 #[test]
 fn a_tree_learns_from_a_teacher_tree_and_records_its_fidelity() {
     let dir = fresh("tree");
-    ok(
-        &[
-            "data",
-            "create",
-            "cartpole",
-            "--preset",
-            "fast",
-            "--out",
-            "cp.safetensors",
-        ],
-        &dir,
-    );
+    common::cartpole_data(&dir, "cp.safetensors");
     let mut args = vec![
         "train",
         "--data",
@@ -90,18 +79,7 @@ fn a_tree_learns_from_a_teacher_tree_and_records_its_fidelity() {
 #[test]
 fn per_state_rewards_from_a_file_teach_and_bad_files_are_named() {
     let dir = fresh("file");
-    ok(
-        &[
-            "data",
-            "create",
-            "cartpole",
-            "--preset",
-            "fast",
-            "--out",
-            "cp.safetensors",
-        ],
-        &dir,
-    );
+    common::cartpole_data(&dir, "cp.safetensors");
     let data = read_dataset(&dir.join("cp.safetensors")).unwrap();
     // A user's reward: prefer an upright pole (the observation's third value).
     let rewards: Vec<f32> = (0..data.observations.len())

@@ -130,18 +130,7 @@ fn names_the_format_refuses_are_named_errors() {
 #[test]
 fn a_dataset_with_hostile_names_trains_and_explains_into_valid_svg() {
     let dir = fresh("dataset");
-    ok(
-        &[
-            "data",
-            "create",
-            "cartpole",
-            "--preset",
-            "fast",
-            "--out",
-            "cp.safetensors",
-        ],
-        &dir,
-    );
+    common::cartpole_data(&dir, "cp.safetensors");
     let mut data = read_dataset(&dir.join("cp.safetensors")).unwrap();
     let n = data.meta.feature_names.len();
     assert_eq!(n, 4, "CartPole observations");

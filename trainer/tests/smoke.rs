@@ -26,18 +26,7 @@ fn run_dir(runs: &Path) -> PathBuf {
 #[test]
 fn cartpole_data_train_export_explain() {
     let dir = fresh("cartpole");
-    ddt_train(
-        &[
-            "data",
-            "create",
-            "cartpole",
-            "--preset",
-            "fast",
-            "--out",
-            "cp.safetensors",
-        ],
-        &dir,
-    );
+    common::cartpole_data(&dir, "cp.safetensors");
     let out = ddt_train(
         &[
             "train",
@@ -191,18 +180,7 @@ fn bad_input_is_a_clear_error() {
 #[test]
 fn baselines_train_and_evaluate_from_the_cli() {
     let dir = fresh("baselines");
-    ddt_train(
-        &[
-            "data",
-            "create",
-            "cartpole",
-            "--preset",
-            "fast",
-            "--out",
-            "cp.safetensors",
-        ],
-        &dir,
-    );
+    common::cartpole_data(&dir, "cp.safetensors");
     let out = ddt_train(
         &[
             "train",
@@ -326,18 +304,7 @@ fn baselines_train_and_evaluate_from_the_cli() {
 #[test]
 fn an_interrupted_run_resumes_from_its_checkpoint() {
     let dir = fresh("resume");
-    ddt_train(
-        &[
-            "data",
-            "create",
-            "cartpole",
-            "--preset",
-            "fast",
-            "--out",
-            "cp.safetensors",
-        ],
-        &dir,
-    );
+    common::cartpole_data(&dir, "cp.safetensors");
     let train = |runs: &str, epochs: &str| {
         ddt_train(
             &[

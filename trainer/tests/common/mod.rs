@@ -39,3 +39,13 @@ pub fn fresh(suite: &str, name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap_or_else(|e| panic!("creating {}: {e}", d.display()));
     d
 }
+
+/// `ddt-train data create cartpole --preset fast --out FILE` in `cwd`.
+pub fn cartpole_data(cwd: &Path, file: &str) {
+    ok(
+        &[
+            "data", "create", "cartpole", "--preset", "fast", "--out", file,
+        ],
+        cwd,
+    );
+}
