@@ -139,9 +139,11 @@ pub fn check_teacher_rewards(rewards: &[f32], rows: usize, what: &str) -> Result
     Ok(())
 }
 
-/// Each snippet's summed teacher reward (f64 sums of the f32 per-state rewards).
-pub fn snippet_sums(dataset: &PreferenceDataset, rewards: &[f32]) -> Vec<f64> {
-    (0..dataset.snippets.len())
+/// Each snippet's summed teacher reward (f64 sums of the f32 per-state rewards); `rewards`
+/// must hold one finite value per observation row.
+pub fn snippet_sums(dataset: &PreferenceDataset, rewards: &[f32]) -> Result<Vec<f64>, LearnError> {
+    check_teacher_rewards(rewards, dataset.observations.len(), "teacher rewards")?;
+    Ok((0..dataset.snippets.len())
         .map(|s| {
             dataset
                 .snippet_steps(s)
@@ -149,20 +151,24 @@ pub fn snippet_sums(dataset: &PreferenceDataset, rewards: &[f32]) -> Vec<f64> {
                 .map(|&r| f64::from(rewards[r]))
                 .sum()
         })
-        .collect()
+        .collect())
 }
 
 /// `dataset` with every pair's label replaced by the teacher's preference probability
 /// sigmoid(R_b - R_a) (same pairs, splits and observations); its labeler names the teacher.
-pub fn relabel(dataset: &PreferenceDataset, rewards: &[f32], teacher: &str) -> PreferenceDataset {
-    let sums = snippet_sums(dataset, rewards);
+pub fn relabel(
+    dataset: &PreferenceDataset,
+    rewards: &[f32],
+    teacher: &str,
+) -> Result<PreferenceDataset, LearnError> {
+    let sums = snippet_sums(dataset, rewards)?;
     let mut taught = dataset.clone();
     for p in &mut taught.pairs {
         let margin = sums[p.b] - sums[p.a];
         p.label = (1.0 / (1.0 + (-margin).exp())) as f32;
     }
     taught.meta.labeler = format!("distilled from {teacher}");
-    taught
+    Ok(taught)
 }
 
 /// How faithfully a student reproduces its teacher, on held-out data.
@@ -190,6 +196,7 @@ pub fn fidelity(
     dataset: &PreferenceDataset,
     features: &[usize],
 ) -> Result<Fidelity, LearnError> {
+    let teacher_sums = snippet_sums(dataset, rewards)?;
     let held_out = dataset.pair_indices(Split::Validation);
     if held_out.is_empty() {
         return Err(LearnError::input(
@@ -214,10 +221,7 @@ pub fn fidelity(
     for (&r, &v) in rows.iter().zip(&student_rewards) {
         by_row[r] = v;
     }
-    let (teacher_sums, student_sums) = (
-        snippet_sums(dataset, rewards),
-        snippet_sums(dataset, &by_row),
-    );
+    let student_sums = snippet_sums(dataset, &by_row)?;
     let (mut agree, mut decided) = (0.0, 0usize);
     for &i in &held_out {
         let p = dataset.pairs[i];

@@ -40,13 +40,16 @@ fn the_teacher_rewards_every_observation_and_relabels_every_pair() {
         assert_eq!(v, x[0] - x[2]);
     }
     // Snippet sums equal the true returns the dataset stores (both sums of x0 - x2 in order).
-    for (s, sum) in snippet_sums(&data, &rewards).iter().enumerate() {
+    for (s, sum) in snippet_sums(&data, &rewards).unwrap().iter().enumerate() {
         assert!(
             (sum - f64::from(data.snippets[s].true_return)).abs() < 1e-5,
             "{s}"
         );
     }
-    let taught = relabel(&data, &rewards, "x0 - x2");
+    let taught = relabel(&data, &rewards, "x0 - x2").unwrap();
+    // Rewards of the wrong length are an error, not an index out of bounds.
+    assert!(relabel(&data, &rewards[1..], "short").is_err());
+    assert!(fidelity(&Linear(1.0), &rewards[1..], &data, &[0, 1, 2]).is_err());
     assert_eq!(taught.meta.labeler, "distilled from x0 - x2");
     for (p, q) in data.pairs.iter().zip(&taught.pairs) {
         let margin = data.snippets[p.b].true_return - data.snippets[p.a].true_return;

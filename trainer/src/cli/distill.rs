@@ -45,7 +45,7 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
         }
     };
     let name = teacher_path.display().to_string();
-    let taught = relabel(&dataset, &rewards, &name);
+    let taught = relabel(&dataset, &rewards, &name)?;
     std::fs::create_dir_all(&train.runs)
         .with_context(|| format!("creating {}", train.runs.display()))?;
     let taught_path = train.runs.join(format!(
