@@ -94,10 +94,10 @@ fn dot_lanes<const FMA: bool>(a: &[f32], b: &[f32]) -> f32 {
     reduce(acc)
 }
 
-/// Pairwise reduction of the lanes: 64 -> 32 -> ... -> 1.
+/// Pairwise reduction of N lanes (a power of two): N -> N/2 -> ... -> 1, one fixed order.
 #[inline(always)]
-fn reduce(mut acc: [f32; LANES]) -> f32 {
-    let mut width = LANES / 2;
+fn reduce<const N: usize>(mut acc: [f32; N]) -> f32 {
+    let mut width = N / 2;
     while width > 0 {
         for k in 0..width {
             acc[k] += acc[k + width];
@@ -159,22 +159,9 @@ fn dots_portable(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: &mut [
             for (j, k) in (chunks * BLOCK_LANES..f).enumerate() {
                 lanes[j] += xa[k] * wb[k];
             }
-            out[a * n + b] = reduce_block(lanes);
+            out[a * n + b] = reduce(lanes);
         }
     }
-}
-
-/// Pairwise reduction of a pair's 8 lanes: 8 -> 4 -> 2 -> 1.
-#[inline(always)]
-fn reduce_block(mut lanes: [f32; BLOCK_LANES]) -> f32 {
-    let mut width = BLOCK_LANES / 2;
-    while width > 0 {
-        for k in 0..width {
-            lanes[k] += lanes[k + width];
-        }
-        width /= 2;
-    }
-    lanes[0]
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -227,7 +214,7 @@ unsafe fn dots_avx_fma(x: &[f32], s: usize, w: &[f32], n: usize, f: usize, out: 
                 ) {
                     *l = xv.mul_add(*wv, *l);
                 }
-                out[(si + a) * n + ni + b] = reduce_block(lanes);
+                out[(si + a) * n + ni + b] = reduce(lanes);
             }
         }
     }

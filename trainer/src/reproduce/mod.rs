@@ -790,7 +790,7 @@ fn mnist_rl_table(
         let cells: Vec<String> = ours
             .iter()
             .zip(paper)
-            .map(|(o, p)| format!("{} ({})", pct(*o), p.map_or("—".into(), |p| format!("{p}"))))
+            .map(|(o, p)| beside_paper(*o, p))
             .collect();
         md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
         let (t_crl, t_il, t_cnn) = (
@@ -826,6 +826,16 @@ fn mnist_rl_table(
     Ok((acc_rows, curve_files))
 }
 
+/// "ours (paper's)" for a table cell: our fraction as a percentage, the paper's percentage or
+/// "—" where it reports none.
+fn beside_paper(ours: Option<f64>, paper: Option<f64>) -> String {
+    format!(
+        "{} ({})",
+        pct(ours),
+        paper.map_or("—".into(), |p| format!("{p}"))
+    )
+}
+
 /// The MNIST validation accuracy table.
 fn mnist_accuracy_table(acc_rows: &[AccuracyRow], md: &mut String) {
     md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
@@ -833,13 +843,7 @@ fn mnist_accuracy_table(acc_rows: &[AccuracyRow], md: &mut String) {
         let cells: Vec<String> = ours
             .iter()
             .zip(paper)
-            .map(|(o, p)| {
-                format!(
-                    "{} ({})",
-                    pct(*o),
-                    p.map_or("—".into(), |p: f64| format!("{p}"))
-                )
-            })
+            .map(|(o, p)| beside_paper(*o, p))
             .collect();
         md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
     }
