@@ -9,7 +9,7 @@ use ndarray::Array2;
 
 use crate::dataset::{PreferenceDataset, Split};
 use crate::error::LearnError;
-use crate::pairs::{evaluate_rewards, StateRewards};
+use crate::pairs::{order_credit, StateRewards};
 
 /// Observation rows a teacher model is evaluated on at once (bounds the gathered states).
 const TEACHER_CHUNK_ROWS: usize = 4096;
@@ -177,14 +177,15 @@ pub struct Fidelity {
     /// Held-out (validation) pairs compared.
     pub pairs: usize,
     /// Fraction of those pairs the student orders as the teacher does (the teacher's ties are
-    /// left out; a student tie counts half).
+    /// left out; a student tie counts half, as [`order_credit`] scores).
     pub pair_agreement: f64,
     /// Distinct observation rows of the held-out pairs' snippets.
     pub states: usize,
     /// Spearman rank correlation of student and teacher per-state rewards on those rows
     /// (average ranks for ties; NaN when either side is constant).
     pub spearman: f64,
-    /// Preference accuracy of the student on the dataset's own labels (the same pairs).
+    /// Preference accuracy of the student on the dataset's own labels (the same pairs, the
+    /// same rule as training's accuracy: [`order_credit`]).
     pub own_label_accuracy: f64,
 }
 
@@ -222,30 +223,28 @@ pub fn fidelity(
         by_row[r] = v;
     }
     let student_sums = snippet_sums(dataset, &by_row)?;
-    let (mut agree, mut decided) = (0.0, 0usize);
+    // Teacher ties are left out of the agreement; soft labels out of the accuracy.
+    let (mut agree, mut decided, mut own, mut own_decided) = (0.0, 0usize, 0.0, 0usize);
     for &i in &held_out {
         let p = dataset.pairs[i];
-        let teacher = teacher_sums[p.b] - teacher_sums[p.a];
-        if teacher == 0.0 {
-            continue;
+        let (sa, sb) = (student_sums[p.a], student_sums[p.b]);
+        let (ta, tb) = (teacher_sums[p.a], teacher_sums[p.b]);
+        if ta != tb {
+            let teacher_label = if tb > ta { 1.0 } else { 0.0 };
+            agree += order_credit(sa, sb, teacher_label).unwrap_or(0.0);
+            decided += 1;
         }
-        let student = student_sums[p.b] - student_sums[p.a];
-        decided += 1;
-        agree += if student == 0.0 {
-            0.5
-        } else if (student > 0.0) == (teacher > 0.0) {
-            1.0
-        } else {
-            0.0
-        };
+        if let Some(credit) = order_credit(sa, sb, p.label) {
+            own += credit;
+            own_decided += 1;
+        }
     }
-    let own = evaluate_rewards(student, dataset, &held_out, features)?;
     Ok(Fidelity {
         pairs: held_out.len(),
         pair_agreement: agree / decided.max(1) as f64,
         states: rows.len(),
         spearman: spearman(&student_rewards, &teacher_rewards),
-        own_label_accuracy: own.soft.accuracy,
+        own_label_accuracy: own / own_decided.max(1) as f64,
     })
 }
 

@@ -72,7 +72,7 @@ impl PairStates {
         }
     }
 
-    /// Scores per-state rewards `r` ([M]) on these pairs.
+    /// Scores per-state rewards `r` ([M]) on these pairs (accuracy by [`order_credit`]).
     pub fn score(&self, r: &[f32], with_loss: bool) -> PairScores {
         let (mut correct, mut ties, mut decided, mut loss) = (0.0f64, 0usize, 0usize, 0.0f64);
         for ((a, b), &label) in self.ranges.iter().zip(&self.labels) {
@@ -84,14 +84,10 @@ impl PairStates {
                 let log_sig = |x: f64| -((-x).max(0.0) + (-x.abs()).exp().ln_1p());
                 loss -= f64::from(label) * log_sig(d) + (1.0 - f64::from(label)) * log_sig(-d);
             }
-            if label == 0.0 || label == 1.0 {
+            if let Some(credit) = order_credit(ra, rb, label) {
                 decided += 1;
-                if ra == rb {
-                    ties += 1;
-                    correct += 0.5;
-                } else if (rb > ra) == (label == 1.0) {
-                    correct += 1.0;
-                }
+                ties += usize::from(ra == rb);
+                correct += credit;
             }
         }
         let n = self.labels.len().max(1) as f64;
@@ -102,6 +98,22 @@ impl PairStates {
             pairs: self.labels.len(),
         }
     }
+}
+
+/// A pair's accuracy credit when its snippets' summed rewards are `ra` and `rb`: `None` for a
+/// soft label (only labels of exactly 0 or 1 are decided), 0.5 for a tie (exact), 1 when the
+/// rewards order the pair as the label does, else 0.
+pub fn order_credit(ra: f64, rb: f64, label: f32) -> Option<f64> {
+    if label != 0.0 && label != 1.0 {
+        return None;
+    }
+    Some(if ra == rb {
+        0.5
+    } else if (rb > ra) == (label == 1.0) {
+        1.0
+    } else {
+        0.0
+    })
 }
 
 /// Bytes of f32 states [`evaluate_rewards`] gathers at once (1024 pairs of two 10-image MNIST
