@@ -68,18 +68,11 @@ pub fn parse_teacher_rewards(
 }
 
 /// [`parse_teacher_rewards`] of the file at `path`, its size checked before it is read.
+#[cfg(not(target_arch = "wasm32"))]
 pub fn read_teacher_rewards(path: &std::path::Path, rows: usize) -> Result<Vec<f32>, LearnError> {
-    let len = std::fs::metadata(path).map_err(LearnError::io(path))?.len();
     let most = (rows as u64).saturating_mul(4) + 8 + MAX_TEACHER_HEADER as u64;
-    if len > most {
-        return Err(LearnError::invalid(
-            path,
-            "file size",
-            format!("at most {most} bytes ({rows} f32 rewards and a header)"),
-            format!("{len} bytes"),
-        ));
-    }
-    let bytes = std::fs::read(path).map_err(LearnError::io(path))?;
+    let expected = format!("at most {most} bytes ({rows} f32 rewards and a header)");
+    let bytes = crate::snapshot::read_at_most(path, most, &expected)?;
     parse_teacher_rewards(&bytes, rows, path)
 }
 

@@ -326,12 +326,23 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), LearnError
 /// The bytes of a `format` file, refused before reading if over [`MAX_MODEL_FILE_BYTES`].
 #[cfg(not(target_arch = "wasm32"))]
 pub fn read_bounded(path: &Path, format: &str) -> Result<Vec<u8>, LearnError> {
+    read_at_most(
+        path,
+        MAX_MODEL_FILE_BYTES,
+        &format!("a {format} file of at most {MAX_MODEL_FILE_BYTES} bytes"),
+    )
+}
+
+/// The bytes of the file at `path`, refused before reading if over `most` bytes (`expected`
+/// says what was expected, for the error).
+#[cfg(not(target_arch = "wasm32"))]
+pub fn read_at_most(path: &Path, most: u64, expected: &str) -> Result<Vec<u8>, LearnError> {
     let len = std::fs::metadata(path).map_err(LearnError::io(path))?.len();
-    if len > MAX_MODEL_FILE_BYTES {
+    if len > most {
         return Err(LearnError::invalid(
             path,
             "size",
-            format!("a {format} file of at most {MAX_MODEL_FILE_BYTES} bytes"),
+            expected,
             format!("{len} bytes"),
         ));
     }
