@@ -23,10 +23,12 @@
 
 #[cfg(feature = "burn")]
 pub mod bench;
+pub mod distill;
 pub mod env;
 pub mod error;
 pub mod escape;
 pub mod figures;
+pub mod fresh_pairs;
 #[cfg(feature = "burn")]
 pub mod model;
 pub mod plot;

@@ -131,17 +131,7 @@ pub fn preset_values(environment: &str, preset: Preset, model: ModelKind) -> Pre
             patience: 5,
         },
     };
-    // The reference code's baselines on MNIST: Adam lr 1e-4, weight decay 1e-3 (the CNN).
-    if model == ModelKind::Cnn && environment.starts_with("mnist") {
-        paper.learning_rate = 1e-4;
-        paper.weight_decay = 1e-3;
-    }
-    // T-REX's network: Adam 5e-5, one pair per step, 5 passes.
-    if model == ModelKind::Cnn && environment.starts_with("atari-") {
-        paper.learning_rate = 5e-5;
-        paper.batch_pairs = 1;
-        paper.epochs = 5;
-    }
+    baseline_settings(environment, model, &mut paper);
     match preset {
         Preset::Paper => paper,
         Preset::Fast => PresetValues {
@@ -150,6 +140,23 @@ pub fn preset_values(environment: &str, preset: Preset, model: ModelKind) -> Pre
             patience: 2,
             ..paper
         },
+    }
+}
+
+/// The baselines' own training settings where they differ from the trees' (`paper`).
+fn baseline_settings(environment: &str, model: ModelKind, paper: &mut PresetValues) {
+    // The reference code's baselines on MNIST: Adam lr 1e-4, weight decay 1e-3, 100 epochs
+    // (the CNN; early stopping at the task's patience still ends a plateaued run).
+    if model == ModelKind::Cnn && environment.starts_with("mnist") {
+        paper.learning_rate = 1e-4;
+        paper.weight_decay = 1e-3;
+        paper.epochs = 100;
+    }
+    // T-REX's network: Adam 5e-5, one pair per step, 5 passes.
+    if model == ModelKind::Cnn && environment.starts_with("atari-") {
+        paper.learning_rate = 5e-5;
+        paper.batch_pairs = 1;
+        paper.epochs = 5;
     }
 }
 

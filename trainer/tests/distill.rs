@@ -143,3 +143,88 @@ fn per_state_rewards_from_a_file_teach_and_bad_files_are_named() {
         assert!(!bad.join("runs").exists(), "nothing written after {file}");
     }
 }
+
+#[test]
+fn fresh_pairs_from_both_starts_join_the_teacher_labelled_training_pairs() {
+    let dir = fresh("fresh");
+    common::cartpole_data(&dir, "cp.safetensors");
+    let mut args = vec!["train", "--data", "cp.safetensors", "--out", "teacher.json"];
+    args.extend(FAST);
+    ok(&args, &dir);
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        "teacher.json",
+        "--data",
+        "cp.safetensors",
+        "--fresh-pairs",
+        "150",
+        "--fresh-episodes",
+        "3",
+        "--runs",
+        "d",
+    ];
+    args.extend(FAST);
+    ok(&args, &dir);
+    let data = read_dataset(&dir.join("cp.safetensors")).unwrap();
+    let taught = read_dataset(&dir.join("d/cp__taught-by__teacher__fresh150.safetensors")).unwrap();
+    // 3 episodes of 200 states from each start, 150 more training pairs.
+    assert_eq!(
+        taught.observations.len(),
+        data.observations.len() + 2 * 3 * 200
+    );
+    assert_eq!(taught.pairs.len(), data.pairs.len() + 150);
+    let added = &taught.pairs[data.pairs.len()..];
+    assert!(added
+        .iter()
+        .all(|p| p.split == ddt_train::prefs::dataset::Split::Train));
+    // The edge start's episodes begin at x in [2.35, 2.45]; the usual ones near 0.
+    let first_of_episode = |e: usize| taught.observations.row(data.observations.len() + 200 * e)[0];
+    for e in 0..3 {
+        assert!(first_of_episode(e).abs() <= 0.05, "{}", first_of_episode(e));
+        assert!((2.35..=2.45).contains(&first_of_episode(3 + e)));
+    }
+    // Labelled by the teacher (its preference probability), not left at 0.5 or by the truth.
+    assert!(added.iter().any(|p| (p.label - 0.5).abs() > 0.01));
+    let fid = fidelity_of(&dir.join("d"));
+    assert_eq!(fid["fresh_pairs"]["pairs"], 150);
+    assert_eq!(fid["fresh_pairs"]["episodes_per_start"], 3);
+
+    // Fresh pairs need the CartPole simulator and a teacher that can score new states.
+    let mut other = data.clone();
+    other.meta.environment = "my-env".into();
+    ddt_train::prefs::file::write_dataset(&dir.join("other.safetensors"), &other).unwrap();
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        "teacher.json",
+        "--data",
+        "other.safetensors",
+        "--fresh-pairs",
+        "10",
+        "--runs",
+        "never",
+    ];
+    args.extend(FAST);
+    let err = refused(&args, &dir);
+    assert!(
+        err.contains("CartPole dataset") && err.contains("my-env"),
+        "{err}"
+    );
+    assert!(!dir.join("never").exists());
+    let mut args = vec![
+        "distill",
+        "--teacher-rewards",
+        "r.safetensors",
+        "--data",
+        "cp.safetensors",
+        "--fresh-pairs",
+        "10",
+    ];
+    args.extend(FAST);
+    let err = refused(&args, &dir);
+    assert!(
+        err.contains("--fresh-pairs") && err.contains("--teacher-rewards"),
+        "{err}"
+    );
+}

@@ -74,29 +74,102 @@ impl PairStates {
 
     /// Scores per-state rewards `r` ([M]) on these pairs (accuracy by [`order_credit`]).
     pub fn score(&self, r: &[f32], with_loss: bool) -> PairScores {
-        let (mut correct, mut ties, mut decided, mut loss) = (0.0f64, 0usize, 0usize, 0.0f64);
-        for ((a, b), &label) in self.ranges.iter().zip(&self.labels) {
-            let ra: f64 = r[a.clone()].iter().map(|&v| f64::from(v)).sum();
-            let rb: f64 = r[b.clone()].iter().map(|&v| f64::from(v)).sum();
-            if with_loss {
-                // -[y log sigma(rb - ra) + (1 - y) log sigma(ra - rb)], stably.
-                let d = rb - ra;
-                let log_sig = |x: f64| -((-x).max(0.0) + (-x.abs()).exp().ln_1p());
-                loss -= f64::from(label) * log_sig(d) + (1.0 - f64::from(label)) * log_sig(-d);
-            }
-            if let Some(credit) = order_credit(ra, rb, label) {
-                decided += 1;
-                ties += usize::from(ra == rb);
-                correct += credit;
-            }
+        score_pairs(&self.ranges, &self.labels, r, with_loss)
+    }
+}
+
+/// The states of a set of pairs with each distinct observation row once: evaluation scores a
+/// model with one forward per distinct observation (MNIST pairs reuse a few thousand digits).
+pub struct DistinctPairStates {
+    /// [D, features]: each distinct observation row of the pairs' snippets, in order of first
+    /// use.
+    pub rows: Array2<f32>,
+    /// Per state of the pairs' snippets, pair by pair (a, then b): its row of `rows`.
+    pub of_state: Vec<usize>,
+    /// Per pair: (states of a, states of b) as ranges of `of_state`.
+    pub ranges: Vec<(std::ops::Range<usize>, std::ops::Range<usize>)>,
+    /// Per pair: the label.
+    pub labels: Vec<f32>,
+}
+
+impl DistinctPairStates {
+    /// Gathers pairs `indices` of `dataset`, keeping `features` of each distinct observation.
+    pub fn gather(dataset: &PreferenceDataset, indices: &[usize], features: &[usize]) -> Self {
+        let mut position = std::collections::HashMap::new();
+        let (mut distinct, mut of_state) = (Vec::new(), Vec::new());
+        let mut ranges = Vec::with_capacity(indices.len());
+        for &i in indices {
+            let p = dataset.pairs[i];
+            let mut span = |s: usize| {
+                let start = of_state.len();
+                for &r in dataset.snippet_steps(s) {
+                    let k = *position.entry(r).or_insert_with(|| {
+                        distinct.push(r);
+                        distinct.len() - 1
+                    });
+                    of_state.push(k);
+                }
+                start..of_state.len()
+            };
+            let a = span(p.a);
+            let b = span(p.b);
+            ranges.push((a, b));
         }
-        let n = self.labels.len().max(1) as f64;
-        PairScores {
-            loss: if with_loss { loss / n } else { f64::NAN },
-            accuracy: correct / decided.max(1) as f64,
-            tie_rate: ties as f64 / decided.max(1) as f64,
-            pairs: self.labels.len(),
+        let mut buf = vec![0.0; dataset.observations.row_len()];
+        let mut flat = Vec::with_capacity(distinct.len() * features.len());
+        for &r in &distinct {
+            dataset.observations.row_into(r, &mut buf);
+            flat.extend(features.iter().map(|&j| buf[j]));
         }
+        Self {
+            rows: Array2::from_shape_vec((distinct.len(), features.len()), flat)
+                .unwrap_or_else(|_| Array2::zeros((0, features.len()))),
+            of_state,
+            ranges,
+            labels: indices.iter().map(|&i| dataset.pairs[i].label).collect(),
+        }
+    }
+
+    /// Scores per-row rewards `r` ([D], one per row of `rows`) on these pairs, as
+    /// [`PairStates::score`] scores per-state ones.
+    pub fn score(&self, r: &[f32], with_loss: bool) -> PairScores {
+        let per_state: Vec<f32> = self.of_state.iter().map(|&k| r[k]).collect();
+        score_pairs(&self.ranges, &self.labels, &per_state, with_loss)
+    }
+}
+
+/// Scores per-state rewards `r` ([M]) on pairs whose snippets are `ranges` of `r`.
+///
+/// # Shapes
+/// - `ranges`, `labels`: [B]; `r`: [M] -> scores
+fn score_pairs(
+    ranges: &[(std::ops::Range<usize>, std::ops::Range<usize>)],
+    labels: &[f32],
+    r: &[f32],
+    with_loss: bool,
+) -> PairScores {
+    let (mut correct, mut ties, mut decided, mut loss) = (0.0f64, 0usize, 0usize, 0.0f64);
+    for ((a, b), &label) in ranges.iter().zip(labels) {
+        let ra: f64 = r[a.clone()].iter().map(|&v| f64::from(v)).sum();
+        let rb: f64 = r[b.clone()].iter().map(|&v| f64::from(v)).sum();
+        if with_loss {
+            // -[y log sigma(rb - ra) + (1 - y) log sigma(ra - rb)], stably.
+            let d = rb - ra;
+            let log_sig = |x: f64| -((-x).max(0.0) + (-x.abs()).exp().ln_1p());
+            loss -= f64::from(label) * log_sig(d) + (1.0 - f64::from(label)) * log_sig(-d);
+        }
+        if let Some(credit) = order_credit(ra, rb, label) {
+            decided += 1;
+            ties += usize::from(ra == rb);
+            correct += credit;
+        }
+    }
+    let n = labels.len().max(1) as f64;
+    PairScores {
+        loss: if with_loss { loss / n } else { f64::NAN },
+        accuracy: correct / decided.max(1) as f64,
+        tie_rate: ties as f64 / decided.max(1) as f64,
+        pairs: labels.len(),
     }
 }
 
@@ -200,13 +273,13 @@ pub fn evaluate_rewards(
     let per_pair = (largest_pair * features.len() * 4).max(1);
     let chunk_pairs = (EVAL_CHUNK_BYTES / per_pair).max(1);
     for chunk in indices.chunks(chunk_pairs) {
-        let states = PairStates::gather(dataset, chunk, features);
+        let states = DistinctPairStates::gather(dataset, chunk, features);
         let decided = states
             .labels
             .iter()
             .filter(|&&l| l == 0.0 || l == 1.0)
             .count() as f64;
-        let (s, a) = model.rewards(states.states.view())?;
+        let (s, a) = model.rewards(states.rows.view())?;
         add(&mut soft, states.score(&s, true), decided);
         if let Some(a) = a {
             add(

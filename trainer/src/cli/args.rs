@@ -341,6 +341,15 @@ pub(crate) struct DistillArgs {
     /// safetensors file with one F32 tensor `rewards` [N] (trainer/DATASETS.md).
     #[arg(long)]
     pub(crate) teacher_rewards: Option<PathBuf>,
+    /// CartPole with --teacher: add this many training pairs of snippets from fresh
+    /// random-policy episodes, half of them started at the usual start and half at the track's
+    /// edge (x in [2.35, 2.45]), labelled by the teacher, so the tree also learns what the
+    /// teacher rewards where the dataset has no states.
+    #[arg(long, conflicts_with = "teacher_rewards")]
+    pub(crate) fresh_pairs: Option<usize>,
+    /// With --fresh-pairs: episodes (of 200 states) rolled out from each of the two starts.
+    #[arg(long, default_value_t = 50, requires = "fresh_pairs")]
+    pub(crate) fresh_episodes: usize,
     /// The dataset, the tree and its training settings, as for `train` (not --resume: resume
     /// a distillation with `train --resume RUN`).
     #[command(flatten)]

@@ -8,8 +8,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use ddt_learn::distill::{fidelity, read_teacher_rewards, relabel, teacher_rewards, Fidelity};
+use ddt_learn::distill::{fidelity, read_teacher_rewards, Fidelity};
 use ddt_learn::snapshot::load_scorer;
+use ddt_train::distill::{taught_dataset, Taught, Teacher};
+use ddt_train::fresh_pairs::FreshPairs;
 use ddt_train::prefs::file::{read_dataset_with_record, write_dataset};
 use ddt_train::train::model_features;
 
@@ -32,24 +34,38 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
     let (dataset, record) = read_dataset_with_record(&data)?;
     let features = model_features(&dataset);
     let rows = dataset.observations.len();
-    let (rewards, teacher_path) = match (&a.teacher, &a.teacher_rewards) {
+    let scorer;
+    let (teacher, teacher_path) = match (&a.teacher, &a.teacher_rewards) {
         (Some(model), _) => {
-            let scorer = load_scorer(model)?;
-            let r = teacher_rewards(scorer.as_ref(), &dataset, &features)
-                .with_context(|| format!("teacher {} on {}", model.display(), data.display()))?;
-            (r, model.clone())
+            scorer = load_scorer(model)?;
+            (Teacher::Model(scorer.as_ref()), model.clone())
         }
-        (None, Some(file)) => (read_teacher_rewards(file, rows)?, file.clone()),
+        (None, Some(file)) => (
+            Teacher::Rewards(read_teacher_rewards(file, rows)?),
+            file.clone(),
+        ),
         (None, None) => {
             anyhow::bail!("give the teacher: --teacher MODEL or --teacher-rewards FILE")
         }
     };
+    let fresh = a.fresh_pairs.map(|pairs| FreshPairs {
+        pairs,
+        episodes_per_start: a.fresh_episodes,
+        seed: train.seed.unwrap_or(0),
+    });
     let name = teacher_path.display().to_string();
-    let taught = relabel(&dataset, &rewards, &name)?;
+    let Taught {
+        dataset: taught,
+        rewards,
+    } = taught_dataset(&dataset, teacher, fresh, &features, &name)
+        .with_context(|| format!("teacher {name} on {}", data.display()))?;
     std::fs::create_dir_all(&train.runs)
         .with_context(|| format!("creating {}", train.runs.display()))?;
+    let fresh_tag = a
+        .fresh_pairs
+        .map_or(String::new(), |n| format!("__fresh{n}"));
     let taught_path = train.runs.join(format!(
-        "{}__taught-by__{}.safetensors",
+        "{}__taught-by__{}{fresh_tag}.safetensors",
         stem(&data),
         stem(&teacher_path)
     ));
@@ -68,6 +84,7 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
     let teacher = serde_json::json!({
         "teacher": name,
         "dataset": record,
+        "fresh_pairs": fresh,
         "fidelity": &fid,
     });
     write_fidelity(&run, &teacher, out.as_deref())?;

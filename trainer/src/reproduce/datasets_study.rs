@@ -20,9 +20,9 @@ const SOURCES: [(Kind, bool); 3] = [(Kind::Crl, false), (Kind::Crl, true), (Kind
 
 /// Out-of-distribution returns (one PPO seed) of each dataset's rewards.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-struct DatasetsCell {
+pub(super) struct DatasetsCell {
     /// Per dataset, per [`SOURCES`] entry: every evaluation episode's true return.
-    returns: Vec<[Vec<f64>; 3]>,
+    pub(super) returns: Vec<[Vec<f64>; 3]>,
     seconds: f64,
 }
 
@@ -134,7 +134,7 @@ struct Tally {
 
 /// One PPO run per dataset and [`SOURCES`] entry from the out-of-distribution start, in one
 /// cell so they share the cores.
-fn out_of_distribution_cell(
+pub(super) fn out_of_distribution_cell(
     run: &mut Run<'_>,
     trees: &[TrainedCell],
     mlps: &[TrainedCell],

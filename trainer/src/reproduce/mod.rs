@@ -9,11 +9,13 @@
 //!
 //! Beyond the paper's tables: CartPole out of distribution across datasets
 //! (`datasets_study.rs`), the preferred pole angle at the track's edge across initialisation
-//! seeds and a mirrored tree (`edge_study.rs`), and the MNIST CRL trees with the reference code's
-//! settings (`crl_reference.rs`).
+//! seeds and a mirrored tree (`edge_study.rs`), the MNIST CRL trees with the reference code's
+//! settings (`crl_reference.rs`), and the neural baselines distilled into trees
+//! (`distill_study.rs`).
 
 mod crl_reference;
 mod datasets_study;
+mod distill_study;
 mod edge_study;
 mod paper;
 
@@ -44,6 +46,7 @@ use datasets_study::datasets_study;
 use ddt_learn::pairs::{evaluate_rewards, StateRewards};
 use ddt_learn::parallel::threads;
 use ddt_learn::training::Checkpoint;
+use distill_study::{cartpole_distill_study, mnist_distill_study};
 use edge_study::edge_study;
 
 /// The scale of a reproduction.
@@ -96,6 +99,8 @@ struct Sizes {
     /// CartPole datasets (data seeds 0..n) whose trees' and MLPs' out-of-distribution RL is
     /// compared (one PPO seed each).
     data_seeds: u64,
+    /// Random-policy episodes per start behind the fresh pairs of the CartPole distillation.
+    fresh_episodes: usize,
 }
 
 fn sizes(scale: Scale) -> Sizes {
@@ -112,6 +117,7 @@ fn sizes(scale: Scale) -> Sizes {
             tree_seeds: 2,
             reference_seeds: 1,
             data_seeds: 2,
+            fresh_episodes: 3,
         },
         Scale::Fast => Sizes {
             data_fast: true,
@@ -125,6 +131,7 @@ fn sizes(scale: Scale) -> Sizes {
             tree_seeds: 3,
             reference_seeds: 3,
             data_seeds: 3,
+            fresh_episodes: 20,
         },
         Scale::Paper => Sizes {
             data_fast: false,
@@ -138,6 +145,7 @@ fn sizes(scale: Scale) -> Sizes {
             tree_seeds: 10,
             reference_seeds: 5,
             data_seeds: 10,
+            fresh_episodes: 50,
         },
     }
 }
@@ -426,36 +434,57 @@ impl Run<'_> {
             let dataset = run.dataset_with_seed(env, data_seed)?;
             let (model, mut config) = run.model_config(&dataset, kind)?;
             config.seed = seed;
-            let dir = run.out.join("runs").join(&name);
-            std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-            let checkpoint = dir.join("checkpoint.json");
-            let mut request = TrainRequest::new(&dataset, &model, &config);
-            request.checkpoint = Some(checkpoint.clone());
-            request.resume = Checkpoint::read(&checkpoint).ok();
-            let mut metadata = serde_json::Map::new();
-            metadata.insert("environment".into(), env.name().into());
-            metadata.insert("reproduce".into(), name.clone().into());
-            request.metadata = metadata.clone();
-            let t0 = Instant::now();
-            let out = train(request, &mut Silent as &mut dyn Progress)?;
-            write_metrics(&dir, &out.history)?;
-            let output = BestModelOutput {
-                dir: &dir,
-                figures: &run.out.join("figures").join(&name),
-                metadata,
-                metrics: best_metrics(&out, t0.elapsed().as_secs_f64()),
-            };
-            let (_, model_file) = write_best_model(&out, &dataset, output)?;
-            let best = &out.history[out.best_epoch - 1];
-            Ok(TrainedCell {
-                accuracy_soft: best.accuracy_soft,
-                accuracy_argmax: best.accuracy_argmax,
-                history: out.history.clone(),
-                model_file: model_file
-                    .strip_prefix(&run.out)
-                    .map_or(model_file.clone(), Path::to_path_buf),
-                seconds: t0.elapsed().as_secs_f64(),
-            })
+            run.train_model(
+                &name,
+                env,
+                &dataset,
+                &model,
+                &config,
+                serde_json::Map::new(),
+            )
+        })
+    }
+
+    /// Trains `model` on `dataset` into `runs/<name>` (resuming its checkpoint), with its
+    /// figures in `figures/<name>`; `metadata` joins the environment and cell name in the
+    /// model's metadata.
+    fn train_model(
+        &self,
+        name: &str,
+        env: Task,
+        dataset: &PreferenceDataset,
+        model: &ModelConfig,
+        config: &TrainConfig,
+        mut metadata: serde_json::Map<String, serde_json::Value>,
+    ) -> Result<TrainedCell, DataError> {
+        let dir = self.out.join("runs").join(name);
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        let checkpoint = dir.join("checkpoint.json");
+        let mut request = TrainRequest::new(dataset, model, config);
+        request.checkpoint = Some(checkpoint.clone());
+        request.resume = Checkpoint::read(&checkpoint).ok();
+        metadata.insert("environment".into(), env.name().into());
+        metadata.insert("reproduce".into(), name.into());
+        request.metadata = metadata.clone();
+        let t0 = Instant::now();
+        let out = train(request, &mut Silent as &mut dyn Progress)?;
+        write_metrics(&dir, &out.history)?;
+        let output = BestModelOutput {
+            dir: &dir,
+            figures: &self.out.join("figures").join(name),
+            metadata,
+            metrics: best_metrics(&out, t0.elapsed().as_secs_f64()),
+        };
+        let (_, model_file) = write_best_model(&out, dataset, output)?;
+        let best = &out.history[out.best_epoch - 1];
+        Ok(TrainedCell {
+            accuracy_soft: best.accuracy_soft,
+            accuracy_argmax: best.accuracy_argmax,
+            history: out.history.clone(),
+            model_file: model_file
+                .strip_prefix(&self.out)
+                .map_or(model_file.clone(), Path::to_path_buf),
+            seconds: t0.elapsed().as_secs_f64(),
         })
     }
 
@@ -646,6 +675,7 @@ pub fn reproduce(
         ppo_curves = cartpole_table(&mut run, &mut md)?;
         datasets_study(&mut run, &mut md)?;
         edge_study(&mut run, &mut md)?;
+        cartpole_distill_study(&mut run, &mut md)?;
     }
     let mut curve_files = Vec::new();
     if experiments.mnist() {
@@ -653,6 +683,7 @@ pub fn reproduce(
         curve_files = files;
         crl_reference_study(&mut run, &mut md)?;
         mnist_accuracy_table(&acc_rows, &mut md);
+        mnist_distill_study(&mut run, &mut md)?;
     }
     figures_section(
         &mut run,
@@ -772,6 +803,7 @@ fn mnist_rl_table(
     let mut curve_files = Vec::new();
     md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
     let mut acc_rows = Vec::new();
+    let mut cnn_epochs = Vec::new();
     for (task, paper) in paper::MNIST_RL {
         let env = Task::Mnist(task);
         let (crl, il, cnn) = (
@@ -798,6 +830,7 @@ fn mnist_rl_table(
             run.trained(env, Kind::Il)?,
             run.trained(env, Kind::Cnn)?,
         );
+        cnn_epochs.push(format!("{env} {}", t_cnn.history.len()));
         acc_rows.push((
             env,
             [
@@ -822,7 +855,8 @@ fn mnist_rl_table(
             curve_files.push(format!("{file}.png"));
         }
     }
-    md.push_str("\nThe random policy's score is computed the same way (mean_s V^rand / mean_s V*), and under that definition it cannot be near the paper's 7.6-7.9%: moving at random, each direction is taken with probability (0.8 + 0.1 + 0.1) / 4 = 1/4, so the transition matrix is symmetric and mean_s V^rand = mean(r) / (1 - gamma) exactly, while V* <= max(r) / (1 - gamma). The score is therefore at least mean(r) / max(r), 50% in expectation for digits drawn uniformly (`trainer/src/rl/value_iteration.rs` tests both). The paper's random baseline must be defined otherwise.\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; the section after this table trains them with those settings. At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train for the preset's epochs (20 for 0/1, 30 otherwise) at Adam lr 1e-4 on the fixed training pairs; when their validation loss is still falling at the last epoch (see their curves), they are under-trained next to the reference, which ran 100 epochs on 150,000 freshly sampled pairs each.\n\n");
+    md.push_str("\nThe random policy's score is computed the same way (mean_s V^rand / mean_s V*), and under that definition it cannot be near the paper's 7.6-7.9%: moving at random, each direction is taken with probability (0.8 + 0.1 + 0.1) / 4 = 1/4, so the transition matrix is symmetric and mean_s V^rand = mean(r) / (1 - gamma) exactly, while V* <= max(r) / (1 - gamma). The score is therefore at least mean(r) / max(r), 50% in expectation for digits drawn uniformly (`trainer/src/rl/value_iteration.rs` tests both). The paper's random baseline must be defined otherwise.\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; the section after this table trains them with those settings. At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train as the reference trained them, for up to 100 epochs at Adam lr 1e-4 and weight decay 1e-3 (on the hand-derived CNN gradient, `shared/learn/src/baselines/cnn.rs`), stopping early when the validation loss has not improved for the task's patience (5 epochs), on the fixed training pairs; the reference's epochs each drew 150,000 fresh pairs, many times the distinct pairs ours see (see their curves).");
+    md.push_str(&format!(" Epochs the CNN cells of this report ran: {} (a cell finished under an earlier preset is kept until its cell file is deleted; the rerun resumes from the run's checkpoint).\n\n", cnn_epochs.join(", ")));
     Ok((acc_rows, curve_files))
 }
 

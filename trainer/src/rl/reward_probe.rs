@@ -18,26 +18,33 @@ use ddt_learn::pairs::StateRewards;
 /// Pole angles probed by [`preferred_pole_angle`]: [-12, 12] degrees in steps of 0.01 degrees.
 pub const ANGLES: usize = 2401;
 
+/// `model`'s soft reward at cart position `x` for each pole angle of the probe's grid
+/// ([`ANGLES`] angles over the true reward's [-12, 12] degrees, ddt-core's probe grid, so trees
+/// get the same answer in the explorer): (angles in radians, rewards).
+///
+/// `model` reads rows of (cart position, pole angle).
+pub fn rewards_by_pole_angle(
+    model: &dyn StateRewards,
+    x: f64,
+) -> Result<(Vec<f64>, Vec<f32>), DataError> {
+    let angles = probe_values(-THETA_THRESHOLD, THETA_THRESHOLD, ANGLES);
+    let states = Array2::from_shape_fn((ANGLES, 2), |(i, j)| {
+        if j == 0 {
+            x as f32
+        } else {
+            angles[i] as f32
+        }
+    });
+    let (soft, _) = model.rewards(states.view())?;
+    Ok((angles, soft))
+}
+
 /// The pole angle (radians, within the true reward's 12 degrees) at which `model`'s soft reward
 /// on (x, theta) is largest at cart position `x`, and that reward. Ties go to the smallest angle.
 ///
 /// `model` reads rows of (cart position, pole angle).
 pub fn preferred_pole_angle(model: &dyn StateRewards, x: f64) -> Result<(f64, f64), DataError> {
-    // The grid ddt-core's probe (and so the explorer) uses, so trees get the same answer there.
-    let angles = probe_values(-THETA_THRESHOLD, THETA_THRESHOLD, ANGLES);
-    let angle = |i: usize| angles[i];
-    let states =
-        Array2::from_shape_fn(
-            (ANGLES, 2),
-            |(i, j)| {
-                if j == 0 {
-                    x as f32
-                } else {
-                    angle(i) as f32
-                }
-            },
-        );
-    let (soft, _) = model.rewards(states.view())?;
+    let (angles, soft) = rewards_by_pole_angle(model, x)?;
     let (best, reward) =
         soft.iter()
             .enumerate()
@@ -48,7 +55,7 @@ pub fn preferred_pole_angle(model: &dyn StateRewards, x: f64) -> Result<(f64, f6
                     (bi, bv)
                 }
             });
-    Ok((angle(best), f64::from(reward)))
+    Ok((angles[best], f64::from(reward)))
 }
 
 /// [`preferred_pole_angle`] at each cart position of `xs`, one line each, saying whether the

@@ -1,0 +1,226 @@
+//! What do the neural baselines reward? Each is distilled into a reward tree (`ddt-train
+//! distill`'s recipe: the teacher's preference probability relabels the pairs, the tree trains
+//! on them as any tree does) and the tree is read: on CartPole, the pole angle it prefers at the
+//! track's edge beside the MLP's own and the MLP's out-of-distribution return; on MNIST, its
+//! node heatmaps and traces beside those of the tree trained on the true labels.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::datasets_study::out_of_distribution_cell;
+use super::{data_stem, pct, Kind, Run, Task, TrainedCell};
+use crate::distill::{taught_dataset, Teacher};
+use crate::env::cartpole::X_THRESHOLD;
+use crate::error::DataError;
+use crate::fresh_pairs::FreshPairs;
+use crate::prefs::dataset::{PreferenceDataset, Split};
+use crate::recipes::MnistTask;
+use crate::rl::ppo::ReturnStats;
+use crate::rl::reward_probe::{preferred_pole_angle, rewards_by_pole_angle};
+use crate::train::model_features;
+use ddt_learn::distill::{fidelity, spearman, Fidelity};
+
+/// A tree distilled from a teacher, and its fidelity on the dataset's validation pairs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(super) struct DistilledCell {
+    student: TrainedCell,
+    fidelity: Fidelity,
+    /// Training pairs the student saw (the dataset's, plus any fresh ones).
+    train_pairs: usize,
+    seconds: f64,
+}
+
+impl Run<'_> {
+    /// A `kind` tree distilled from `teacher` on `dataset` (plus `fresh` pairs), as cell `name`.
+    fn distilled(
+        &mut self,
+        name: &str,
+        env: Task,
+        dataset: &PreferenceDataset,
+        teacher: &TrainedCell,
+        kind: Kind,
+        fresh: Option<FreshPairs>,
+    ) -> Result<DistilledCell, DataError> {
+        self.cell(name, |run| {
+            let t0 = Instant::now();
+            let scorer = run.scorer(teacher)?;
+            let features = model_features(dataset);
+            let teacher_name = teacher.model_file.display().to_string();
+            let taught = taught_dataset(
+                dataset,
+                Teacher::Model(scorer.as_ref()),
+                fresh,
+                &features,
+                &teacher_name,
+            )?;
+            let (model, config) = run.model_config(&taught.dataset, kind)?;
+            let mut metadata = serde_json::Map::new();
+            metadata.insert("distilled_from".into(), teacher_name.into());
+            let student = run.train_model(name, env, &taught.dataset, &model, &config, metadata)?;
+            let fid = fidelity(
+                run.scorer(&student)?.as_ref(),
+                &taught.rewards,
+                dataset,
+                &features,
+            )?;
+            Ok(DistilledCell {
+                student,
+                fidelity: fid,
+                train_pairs: taught.dataset.pair_indices(Split::Train).len(),
+                seconds: t0.elapsed().as_secs_f64(),
+            })
+        })
+    }
+}
+
+/// The pole angle (degrees) a model prefers at the track's edge, and its soft reward over the
+/// probe's angles there.
+fn edge(run: &Run<'_>, cell: &TrainedCell) -> Result<(f64, Vec<f32>), DataError> {
+    let model = run.scorer(cell)?;
+    let (angle, _) = preferred_pole_angle(model.as_ref(), X_THRESHOLD)?;
+    let (_, rewards) = rewards_by_pole_angle(model.as_ref(), X_THRESHOLD)?;
+    Ok((angle.to_degrees(), rewards))
+}
+
+/// Whether a student's preferred edge angle leans the same way as its teacher's.
+fn same_lean(student: f64, teacher: f64) -> bool {
+    student.signum() == teacher.signum()
+}
+
+/// CartPole: each dataset's MLP distilled into a CRL tree of the tables' settings, from the
+/// dataset's pairs alone and with as many fresh pairs from both starts.
+pub(super) fn cartpole_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+    let n = run.sizes.data_seeds;
+    let trees: Vec<TrainedCell> = (0..n)
+        .map(|d| run.trained_on(Task::CartPole, d, Kind::Crl, 0))
+        .collect::<Result<_, _>>()?;
+    let mlps: Vec<TrainedCell> = (0..n)
+        .map(|d| run.trained_on(Task::CartPole, d, Kind::Mlp, 0))
+        .collect::<Result<_, _>>()?;
+    let ood = out_of_distribution_cell(run, &trees, &mlps)?;
+    md.push_str(&format!("## What the MLP rewards reward: CartPole MLPs distilled into trees
+
+Each of the {n} datasets' MLP reward (the section before last) teaches a CRL tree of the tables' settings (`ddt-train distill`): the MLP's preference probability sigmoid(R_b - R_a) of each pair's summed rewards replaces the pair's label, and the tree trains on those labels as any tree does. *Dataset pairs* uses the dataset's training pairs only; *+ fresh* adds as many pairs of snippets from fresh random-policy episodes ({} per start, half started as usual and half at the track's edge), labelled by the MLP, so the tree also sees what the MLP rewards where the dataset has no states. Fidelity is measured on the dataset's validation pairs: agreement = the share of pairs the tree orders as the MLP does; Spearman = rank correlation of per-state rewards. theta* is the pole angle each reward prefers at x = 2.4; \"edge rho\" is the Spearman correlation of the tree's and the MLP's rewards over the pole angles at x = 2.4.
+
+| data seed | MLP val. acc. (%) | MLP theta* | MLP OOD return | dataset pairs: agreement (%) / Spearman | theta* | edge rho | + fresh: agreement (%) / Spearman | theta* | edge rho |
+|---|---|---|---|---|---|---|---|---|---|
+", run.sizes.fresh_episodes));
+    let mut same = [0usize; 2];
+    let mut mlp_outcomes = Vec::new();
+    let mut rho_sums = [0.0f64; 2];
+    for (d, mlp) in (0..n).zip(&mlps) {
+        let stem = data_stem(Task::CartPole, d);
+        let dataset = run.dataset_with_seed(Task::CartPole, d)?;
+        let fresh = FreshPairs {
+            pairs: dataset.pair_indices(Split::Train).len(),
+            episodes_per_start: run.sizes.fresh_episodes,
+            seed: d,
+        };
+        let (teacher_angle, teacher_edge) = edge(run, mlp)?;
+        let mlp_return = ood
+            .returns
+            .get(d as usize)
+            .map_or(f64::NAN, |r| ReturnStats::of(&r[2]).mean);
+        mlp_outcomes.push((teacher_angle, mlp_return));
+        let mut row = format!(
+            "| {d} | {} | {teacher_angle:+.2} deg | {mlp_return:.1} |",
+            pct(Some(mlp.accuracy_soft)),
+        );
+        for (k, (suffix, fresh)) in [("", None), ("__fresh", Some(fresh))]
+            .into_iter()
+            .enumerate()
+        {
+            let name = format!("distill__{stem}__mlp{suffix}");
+            let cell = run.distilled(&name, Task::CartPole, &dataset, mlp, Kind::Crl, fresh)?;
+            let (angle, rewards) = edge(run, &cell.student)?;
+            let rho = spearman(&rewards, &teacher_edge);
+            same[k] += usize::from(same_lean(angle, teacher_angle));
+            rho_sums[k] += if rho.is_nan() { 0.0 } else { rho };
+            row.push_str(&format!(
+                " [{:.2}](figures/{name}/tree.svg) / {:.3} | {angle:+.2} deg | {rho:.3} |",
+                100.0 * cell.fidelity.pair_agreement,
+                cell.fidelity.spearman
+            ));
+        }
+        md.push_str(&row);
+        md.push('\n');
+    }
+    md.push_str(&cartpole_reading(n, same, rho_sums, &mlp_outcomes));
+    Ok(())
+}
+
+/// The CartPole study's closing sentences; `mlps` holds each dataset's (MLP theta* in degrees,
+/// MLP out-of-distribution mean return).
+fn cartpole_reading(n: u64, same: [usize; 2], rho_sums: [f64; 2], mlps: &[(f64, f64)]) -> String {
+    let best = mlps.iter().map(|m| m.1).fold(f64::NAN, f64::max);
+    let mean_rho = |k: usize| rho_sums[k] / n.max(1) as f64;
+    let by_lean = |inwards: bool| {
+        let r: Vec<f64> = mlps
+            .iter()
+            .filter(|m| (m.0 < 0.0) == inwards)
+            .map(|m| m.1)
+            .collect();
+        let mean = r.iter().sum::<f64>() / r.len().max(1) as f64;
+        (r.len(), if r.is_empty() { f64::NAN } else { mean })
+    };
+    let ((n_in, mean_in), (n_out, mean_out)) = (by_lean(true), by_lean(false));
+    format!(
+        "\nThe distilled tree's theta* leans as the MLP's does on {} of {n} datasets from the dataset's pairs alone (mean edge rho {:.3}) and on {} of {n} with fresh pairs from both starts (mean edge rho {:.3}). The dataset's states come from the usual start only, so what an MLP rewards at the edge is an extrapolation that a tree fit to those states need not share; fresh snippets from the edge put those states into the teacher's labels, and the tree then follows the MLP there more often. The best MLP return from the edge is {best:.1}: the {n_in} MLPs whose theta* leans inwards average {mean_in:.1}, the {n_out} leaning outwards {mean_out:.1}, so for the MLPs the lean does not separate the outcomes as it does for the trees trained on the labels.\n\n",
+        same[0],
+        mean_rho(0),
+        same[1],
+        mean_rho(1),
+    )
+}
+
+/// MNIST 0-3 and 0-9: the CNN baseline distilled into an IL tree of the task's settings,
+/// beside the IL tree trained on the true labels.
+pub(super) fn mnist_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+    md.push_str("## What the CNN rewards reward: MNIST CNNs distilled into trees\n\nThe CNN baseline of each task teaches an IL tree of the task's settings on the dataset's pairs (as above, the CNN's preference probability is the label). Fidelity on the validation pairs: agreement with the CNN, Spearman rank correlation of per-state rewards, and the tree's accuracy on the dataset's own (true-reward) labels, beside the CNN's and the true-label IL tree's.\n\n| task | CNN: epochs, val. acc. (%) | distilled tree: agreement (%) | Spearman | accuracy on true labels (%) | IL tree on true labels: val. acc. (%) |\n|---|---|---|---|---|---|\n");
+    let mut figures = String::new();
+    for task in [MnistTask::ZeroThree, MnistTask::ZeroNine] {
+        let env = Task::Mnist(task);
+        let teacher = run.trained(env, Kind::Cnn)?;
+        let truth = run.trained(env, Kind::Il)?;
+        let dataset = run.dataset(env)?;
+        let epochs = teacher.history.len();
+        let name = format!("distill__{env}__cnn{epochs}ep__il");
+        let cell = run.distilled(&name, env, &dataset, &teacher, Kind::Il, None)?;
+        md.push_str(&format!(
+            "| {env} | {epochs}, {} | {:.2} | {:.3} | {} | {} |\n",
+            pct(Some(teacher.accuracy_soft)),
+            100.0 * cell.fidelity.pair_agreement,
+            cell.fidelity.spearman,
+            pct(Some(cell.fidelity.own_label_accuracy)),
+            pct(Some(truth.accuracy_soft)),
+        ));
+        figures.push_str(&side_by_side(env, &format!("train__{env}__il"), &name));
+    }
+    md.push_str("\nNode heatmaps and traces, the tree trained on the true labels beside the tree distilled from the CNN (the first three nodes; every node in the linked tree figures). A node's left and right may be swapped between two trees: a heatmap's sign, not its position, says which digits it sends left.\n\n");
+    md.push_str(&figures);
+    Ok(())
+}
+
+/// A table of the first nodes' heatmaps and traces of two trees' figure directories.
+fn side_by_side(env: Task, truth: &str, distilled: &str) -> String {
+    let mut s = format!("### {env}\n\n| node | IL tree on true labels ([tree](figures/{truth}/tree.svg)) | distilled from the CNN ([tree](figures/{distilled}/tree.svg)) |\n|---|---|---|\n");
+    for k in 0..3 {
+        s.push_str(&format!("| {k} | ![](figures/{truth}/node-{k}.png) ![](figures/{truth}/trace-node-{k}.png) | ![](figures/{distilled}/node-{k}.png) ![](figures/{distilled}/trace-node-{k}.png) |\n"));
+    }
+    s.push('\n');
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::same_lean;
+
+    #[test]
+    fn leans_agree_by_sign() {
+        assert!(same_lean(3.0, 12.0));
+        assert!(same_lean(-0.5, -9.0));
+        assert!(!same_lean(-0.5, 2.0));
+        assert!(same_lean(0.0, 0.0));
+    }
+}
