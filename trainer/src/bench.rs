@@ -136,12 +136,14 @@ fn native_steps(tree: &RewardTree, inputs: &BenchInputs, min_time: Duration) -> 
             states: inputs.states(),
             ranges: ranges.clone(),
             labels: inputs.labels.clone(),
+            targets: None,
         };
         let (_, grads) = simple.loss_and_grads(
             &PairBatch {
                 states: ps.states.view(),
                 ranges: &ps.ranges,
                 labels: &ps.labels,
+                targets: None,
             },
             0.0,
         );
@@ -314,6 +316,7 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
             .unwrap_or_else(|e| panic!("{e}")),
         ranges: ranges.clone(),
         labels: labels.clone(),
+        targets: None,
     };
     let timed = |min: Duration, step: &mut dyn FnMut()| states_per_second(m, min, step);
     let mut optim = AdamConfig::new().init();
@@ -341,6 +344,7 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
                         states: ps.states.view(),
                         ranges: &ps.ranges,
                         labels: &ps.labels,
+                        targets: None,
                     },
                     0.05,
                     threads,
@@ -410,6 +414,7 @@ pub fn bench_cnn(
             .unwrap_or_else(|e| panic!("{e}")),
         ranges: ranges.clone(),
         labels: labels.clone(),
+        targets: None,
     };
     let timed = |min: Duration, step: &mut dyn FnMut()| states_per_second(m, min, step);
     let mut model = config
@@ -437,6 +442,7 @@ pub fn bench_cnn(
                         states: ps.states.view(),
                         ranges: &ps.ranges,
                         labels: &ps.labels,
+                        targets: None,
                     },
                     threads,
                 )

@@ -23,9 +23,19 @@ pub struct Taught {
     /// The pairs the student trains on: the dataset's (and any fresh ones), labelled with the
     /// teacher's preference probability.
     pub dataset: PreferenceDataset,
-    /// The teacher's reward of each observation row of the original dataset (what fidelity is
-    /// measured against).
+    /// The teacher's reward of each observation row of `dataset` (the original dataset's rows
+    /// first, then any fresh ones).
     pub rewards: Vec<f32>,
+    /// Observation rows of the original dataset.
+    pub original_rows: usize,
+}
+
+impl Taught {
+    /// The teacher's rewards of the original dataset's rows (what fidelity is measured
+    /// against).
+    pub fn original_rewards(&self) -> &[f32] {
+        &self.rewards[..self.original_rows.min(self.rewards.len())]
+    }
 }
 
 /// `dataset`'s pairs, plus `fresh` ones when given, relabelled by `teacher` (named `name` in
@@ -58,12 +68,9 @@ pub fn taught_dataset(
         };
     let taught = relabel(&source, &all_rewards, name)?;
     // The fresh states were appended after the dataset's own, so its rows come first.
-    let rewards = all_rewards
-        .get(..rows)
-        .map(<[f32]>::to_vec)
-        .unwrap_or_default();
     Ok(Taught {
         dataset: taught,
-        rewards,
+        rewards: all_rewards,
+        original_rows: rows,
     })
 }

@@ -247,6 +247,7 @@ pub fn default_train(preset: &PresetValues) -> TrainConfig {
         penalty_lambda: 0.0,
         seed: 0,
         gradient: Default::default(),
+        objective: Default::default(),
     }
 }
 

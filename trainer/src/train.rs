@@ -96,6 +96,9 @@ pub struct TrainRequest<'a> {
     pub checkpoint: Option<PathBuf>,
     /// A checkpoint to continue from.
     pub resume: Option<Checkpoint>,
+    /// Per observation row of `dataset`: the regression target, for
+    /// [`ddt_learn::training::Objective::Regression`].
+    pub state_targets: Option<&'a [f32]>,
     /// The device of burn models (not autodiff; training adds it). CPU by default.
     #[cfg(feature = "burn")]
     pub device: Device,
@@ -116,6 +119,7 @@ impl<'a> TrainRequest<'a> {
             resample: None,
             checkpoint: None,
             resume: None,
+            state_targets: None,
             #[cfg(feature = "burn")]
             device: cpu_device(),
         }
@@ -201,6 +205,14 @@ impl AnyLearner {
         module: impl FnOnce(&Device) -> Result<RewardModel, DataError>,
         config: ModelConfig,
     ) -> Result<Self, DataError> {
+        if request.config.objective == ddt_learn::training::Objective::Regression {
+            return Err(DataError::parameter(
+                "objective",
+                "the preference loss for a burn model (the regression objective needs a \
+                 hand-derived gradient: a tree or the CNN, --gradient auto)",
+                "regression",
+            ));
+        }
         let device = request.device.clone().autodiff();
         Ok(Self::Burn(BurnLearner {
             model: Some(module(&device)?),
@@ -292,6 +304,9 @@ pub fn train(
         }
     }
     .with_resampler(request.resample);
+    if let Some(targets) = request.state_targets {
+        session = session.with_state_targets(targets)?;
+    }
     loop {
         match session.step() {
             Ok(Step::Batch {

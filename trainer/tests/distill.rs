@@ -228,3 +228,58 @@ fn fresh_pairs_from_both_starts_join_the_teacher_labelled_training_pairs() {
         "{err}"
     );
 }
+
+#[test]
+fn regressing_the_teachers_rewards_trains_a_faithful_tree() {
+    let dir = fresh("regress");
+    common::cartpole_data(&dir, "cp.safetensors");
+    let mut args = vec!["train", "--data", "cp.safetensors", "--out", "teacher.json"];
+    args.extend(FAST);
+    ok(&args, &dir);
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        "teacher.json",
+        "--data",
+        "cp.safetensors",
+        "--objective",
+        "regress",
+        "--runs",
+        "r",
+    ];
+    args.extend(FAST);
+    ok(&args, &dir);
+    let fid = fidelity_of(&dir.join("r"));
+    assert_eq!(fid["objective"], "regress");
+    let spearman = fid["fidelity"]["spearman"].as_f64().unwrap();
+    assert!(spearman > 0.5, "{fid}");
+    let run = std::fs::read_dir(dir.join("r"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["train"]["objective"], "regression");
+    // The targets are not stored with the run: resuming it says how to start again.
+    let err = refused(&["train", "--resume", run.to_str().unwrap()], &dir);
+    assert!(err.contains("distill --objective regress"), "{err}");
+    // Only trees have a leaf range to map the teacher's rewards onto.
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        "teacher.json",
+        "--data",
+        "cp.safetensors",
+        "--objective",
+        "regress",
+        "--model",
+        "mlp",
+        "--runs",
+        "never",
+    ];
+    args.extend(FAST);
+    let err = refused(&args, &dir);
+    assert!(err.contains("trains a tree"), "{err}");
+    assert!(!dir.join("never").exists());
+}

@@ -50,6 +50,7 @@ fn batch(pairs: usize, seed: u64) -> PairStates {
         states,
         ranges,
         labels,
+        targets: None,
     }
 }
 
@@ -86,6 +87,7 @@ fn check(depth: usize, leaves: LeafConfig, train_beta: bool, lambda: f32, seed: 
             states: b.states.view(),
             ranges: &b.ranges,
             labels: &b.labels,
+            targets: None,
         },
         lambda,
     );
@@ -224,11 +226,13 @@ fn check_conv(depth: usize, leaves: LeafConfig, train_beta: bool, lambda: f32, s
         states: Array2::from_shape_fn((at, 144), |_| rng.range(-1.0, 1.0) as f32),
         ranges,
         labels: (0..7).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
+        targets: None,
     };
     let batch = PairBatch {
         states: b.states.view(),
         ranges: &b.ranges,
         labels: &b.labels,
+        targets: None,
     };
     let (ours, grads) = conv.loss_and_grads(&batch, lambda, 1).unwrap();
     let (ours3, grads3) = conv.loss_and_grads(&batch, lambda, 3).unwrap();
@@ -372,11 +376,13 @@ fn check_cnn(config: &CnnRewardConfig, seed: u64) {
         states: Array2::from_shape_fn((at, config.input_len()), |_| rng.range(0.0, 1.0) as f32),
         ranges,
         labels: (0..7).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
+        targets: None,
     };
     let batch = PairBatch {
         states: b.states.view(),
         ranges: &b.ranges,
         labels: &b.labels,
+        targets: None,
     };
     let (ours, grads) = native.loss_and_grads(&batch, 1).unwrap();
     let (ours3, grads3) = native.loss_and_grads(&batch, 3).unwrap();

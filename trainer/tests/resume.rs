@@ -48,6 +48,7 @@ fn settings(epochs: usize, gradient: GradientEngine) -> TrainConfig {
         penalty_lambda: 0.01,
         seed: 5,
         gradient,
+        objective: Default::default(),
     }
 }
 

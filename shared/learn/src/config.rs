@@ -87,6 +87,16 @@ impl LeafConfig {
         }
     }
 
+    /// The lowest and highest reward a leaf can hold (the tree's soft reward stays within
+    /// them).
+    pub fn reward_range(&self) -> (f32, f32) {
+        self.rewards()
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &r| {
+                (lo.min(r), hi.max(r))
+            })
+    }
+
     /// The reward values R a leaf distribution is over (IL: (r_min, r_max)).
     pub fn rewards(&self) -> Vec<f32> {
         match self {

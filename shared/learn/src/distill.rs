@@ -164,6 +164,30 @@ pub fn relabel(
     Ok(taught)
 }
 
+/// The regression objective's targets: the teacher's per-state `rewards` mapped affinely onto
+/// the student's reward range [`lo`, `hi`] (its leaves' range), the smallest to `lo` and the
+/// largest to `hi`, since a Bradley-Terry reward means only its differences: shift and scale are
+/// free, and this choice makes every target reachable. All equal: every target is the middle.
+pub fn regression_targets(rewards: &[f32], lo: f32, hi: f32) -> Vec<f32> {
+    let (min, max) = rewards
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &r| {
+            (a.min(r), b.max(r))
+        });
+    let spread = f64::from(max) - f64::from(min);
+    rewards
+        .iter()
+        .map(|&r| {
+            if spread > 0.0 {
+                let unit = (f64::from(r) - f64::from(min)) / spread;
+                (f64::from(lo) + unit * (f64::from(hi) - f64::from(lo))) as f32
+            } else {
+                0.5 * (lo + hi)
+            }
+        })
+        .collect()
+}
+
 /// How faithfully a student reproduces its teacher, on held-out data.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Fidelity {

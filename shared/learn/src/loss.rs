@@ -1,6 +1,7 @@
 //! The Bradley-Terry preference loss on summed snippet rewards, with soft labels: what every
 //! model here (trees and the CNN) minimises, and its gradient with respect to each state's
-//! reward.
+//! reward. A batch with per-state targets (distillation's regression objective) is scored by
+//! the mean squared error to them instead.
 
 use std::ops::Range;
 
@@ -9,7 +10,7 @@ use ndarray::ArrayView2;
 /// What one batch gives: the loss and its parts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatchLoss {
-    /// Mean Bradley-Terry loss.
+    /// Mean Bradley-Terry loss (the mean squared error for a batch with targets).
     pub preference: f64,
     /// Routing penalty (0 when lambda is 0).
     pub penalty: f64,
@@ -30,6 +31,40 @@ pub struct PairBatch<'a> {
     pub ranges: &'a [(Range<usize>, Range<usize>)],
     /// Per pair: P(b preferred).
     pub labels: &'a [f32],
+    /// Per state (row of `states`): a reward to regress to, replacing the preference loss by
+    /// the mean squared error ([`regression_backward`]); `None` for the preference loss.
+    pub targets: Option<&'a [f32]>,
+}
+
+impl PairBatch<'_> {
+    /// The batch's loss on per-state rewards `reward` ([M]) and its gradient with respect to
+    /// each: Bradley-Terry on the pairs, or the squared error to `targets` where given.
+    pub fn loss_backward(&self, reward: &[f32]) -> (f64, Vec<f32>) {
+        match self.targets {
+            Some(t) => regression_backward(reward, t),
+            None => bradley_terry_backward(reward, self.ranges, self.labels),
+        }
+    }
+}
+
+/// The mean squared error of per-state rewards to their targets, and its gradient:
+/// L = (1/M) sum_s (r_s - t_s)^2, dL/dr_s = 2 (r_s - t_s) / M.
+///
+/// # Shapes
+/// - `reward`, `targets`: [M] -> (loss, [M])
+pub fn regression_backward(reward: &[f32], targets: &[f32]) -> (f64, Vec<f32>) {
+    let m = reward.len().max(1) as f64;
+    let mut loss = 0.0f64;
+    let g = reward
+        .iter()
+        .zip(targets)
+        .map(|(&r, &t)| {
+            let d = f64::from(r) - f64::from(t);
+            loss += d * d;
+            (2.0 * d / m) as f32
+        })
+        .collect();
+    (loss / m, g)
 }
 
 /// The mean Bradley-Terry loss of a batch on summed snippet rewards, and its gradient with

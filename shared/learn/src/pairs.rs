@@ -32,6 +32,9 @@ pub struct PairStates {
     pub ranges: Vec<(std::ops::Range<usize>, std::ops::Range<usize>)>,
     /// Per pair: the label.
     pub labels: Vec<f32>,
+    /// Per state: the regression target (distillation's regression objective), or `None` for
+    /// the preference loss.
+    pub targets: Option<Vec<f32>>,
 }
 
 impl PairStates {
@@ -69,7 +72,28 @@ impl PairStates {
             states,
             ranges,
             labels: indices.iter().map(|&i| dataset.pairs[i].label).collect(),
+            targets: None,
         }
+    }
+
+    /// [`Self::gather`] with each state's regression target: `per_row[r]` for a state of
+    /// observation row r (one target per observation row of `dataset`).
+    pub fn gather_with_targets(
+        dataset: &PreferenceDataset,
+        indices: &[usize],
+        features: &[usize],
+        per_row: &[f32],
+    ) -> Self {
+        let mut states = Self::gather(dataset, indices, features);
+        let rows = indices.iter().flat_map(|&i| {
+            let p = dataset.pairs[i];
+            [p.a, p.b]
+        });
+        states.targets = Some(
+            rows.flat_map(|s| dataset.snippet_steps(s).iter().map(|&r| per_row[r]))
+                .collect(),
+        );
+        states
     }
 
     /// Scores per-state rewards `r` ([M]) on these pairs (accuracy by [`order_credit`]).

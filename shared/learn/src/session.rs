@@ -15,7 +15,7 @@ use crate::pairs::{evaluate_rewards, PairStates};
 use crate::rng::Rng;
 use crate::training::{
     default_clock, model_features, training_split, BestModel, Checkpoint, Clock,
-    DatasetFingerprint, EpochMetrics, Learner, Progress, Resampler, Step, TrainConfig,
+    DatasetFingerprint, EpochMetrics, Learner, Objective, Progress, Resampler, Step, TrainConfig,
     TrainOutcome, CHECKPOINT_FORMAT,
 };
 
@@ -40,6 +40,8 @@ pub struct TrainSession<'a, L: Learner> {
     validation: Vec<usize>,
     root: Rng,
     resample: Option<Resampler<'a>>,
+    /// Per observation row: the regression target ([`Objective::Regression`]).
+    state_targets: Option<&'a [f32]>,
     clock: Clock,
     learner: L,
     adam: Adam,
@@ -99,6 +101,7 @@ impl<'a, L: Learner> TrainSession<'a, L> {
             validation,
             root: Rng::new(config.seed),
             resample: None,
+            state_targets: None,
             clock: default_clock(),
             learner,
             adam,
@@ -157,6 +160,28 @@ impl<'a, L: Learner> TrainSession<'a, L> {
     pub fn with_resampler(mut self, resample: Option<Resampler<'a>>) -> Self {
         self.resample = resample;
         self
+    }
+
+    /// Per-observation-row regression targets for [`Objective::Regression`] (one finite value
+    /// per observation row of the dataset).
+    pub fn with_state_targets(mut self, targets: &'a [f32]) -> Result<Self, LearnError> {
+        let rows = self.dataset.observations.len();
+        if targets.len() != rows {
+            return Err(LearnError::input(
+                "regression targets",
+                format!("{rows} (one per observation row of the dataset)"),
+                targets.len(),
+            ));
+        }
+        if let Some((i, t)) = targets.iter().enumerate().find(|(_, t)| !t.is_finite()) {
+            return Err(LearnError::input(
+                format!("regression target of observation {i}"),
+                "a finite number",
+                t,
+            ));
+        }
+        self.state_targets = Some(targets);
+        Ok(self)
     }
 
     /// The clock epochs are timed with (the browser passes `performance.now()` in seconds).
@@ -250,7 +275,21 @@ impl<'a, L: Learner> TrainSession<'a, L> {
     fn batch(&mut self, mut run: EpochRun) -> Result<Step, LearnError> {
         let k = run.next;
         let source = run.fresh.as_ref().unwrap_or(self.dataset);
-        let states = PairStates::gather(source, &run.batches[k], &self.features);
+        let states =
+            match (self.config.objective, self.state_targets) {
+                (Objective::Preference, _) => {
+                    PairStates::gather(source, &run.batches[k], &self.features)
+                }
+                (Objective::Regression, Some(t)) if run.fresh.is_none() => {
+                    PairStates::gather_with_targets(source, &run.batches[k], &self.features, t)
+                }
+                (Objective::Regression, _) => return Err(LearnError::config(
+                    "objective",
+                    "per-state targets for the regression objective, on the dataset's own pairs \
+                     (ddt-train distill --objective regress; not with resampled pairs)",
+                    "none",
+                )),
+            };
         let value = self
             .learner
             .step(&states, &mut self.adam, self.config.penalty_lambda)?;

@@ -39,6 +39,20 @@ pub enum GradientEngine {
     Autodiff,
 }
 
+/// What a training step minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Objective {
+    /// The Bradley-Terry loss on the pairs' labels.
+    #[default]
+    Preference,
+    /// The mean squared error of each state's reward to a per-state target (distillation's
+    /// regression on a teacher's normalised rewards, [`crate::distill::regression_targets`]),
+    /// on the states of the same batches of pairs; the best epoch is still the one with the
+    /// lowest validation Bradley-Terry loss on the (teacher's) pair labels.
+    Regression,
+}
+
 /// Optimisation settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -59,6 +73,9 @@ pub struct TrainConfig {
     /// How gradients are computed.
     #[serde(default)]
     pub gradient: GradientEngine,
+    /// What a step minimises (absent in files written before it existed: the preference loss).
+    #[serde(default)]
+    pub objective: Objective,
 }
 
 impl TrainConfig {
@@ -232,6 +249,7 @@ impl Learner for NativeLearner {
             states: batch.states.view(),
             ranges: &batch.ranges,
             labels: &batch.labels,
+            targets: batch.targets.as_deref(),
         };
         let total = match self {
             Self::Simple(t) => {

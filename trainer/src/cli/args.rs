@@ -347,6 +347,12 @@ pub(crate) struct DistillArgs {
     /// teacher rewards where the dataset has no states.
     #[arg(long, conflicts_with = "teacher_rewards")]
     pub(crate) fresh_pairs: Option<usize>,
+    /// What the tree learns from the teacher: `pairs` (the Bradley-Terry loss on the pairs
+    /// labelled with the teacher's preference probability) or `regress` (the squared error of
+    /// each state's reward to the teacher's reward mapped affinely onto the tree's leaf range,
+    /// the smallest to its lowest leaf reward, the largest to its highest).
+    #[arg(long, value_enum, default_value = "pairs")]
+    pub(crate) objective: ObjectiveArg,
     /// With --fresh-pairs: episodes (of 200 states) rolled out from each of the two starts.
     #[arg(long, default_value_t = 50, requires = "fresh_pairs")]
     pub(crate) fresh_episodes: usize,
@@ -354,6 +360,15 @@ pub(crate) struct DistillArgs {
     /// a distillation with `train --resume RUN`).
     #[command(flatten)]
     pub(crate) train: TrainArgs,
+}
+
+/// `distill --objective`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum ObjectiveArg {
+    /// Bradley-Terry on the teacher-labelled pairs.
+    Pairs,
+    /// Per-state regression on the teacher's normalised rewards.
+    Regress,
 }
 
 #[derive(Args)]

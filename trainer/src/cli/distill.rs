@@ -10,12 +10,12 @@ use anyhow::{Context, Result};
 
 use ddt_learn::distill::{fidelity, read_teacher_rewards, Fidelity};
 use ddt_learn::snapshot::load_scorer;
-use ddt_train::distill::{taught_dataset, Taught, Teacher};
+use ddt_train::distill::{taught_dataset, Teacher};
 use ddt_train::fresh_pairs::FreshPairs;
 use ddt_train::prefs::file::{read_dataset_with_record, write_dataset};
 use ddt_train::train::model_features;
 
-use super::args::DistillArgs;
+use super::args::{DistillArgs, ModelArg, ObjectiveArg};
 use super::train::run_train;
 
 /// The file stem of `path` (for names of derived files).
@@ -29,6 +29,12 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
     anyhow::ensure!(
         train.resume.is_none(),
         "distill starts a new run; continue one with `ddt-train train --resume RUN`"
+    );
+    let regress = a.objective == ObjectiveArg::Regress;
+    anyhow::ensure!(
+        !regress || !matches!(train.model, Some(ModelArg::Mlp | ModelArg::Cnn)),
+        "--objective regress trains a tree (its leaves' reward range receives the teacher's \
+         rewards): leave out --model or give --model ddt"
     );
     let data = train.data.clone().context("--data is required")?;
     let (dataset, record) = read_dataset_with_record(&data)?;
@@ -54,10 +60,7 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
         seed: train.seed.unwrap_or(0),
     });
     let name = teacher_path.display().to_string();
-    let Taught {
-        dataset: taught,
-        rewards,
-    } = taught_dataset(&dataset, teacher, fresh, &features, &name)
+    let taught = taught_dataset(&dataset, teacher, fresh, &features, &name)
         .with_context(|| format!("teacher {name} on {}", data.display()))?;
     std::fs::create_dir_all(&train.runs)
         .with_context(|| format!("creating {}", train.runs.display()))?;
@@ -69,21 +72,27 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
         stem(&data),
         stem(&teacher_path)
     ));
-    write_dataset(&taught_path, &taught)?;
+    write_dataset(&taught_path, &taught.dataset)?;
     eprintln!(
         "{} pairs relabelled by {name} -> {} (soft labels: the training summary's accuracy \
          counts only labels of exactly 0 or 1; the fidelity below is the measure)",
-        taught.pairs.len(),
+        taught.dataset.pairs.len(),
         taught_path.display()
     );
     train.data = Some(taught_path);
     let out = train.out.take();
-    let run = run_train(train)?;
+    let run = run_train(train, regress.then_some(taught.rewards.as_slice()))?;
     let student = load_scorer(&run)?;
-    let fid = fidelity(student.as_ref(), &rewards, &dataset, &features)?;
+    let fid = fidelity(
+        student.as_ref(),
+        taught.original_rewards(),
+        &dataset,
+        &features,
+    )?;
     let teacher = serde_json::json!({
         "teacher": name,
         "dataset": record,
+        "objective": if regress { "regress" } else { "pairs" },
         "fresh_pairs": fresh,
         "fidelity": &fid,
     });

@@ -17,7 +17,7 @@ use args::Command;
 /// Runs one parsed command.
 pub(crate) fn run(command: Command) -> Result<()> {
     match command {
-        Command::Train(a) => train::run_train(a).map(|_| ()),
+        Command::Train(a) => train::run_train(a, None).map(|_| ()),
         Command::Distill(a) => distill::run_distill(a),
         Command::Data(c) => data::run(c),
         Command::Rl(c) => rl::run(c),

@@ -6,7 +6,8 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use ddt_learn::config::{CnnRewardConfig, LeafConfig, ModelConfig, NodeConfig};
-use ddt_learn::training::Checkpoint;
+use ddt_learn::distill::regression_targets;
+use ddt_learn::training::{Checkpoint, Objective};
 use ddt_train::error::DataError;
 use ddt_train::prefs::dataset::{PreferenceDataset, Split};
 use ddt_train::prefs::file::read_dataset_with_record;
@@ -174,6 +175,7 @@ fn new_run_config(
             GradientArg::Auto => GradientEngine::Auto,
             GradientArg::Autodiff => GradientEngine::Autodiff,
         },
+        objective: Default::default(),
     };
     Ok(RunConfig {
         dataset: data.to_path_buf(),
@@ -289,9 +291,35 @@ fn resampler(cfg: &RunConfig, dataset: &PreferenceDataset) -> Result<Option<Epoc
 }
 
 /// Runs `ddt-train train`; returns the run directory.
-pub(crate) fn run_train(a: TrainArgs) -> Result<PathBuf> {
-    let (cfg, run, resume, read) = run_config(&a)?;
-    // The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
+/// The regression objective's per-state targets for `cfg`'s model (a tree: the teacher's
+/// rewards mapped onto its leaves' reward range), switching `cfg` to that objective; `None`
+/// (and a check that the run does not need them) without a teacher.
+fn regression_targets_for(
+    cfg: &mut RunConfig,
+    teacher_rewards: Option<&[f32]>,
+) -> Result<Option<Vec<f32>>> {
+    let Some(rewards) = teacher_rewards else {
+        anyhow::ensure!(
+            cfg.train.objective == Objective::Preference,
+            "this run regresses a teacher's per-state rewards, which are not stored with it: \
+             start it again with `ddt-train distill --objective regress` (such runs do not resume)"
+        );
+        return Ok(None);
+    };
+    let ModelConfig::Ddt(tree) = &cfg.model else {
+        anyhow::bail!(
+            "--objective regress trains a tree (its leaves' reward range receives the teacher's \
+             rewards); this run's model is {}",
+            cfg.model.short_name()
+        );
+    };
+    let (lo, hi) = tree.leaves.reward_range();
+    cfg.train.objective = Objective::Regression;
+    Ok(Some(regression_targets(rewards, lo, hi)))
+}
+
+/// The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
+fn check_device(a: &TrainArgs, cfg: &RunConfig) -> Result<()> {
     anyhow::ensure!(
         a.device == DeviceArg::Cpu
             || cfg.train.gradient == GradientEngine::Autodiff
@@ -299,6 +327,15 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<PathBuf> {
         "--device wgpu: trees and CNNs train on hand-derived CPU gradients by default; add --gradient autodiff to train this {} on burn's GPU backend",
         cfg.model.short_name()
     );
+    Ok(())
+}
+
+/// Trains as `a` says; `teacher_rewards` (one per observation row of the dataset) switches to
+/// the regression objective (`distill --objective regress`). Returns the run directory.
+pub(crate) fn run_train(a: TrainArgs, teacher_rewards: Option<&[f32]>) -> Result<PathBuf> {
+    let (mut cfg, run, resume, read) = run_config(&a)?;
+    let targets = regression_targets_for(&mut cfg, teacher_rewards)?;
+    check_device(&a, &cfg)?;
     let (dataset, record) = match read {
         Some(read) => read,
         None => read_dataset_with_record(&cfg.dataset)?,
@@ -352,6 +389,7 @@ pub(crate) fn run_train(a: TrainArgs) -> Result<PathBuf> {
     request.metadata = metadata.clone();
     request.checkpoint = Some(checkpoint_path.clone());
     request.resume = resume;
+    request.state_targets = targets.as_deref();
     #[cfg(feature = "burn")]
     {
         request.device = device;

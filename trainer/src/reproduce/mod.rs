@@ -434,20 +434,13 @@ impl Run<'_> {
             let dataset = run.dataset_with_seed(env, data_seed)?;
             let (model, mut config) = run.model_config(&dataset, kind)?;
             config.seed = seed;
-            run.train_model(
-                &name,
-                env,
-                &dataset,
-                &model,
-                &config,
-                serde_json::Map::new(),
-            )
+            run.train_model(&name, env, &dataset, &model, &config, None)
         })
     }
 
     /// Trains `model` on `dataset` into `runs/<name>` (resuming its checkpoint), with its
-    /// figures in `figures/<name>`; `metadata` joins the environment and cell name in the
-    /// model's metadata.
+    /// figures in `figures/<name>`; a distilled model names its teacher in its metadata and
+    /// may regress per-state targets (`distilled`: (teacher, targets)).
     fn train_model(
         &self,
         name: &str,
@@ -455,14 +448,19 @@ impl Run<'_> {
         dataset: &PreferenceDataset,
         model: &ModelConfig,
         config: &TrainConfig,
-        mut metadata: serde_json::Map<String, serde_json::Value>,
+        distilled: Option<(&str, Option<&[f32]>)>,
     ) -> Result<TrainedCell, DataError> {
+        let mut metadata = serde_json::Map::new();
         let dir = self.out.join("runs").join(name);
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         let checkpoint = dir.join("checkpoint.json");
         let mut request = TrainRequest::new(dataset, model, config);
         request.checkpoint = Some(checkpoint.clone());
         request.resume = Checkpoint::read(&checkpoint).ok();
+        if let Some((teacher, targets)) = distilled {
+            metadata.insert("distilled_from".into(), teacher.into());
+            request.state_targets = targets;
+        }
         metadata.insert("environment".into(), env.name().into());
         metadata.insert("reproduce".into(), name.into());
         request.metadata = metadata.clone();

@@ -28,7 +28,7 @@ use crate::adam::Adam;
 use crate::config::CnnRewardConfig;
 use crate::conv::{leaky, patches};
 use crate::error::LearnError;
-use crate::loss::{bradley_terry_backward, BatchLoss, PairBatch};
+use crate::loss::{BatchLoss, PairBatch};
 use crate::pairs::StateRewards;
 use crate::parallel::{map_on_threads, threads};
 use crate::snapshot::check_lengths;
@@ -415,7 +415,7 @@ impl NativeCnn {
         let parts = if states.nrows() * self.kept_per_state() <= max_kept {
             let kept = map_on_threads(&chunks, threads, forward)?;
             let rewards: Vec<f32> = kept.iter().flat_map(ChunkForward::rewards).collect();
-            let (preference, g) = bradley_terry_backward(&rewards, batch.ranges, batch.labels);
+            let (preference, g) = batch.loss_backward(&rewards);
             loss = preference;
             let jobs: Vec<_> = chunks.iter().zip(&kept).collect();
             map_on_threads(&jobs, threads, |(r, fwd)| {
@@ -424,7 +424,7 @@ impl NativeCnn {
         } else {
             // Too large to keep: the forward again, chunk by chunk.
             let rewards = self.rewards_on(batch.states, threads)?;
-            let (preference, g) = bradley_terry_backward(&rewards, batch.ranges, batch.labels);
+            let (preference, g) = batch.loss_backward(&rewards);
             loss = preference;
             map_on_threads(&chunks, threads, |r| {
                 Ok(self.backward_chunk(&forward(r)?, &g[r.clone()]))
@@ -509,6 +509,7 @@ mod tests {
             states: states.view(),
             ranges: &ranges,
             labels: &[1.0, 0.0],
+            targets: None,
         };
         assert!(40 * cnn.kept_per_state() <= MAX_KEPT_VALUES);
         let kept = cnn
@@ -525,6 +526,7 @@ mod tests {
                     states: narrow.view(),
                     ranges: &[(0..1, 1..2)],
                     labels: &[1.0],
+                    targets: None,
                 },
                 1,
             )

@@ -10,12 +10,9 @@
 //! The penalty adds d/d log P_i = dC/dalpha_i P_i (p_i - alpha_i) / den_i and
 //! d/dz_i = dC/dalpha_i P_i p_i (1 - p_i) / den_i.
 
-use std::ops::Range;
-
 use ddt_core::RewardTree;
 use ndarray::{Array2, Axis};
 
-use crate::loss::bradley_terry_backward;
 pub use crate::loss::{BatchLoss, PairBatch};
 
 /// The routing part's results.
@@ -68,8 +65,7 @@ pub(crate) fn routing_backward(
     z: &Array2<f32>,
     leaf_logits: &[f32],
     rewards: &[f32],
-    ranges: &[(Range<usize>, Range<usize>)],
-    labels: &[f32],
+    batch: &PairBatch<'_>,
     lambda: f32,
 ) -> RoutingGrads {
     let (m, n) = z.dim();
@@ -100,7 +96,7 @@ pub(crate) fn routing_backward(
         }
         *r = pl.iter().zip(&values).map(|(a, b)| a * b).sum();
     }
-    let (preference, g) = bradley_terry_backward(&reward, ranges, labels);
+    let (preference, g) = batch.loss_backward(&reward);
     // Leaf values: dL/dv_l = sum_s g_s P_sl; dv_l/dphi_lk = q_lk (R_k - v_l).
     let mut grad_values = vec![0.0f32; n_leaves];
     for (gs, row) in g.iter().zip(path.rows()) {

@@ -179,14 +179,7 @@ impl SimpleTree {
             loss,
             mut adj_z,
             leaf_logits,
-        } = routing_backward(
-            &z,
-            &self.leaf_logits,
-            &self.rewards(),
-            batch.ranges,
-            batch.labels,
-            lambda,
-        );
+        } = routing_backward(&z, &self.leaf_logits, &self.rewards(), batch, lambda);
         // z = beta (x W + b): dW = x^T (beta adj_z), db = sum_s beta adj_z, dlogbeta = sum adj_z z.
         let log_beta = if self.config.train_beta {
             (&adj_z * &z).sum()

@@ -382,8 +382,7 @@ impl SophisticatedTree {
             &z,
             &self.leaf_logits,
             &self.config.leaves.rewards(),
-            batch.ranges,
-            batch.labels,
+            batch,
             lambda,
         );
         let beta = self.beta();

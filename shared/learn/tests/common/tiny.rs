@@ -91,6 +91,7 @@ pub fn settings() -> TrainConfig {
         penalty_lambda: 0.1,
         seed: 5,
         gradient: Default::default(),
+        objective: Default::default(),
     }
 }
 
