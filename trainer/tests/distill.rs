@@ -26,6 +26,28 @@ fn fidelity_of(runs: &Path) -> serde_json::Value {
 
 const FAST: [&str; 4] = ["--preset", "fast", "--progress", "none"];
 
+/// `cp.safetensors` (fast CartPole data) and `teacher.json`, a tree trained on it, in `dir`.
+fn teacher_and_data(dir: &Path) {
+    common::cartpole_data(dir, "cp.safetensors");
+    let mut args = vec!["train", "--data", "cp.safetensors", "--out", "teacher.json"];
+    args.extend(FAST);
+    ok(&args, dir);
+}
+
+/// `distill --teacher teacher.json --data cp.safetensors` with `extra` and the fast preset.
+fn distill_args<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        "teacher.json",
+        "--data",
+        "cp.safetensors",
+    ];
+    args.extend(extra);
+    args.extend(FAST);
+    args
+}
+
 #[test]
 fn a_tree_learns_from_a_teacher_tree_and_records_its_fidelity() {
     let dir = fresh("tree");
@@ -41,16 +63,7 @@ fn a_tree_learns_from_a_teacher_tree_and_records_its_fidelity() {
     ];
     args.extend(FAST);
     ok(&args, &dir);
-    let mut args = vec![
-        "distill",
-        "--teacher",
-        "teacher.json",
-        "--data",
-        "cp.safetensors",
-        "--out",
-        "student.json",
-    ];
-    args.extend(FAST);
+    let args = distill_args(&["--out", "student.json"]);
     let out = ok(&args, &dir);
     assert!(
         out.contains("fidelity to the teacher on 100 held-out pairs"),
@@ -147,24 +160,15 @@ fn per_state_rewards_from_a_file_teach_and_bad_files_are_named() {
 #[test]
 fn fresh_pairs_from_both_starts_join_the_teacher_labelled_training_pairs() {
     let dir = fresh("fresh");
-    common::cartpole_data(&dir, "cp.safetensors");
-    let mut args = vec!["train", "--data", "cp.safetensors", "--out", "teacher.json"];
-    args.extend(FAST);
-    ok(&args, &dir);
-    let mut args = vec![
-        "distill",
-        "--teacher",
-        "teacher.json",
-        "--data",
-        "cp.safetensors",
+    teacher_and_data(&dir);
+    let args = distill_args(&[
         "--fresh-pairs",
         "150",
         "--fresh-episodes",
         "3",
         "--runs",
         "d",
-    ];
-    args.extend(FAST);
+    ]);
     ok(&args, &dir);
     let data = read_dataset(&dir.join("cp.safetensors")).unwrap();
     let taught = read_dataset(&dir.join("d/cp__taught-by__teacher__fresh150.safetensors")).unwrap();
@@ -232,22 +236,8 @@ fn fresh_pairs_from_both_starts_join_the_teacher_labelled_training_pairs() {
 #[test]
 fn regressing_the_teachers_rewards_trains_a_faithful_tree() {
     let dir = fresh("regress");
-    common::cartpole_data(&dir, "cp.safetensors");
-    let mut args = vec!["train", "--data", "cp.safetensors", "--out", "teacher.json"];
-    args.extend(FAST);
-    ok(&args, &dir);
-    let mut args = vec![
-        "distill",
-        "--teacher",
-        "teacher.json",
-        "--data",
-        "cp.safetensors",
-        "--objective",
-        "regress",
-        "--runs",
-        "r",
-    ];
-    args.extend(FAST);
+    teacher_and_data(&dir);
+    let args = distill_args(&["--objective", "regress", "--runs", "r"]);
     ok(&args, &dir);
     let fid = fidelity_of(&dir.join("r"));
     assert_eq!(fid["objective"], "regress");
@@ -265,20 +255,14 @@ fn regressing_the_teachers_rewards_trains_a_faithful_tree() {
     let err = refused(&["train", "--resume", run.to_str().unwrap()], &dir);
     assert!(err.contains("distill --objective regress"), "{err}");
     // Only trees have a leaf range to map the teacher's rewards onto.
-    let mut args = vec![
-        "distill",
-        "--teacher",
-        "teacher.json",
-        "--data",
-        "cp.safetensors",
+    let args = distill_args(&[
         "--objective",
         "regress",
         "--model",
         "mlp",
         "--runs",
         "never",
-    ];
-    args.extend(FAST);
+    ]);
     let err = refused(&args, &dir);
     assert!(err.contains("trains a tree"), "{err}");
     assert!(!dir.join("never").exists());

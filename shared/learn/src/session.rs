@@ -166,20 +166,7 @@ impl<'a, L: Learner> TrainSession<'a, L> {
     /// per observation row of the dataset).
     pub fn with_state_targets(mut self, targets: &'a [f32]) -> Result<Self, LearnError> {
         let rows = self.dataset.observations.len();
-        if targets.len() != rows {
-            return Err(LearnError::input(
-                "regression targets",
-                format!("{rows} (one per observation row of the dataset)"),
-                targets.len(),
-            ));
-        }
-        if let Some((i, t)) = targets.iter().enumerate().find(|(_, t)| !t.is_finite()) {
-            return Err(LearnError::input(
-                format!("regression target of observation {i}"),
-                "a finite number",
-                t,
-            ));
-        }
+        crate::distill::check_teacher_rewards(targets, rows, "regression targets")?;
         self.state_targets = Some(targets);
         Ok(self)
     }

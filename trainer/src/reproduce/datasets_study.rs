@@ -49,16 +49,25 @@ fn right_of_centre_angle(dataset: &PreferenceDataset) -> Option<f64> {
     (band.states > 0).then_some(band.mean_angle)
 }
 
+/// The CRL tree and the MLP of each of `run.sizes.data_seeds` datasets.
+pub(super) fn trees_and_mlps(
+    run: &mut Run<'_>,
+) -> Result<(Vec<TrainedCell>, Vec<TrainedCell>), DataError> {
+    let n = run.sizes.data_seeds;
+    let trees = (0..n)
+        .map(|d| run.trained_on(Task::CartPole, d, Kind::Crl, 0))
+        .collect::<Result<_, _>>()?;
+    let mlps = (0..n)
+        .map(|d| run.trained_on(Task::CartPole, d, Kind::Mlp, 0))
+        .collect::<Result<_, _>>()?;
+    Ok((trees, mlps))
+}
+
 /// Trains the CRL tree and the MLP on each of `run.sizes.data_seeds` datasets, runs PPO from
 /// the out-of-distribution start on each reward, and writes the section.
 pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
     let n = run.sizes.data_seeds;
-    let trees: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on(Task::CartPole, d, Kind::Crl, 0))
-        .collect::<Result<_, _>>()?;
-    let mlps: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on(Task::CartPole, d, Kind::Mlp, 0))
-        .collect::<Result<_, _>>()?;
+    let (trees, mlps) = trees_and_mlps(run)?;
     let truth = run.ppo(PpoReward::Truth, StartDistribution::OutOfDistribution)?;
     let cell = out_of_distribution_cell(run, &trees, &mlps)?;
     let in_cell = in_distribution_cell(run, &trees)?;

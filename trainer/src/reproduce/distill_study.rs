@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::datasets_study::out_of_distribution_cell;
+use super::datasets_study::{out_of_distribution_cell, trees_and_mlps};
 use super::{data_stem, pct, Kind, Run, Task, TrainedCell};
 use crate::distill::{taught_dataset, Teacher};
 use crate::env::cartpole::X_THRESHOLD;
@@ -109,15 +109,10 @@ fn same_lean(student: f64, teacher: f64) -> bool {
 }
 
 /// CartPole: each dataset's MLP distilled into a CRL tree of the tables' settings, from the
-/// dataset's pairs alone and with as many fresh pairs from both starts.
+/// dataset's pairs alone, with as many fresh pairs from both starts, and by regression.
 pub(super) fn cartpole_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
     let n = run.sizes.data_seeds;
-    let trees: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on(Task::CartPole, d, Kind::Crl, 0))
-        .collect::<Result<_, _>>()?;
-    let mlps: Vec<TrainedCell> = (0..n)
-        .map(|d| run.trained_on(Task::CartPole, d, Kind::Mlp, 0))
-        .collect::<Result<_, _>>()?;
+    let (trees, mlps) = trees_and_mlps(run)?;
     let ood = out_of_distribution_cell(run, &trees, &mlps)?;
     md.push_str(&format!("## What the MLP rewards reward: CartPole MLPs distilled into trees
 
