@@ -11,6 +11,11 @@ use crate::prefs::store::ObservationData;
 use crate::prefs::trajectory::{rollout, RandomPolicy, Trajectory};
 use ddt_learn::rng::Rng;
 
+/// Most fresh pairs one call adds (their records are allocated up front).
+pub const MAX_PAIRS: usize = 1_000_000;
+/// Most episodes per start (10,000 x 2 x 200 CartPole states are 64 MB of observations).
+pub const MAX_EPISODES_PER_START: usize = 10_000;
+
 /// How many fresh pairs, from how many episodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct FreshPairs {
@@ -32,10 +37,12 @@ pub fn with_fresh_cartpole_pairs(
     fresh: FreshPairs,
 ) -> Result<PreferenceDataset, DataError> {
     check_cartpole(dataset)?;
-    if fresh.pairs == 0 || fresh.episodes_per_start == 0 {
+    if !(1..=MAX_PAIRS).contains(&fresh.pairs)
+        || !(1..=MAX_EPISODES_PER_START).contains(&fresh.episodes_per_start)
+    {
         return Err(DataError::parameter(
             "fresh pairs and episodes per start",
-            ">= 1",
+            format!("1 to {MAX_PAIRS} and 1 to {MAX_EPISODES_PER_START}"),
             format!("{} and {}", fresh.pairs, fresh.episodes_per_start),
         ));
     }

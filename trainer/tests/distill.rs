@@ -216,6 +216,14 @@ fn fresh_pairs_from_both_starts_join_the_teacher_labelled_training_pairs() {
         "{err}"
     );
     assert!(!dir.join("never").exists());
+    // Sizes are bounded before anything is allocated.
+    let args = distill_args(&["--fresh-pairs", "1000000000000", "--runs", "never"]);
+    let err = refused(&args, &dir);
+    assert!(
+        err.contains("1 to 1000000") && err.contains("1000000000000"),
+        "{err}"
+    );
+    assert!(!dir.join("never").exists());
     let mut args = vec![
         "distill",
         "--teacher-rewards",
