@@ -9,7 +9,8 @@
 #   - trunk and wasm-bindgen-cli (the latter at exactly the version in Cargo.lock);
 #   - wasm-opt from npm's binaryen 132 and playwright-core (drives /usr/bin/chromium), in the
 #     tools directory ($DDT_TOOLS, default /opt/ddt-tools);
-#   - a Python venv ($DDT_TOOLS/venv) with numpy, for the dataset-format example.
+#   - a Python venv ($DDT_TOOLS/venv) with numpy, maturin, pytest and gymnasium, and the
+#     project's `ddt` package built from shared/python and installed there.
 # A second run on a set-up machine changes nothing and takes a few seconds.
 # Source scripts/env.sh afterwards (the ./ddt script does) to put the tools on PATH.
 set -euo pipefail
@@ -141,8 +142,12 @@ npm_tool() { # package version
 npm_tool binaryen "$BINARYEN_VERSION"
 npm_tool playwright-core "$PLAYWRIGHT_VERSION"
 
-# --- 6. Python venv owned by the project (dataset-format example, Atari recorder) -------------
+# --- 6. Python venv owned by the project: the `ddt` package and its tests ------------------------
+# numpy (dataset example, Atari recorder), maturin (builds shared/python), pytest, gymnasium.
 NUMPY_VERSION="2.4.6"
+MATURIN_VERSION="1.16.0"
+PYTEST_VERSION="9.2.0"
+GYMNASIUM_VERSION="1.4.0"
 venv="$DDT_TOOLS/venv"
 if ! "$venv/bin/python" -c "import numpy, sys; sys.exit(numpy.__version__ != '$NUMPY_VERSION')" 2>/dev/null; then
   mkdir -p "$DDT_TOOLS" 2>/dev/null || need_root "$DDT_TOOLS"
@@ -159,6 +164,19 @@ if ! "$venv/bin/python" -c "import numpy, sys; sys.exit(numpy.__version__ != '$N
   "$venv/bin/python" -m pip install -q --disable-pip-version-check "numpy==$NUMPY_VERSION" >&2 ||
     die "pip install numpy==$NUMPY_VERSION failed. $registry_hint"
 fi
+if ! "$venv/bin/python" - "$MATURIN_VERSION" "$PYTEST_VERSION" "$GYMNASIUM_VERSION" 2>/dev/null <<'PY'
+import sys
+from importlib.metadata import version
+sys.exit([version(p) for p in ("maturin", "pytest", "gymnasium")] != sys.argv[1:])
+PY
+then
+  say "installing maturin $MATURIN_VERSION, pytest $PYTEST_VERSION, gymnasium $GYMNASIUM_VERSION into $venv"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check "maturin==$MATURIN_VERSION" \
+    "pytest==$PYTEST_VERSION" "gymnasium==$GYMNASIUM_VERSION" >&2 ||
+    die "pip install maturin/pytest/gymnasium failed. $registry_hint"
+fi
+# The `ddt` package (shared/python), rebuilt only when its sources or the Rust it binds changed.
+bash "$here/build-python.sh" >&2 || die "building the ddt Python package failed (scripts/build-python.sh)"
 
 # --- 7. check the result --------------------------------------------------------------------------
 [ "$(wasm-opt --version 2>/dev/null | awk '{print $3}')" = "${BINARYEN_VERSION%%.*}" ] ||

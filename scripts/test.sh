@@ -39,6 +39,8 @@ step() { # name, then the command
 step "fmt" cargo fmt --all -- --check
 step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
 step "native tests" cargo test --workspace --locked
+step "python package (pytest; the ddt-train of the native tests is the reference)" \
+  env DDT_TRAIN="$target/debug/ddt-train" "$DDT_TOOLS/venv/bin/python" -m pytest -q -rs -p no:cacheprovider shared/python/tests
 step "ddt-train without burn (the demo's build)" cargo check -p ddt-train --no-default-features --locked
 step "wasm32 check of ddt-core and ddt-learn" cargo check -p ddt-core -p ddt-learn --target wasm32-unknown-unknown --locked
 step "wasm tests ddt-core (headless Chromium, release: it prints single-state timings)" cargo test --release -p ddt-core --target wasm32-unknown-unknown --locked -- --nocapture

@@ -8,14 +8,13 @@
 - death: the playfield flashes every other step for ~9 steps (the player's ship destroyed; the
   life counter drops ~50 steps later);
 - plain: ordinary play, no flash in the last 5 steps.
-Random play, seeds 0-3, 1500 steps each, preprocessed exactly as record_atari.py does; at most 6
+Random play, seeds 0-3, 1500 steps each, preprocessed as record_atari.py does (ddt.atari); at most 6
 stacks of each kind. Used in trainer/ATARI.md to check what the trees' traces suggest.
 """
 import json, os, sys
 import numpy as np
 import gymnasium as gym, ale_py
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from record_atari import resize_84
+from ddt.atari import preprocess_frame  # the recorder's preprocessing (score area masked)
 gym.register_envs(ale_py)
 env = gym.make("ALE/BeamRider-v5", obs_type="grayscale", frameskip=4, repeat_action_probability=0.0)
 out = sys.argv[1]
@@ -25,8 +24,7 @@ for seed in range(4):
     obs, info = env.reset(seed=seed); rng = np.random.default_rng(seed)
     frames, bright, rewards = [], [], []
     for t in range(1500):
-        f = resize_84(obs); f[:16] = 0; f[84 - 11:] = 0  # BeamRider's score mask
-        frames.append(f); bright.append(obs[45:158].mean() > 100)
+        frames.append(preprocess_frame("beamrider", obs)); bright.append(obs[45:158].mean() > 100)
         obs, r, te, tr, info = env.step(int(rng.integers(9)))
         rewards.append(r)
         if te or tr: break

@@ -26,31 +26,14 @@ Your own frames: write the same tensors (see write_dataset.py) with 4x84x84 u8 o
 import argparse, json, os, sys, time
 import numpy as np
 
-GAMES = {
-    "breakout": {"id": "ALE/Breakout-v5", "mask": (10, 0)},
-    "beamrider": {"id": "ALE/BeamRider-v5", "mask": (16, 11)},
-}
-
-
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples"))
 from write_dataset import save  # the project's one safetensors writer (atomic: temp file, rename)
 
-
-def resize_84(frame):
-    """210x160 -> 84x84 by area averaging (each output pixel averages the input it covers)."""
-    def weights(n_in, n_out):
-        w = np.zeros((n_out, n_in), np.float32)
-        scale = n_in / n_out
-        for o in range(n_out):
-            lo, hi = o * scale, (o + 1) * scale
-            for i in range(int(lo), min(int(np.ceil(hi)), n_in)):
-                w[o, i] = min(hi, i + 1) - max(lo, i)
-            w[o] /= w[o].sum()
-        return w
-    if not hasattr(resize_84, "w"):
-        resize_84.w = (weights(210, 84), weights(160, 84))
-    wr, wc = resize_84.w
-    return np.clip(np.rint(wr @ frame.astype(np.float32) @ wc.T), 0, 255).astype(np.uint8)
+try:  # the preprocessing ddt.gym applies in RL too: one definition (shared/python/python/ddt/atari.py)
+    from ddt.atari import GAMES, preprocess_frame, stack_frames
+except ImportError as e:
+    sys.exit(f"record_atari: the ddt Python package is missing ({e}); run scripts/setup.sh, which "
+             "installs it into $DDT_TOOLS/venv, and run this script with that venv's python")
 
 
 def controller(game, ram, frame, t):
@@ -90,14 +73,9 @@ def record(game, epsilon, seed, max_steps):
     env = gym.make(GAMES[game]["id"], obs_type="grayscale", frameskip=4, repeat_action_probability=0.0)
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
-    top, bottom = GAMES[game]["mask"]
     frames, total = [], 0.0
     for t in range(max_steps):
-        f = resize_84(obs)
-        f[:top] = 0
-        if bottom:
-            f[84 - bottom:] = 0
-        frames.append(f)
+        frames.append(preprocess_frame(game, obs))
         ram = env.unwrapped.ale.getRAM()
         a = int(rng.integers(env.action_space.n)) if rng.random() < epsilon else controller(game, ram, obs, t)
         obs, r, terminated, truncated, _ = env.step(a)
@@ -130,9 +108,7 @@ def main():
     obs, offsets = [], []
     for ret, frames, _ in demos:
         offsets.append(sum(len(f) for _, f, _ in demos[: len(offsets)]))
-        idx = np.arange(len(frames))
-        stack = np.stack([frames[np.maximum(idx - 3 + c, 0)] for c in range(4)], axis=1)
-        obs.append(stack)
+        obs.append(stack_frames(frames))
     observations = np.concatenate(obs)  # [N, 4, 84, 84] u8
     rng = np.random.default_rng(a.seed)
     L, STRIDE = 50, 2

@@ -129,6 +129,12 @@ pub fn write_best_model(
         None => {
             let mut metadata = out.metadata;
             metadata.insert("metrics".into(), out.metrics);
+            // What the network reads, in the tree format's terms (feature names, image shape
+            // and value range): readers such as the Python package show and check it.
+            let input = crate::presets::input_spec(dataset);
+            if let Ok(input) = serde_json::to_value(input) {
+                metadata.insert("input".into(), input);
+            }
             SavedModel::Baseline(ModelFile {
                 format: MODEL_FORMAT.into(),
                 version: 1,

@@ -77,6 +77,28 @@ fn cartpole_data_train_export_explain() {
         text.contains("features [cart_position, pole_angle]"),
         "{text}"
     );
+    // --state: one state gives an object, an array of states an array of them, the same numbers.
+    std::fs::write(dir.join("one.json"), "[2.4, 0.1]").unwrap();
+    std::fs::write(dir.join("two.json"), "[[0.0, 0.0], [2.4, 0.1]]").unwrap();
+    let one: serde_json::Value = serde_json::from_str(&ddt_train(
+        &["inspect", "exported.json", "--state", "one.json"],
+        &dir,
+    ))
+    .unwrap();
+    let two: serde_json::Value = serde_json::from_str(&ddt_train(
+        &["inspect", "exported.json", "--state", "two.json"],
+        &dir,
+    ))
+    .unwrap();
+    assert_eq!(two.as_array().map(Vec::len), Some(2), "{two}");
+    assert_eq!(two[1], one);
+    let path_sum: f64 = one["path"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|p| p.as_f64())
+        .sum();
+    assert!((path_sum - 1.0).abs() < 1e-5, "{one}");
     let eval = ddt_train(&["eval", "exported.json", "--data", "cp.safetensors"], &dir);
     assert!(eval.contains("100 pairs: soft reward accuracy"), "{eval}");
     ddt_train(&["explain", "exported.json", "--out", "figs"], &dir);

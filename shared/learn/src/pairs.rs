@@ -218,7 +218,7 @@ pub fn order_credit(ra: f64, rb: f64, label: f32) -> Option<f64> {
 const EVAL_CHUNK_BYTES: usize = 64 << 20;
 
 /// Per-state rewards of a model: the soft reward and, for trees, the argmax reward.
-pub trait StateRewards: Sync {
+pub trait StateRewards: Send + Sync {
     /// Rewards of each row of `states` ([M, input_len]): (soft [M], argmax [M] for trees).
     fn rewards(
         &self,

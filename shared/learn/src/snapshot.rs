@@ -284,21 +284,8 @@ impl ModelFile {
 /// by its `format` in the first bytes; anything else is read as a tree.
 #[cfg(not(target_arch = "wasm32"))]
 pub fn load_scorer(path: &Path) -> Result<Box<dyn StateRewards>, LearnError> {
-    let path = if path.is_dir() {
-        let tree = path.join("tree.json");
-        if tree.exists() {
-            tree
-        } else {
-            path.join("model.json")
-        }
-    } else {
-        path.to_path_buf()
-    };
-    let mut head = [0u8; 256];
-    let n = std::fs::File::open(&path)
-        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
-        .map_err(LearnError::io(&path))?;
-    if String::from_utf8_lossy(&head[..n]).contains(MODEL_FORMAT) {
+    let path = model_path(path);
+    if is_model_file(&path)? {
         return ModelFile::read(&path)?.model.scorer();
     }
     match ddt_core::io::read_tree_file(&path) {
@@ -313,6 +300,32 @@ pub fn load_scorer(path: &Path) -> Result<Box<dyn StateRewards>, LearnError> {
             source,
         )),
     }
+}
+
+/// The model file `path` names: itself, or for a run directory its `tree.json` if there is one,
+/// else its `model.json`.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn model_path(path: &Path) -> std::path::PathBuf {
+    if !path.is_dir() {
+        return path.to_path_buf();
+    }
+    let tree = path.join("tree.json");
+    if tree.exists() {
+        tree
+    } else {
+        path.join("model.json")
+    }
+}
+
+/// True when the file at `path` is a baseline's model file (its `format` in the first bytes is
+/// [`MODEL_FORMAT`]); anything else is read as a tree.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn is_model_file(path: &Path) -> Result<bool, LearnError> {
+    let mut head = [0u8; 256];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .map_err(LearnError::io(path))?;
+    Ok(String::from_utf8_lossy(&head[..n]).contains(MODEL_FORMAT))
 }
 
 /// Writes `value` as JSON atomically (temp file, then rename): a crash leaves the old file.

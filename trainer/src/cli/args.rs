@@ -92,13 +92,15 @@ pub(crate) enum Command {
         #[arg(long, value_enum, default_value_t = BenchCase::All)]
         case: BenchCase,
     },
-    /// Print a tree file: its structure, leaf rewards and metadata; with --state, ddt-core's
-    /// outputs on one state as JSON (soft and argmax reward, argmax leaf, p(left) per node).
+    /// Print a tree file: its structure, leaf rewards and metadata; with --state, the model's
+    /// outputs as JSON: for a tree, ddt-core's soft and argmax reward, argmax leaf, p(left) per
+    /// node and path probability per leaf; for a baseline's model.json, its reward.
     Inspect {
-        /// The tree file (.json).
+        /// The tree file (.json), or with --state also a baseline's model.json.
         tree: PathBuf,
         /// A file holding a JSON array of the state's values, raw: before the input spec's
-        /// scaling (image pixels in `value_range`, e.g. 0..1; no normalisation applied by you).
+        /// scaling (image pixels in `value_range`, e.g. 0..1; no normalisation applied by you);
+        /// or an array of such arrays, for one JSON object per state in an array.
         #[arg(long)]
         state: Option<PathBuf>,
     },

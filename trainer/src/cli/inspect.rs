@@ -89,39 +89,10 @@ pub(crate) fn export(from: PathBuf, out: PathBuf) -> Result<()> {
     Ok(())
 }
 
-/// `inspect`: a tree's structure, or its outputs on one state.
+/// `inspect`: a tree's structure, or a model's outputs on the states of a file.
 pub(crate) fn inspect(path: PathBuf, state: Option<PathBuf>) -> Result<()> {
     match state {
-        Some(state) => {
-            let tree = ddt_core::io::read_tree_file(&path)?;
-            let len = std::fs::metadata(&state)
-                .with_context(|| format!("reading {}", state.display()))?
-                .len();
-            anyhow::ensure!(
-                len <= 64 << 20,
-                "{}: expected a state file of at most 64 MiB, found {len} bytes",
-                state.display()
-            );
-            let values: Vec<f32> = serde_json::from_str(
-                &std::fs::read_to_string(&state)
-                    .with_context(|| format!("reading {}", state.display()))?,
-            )
-            .with_context(|| format!("{}: expected a JSON array of numbers", state.display()))?;
-            let mut buffers = tree.buffers();
-            let out = tree
-                .forward_state(&values, &mut buffers)
-                .with_context(|| format!("{}: the state does not fit the tree", state.display()))?;
-            println!(
-                "{}",
-                serde_json::json!({
-                    "soft_reward": out.soft_reward,
-                    "argmax_reward": out.argmax_reward,
-                    "argmax_leaf": out.argmax_leaf,
-                    "routing": buffers.routing(),
-                })
-            );
-            Ok(())
-        }
+        Some(state) => inspect_states(&path, &state),
         None => {
             let tree = ddt_core::io::read_tree_file(&path)?;
             print!("{}", tree.render_text());
@@ -132,4 +103,76 @@ pub(crate) fn inspect(path: PathBuf, state: Option<PathBuf>) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// The states of a `--state` file: one JSON array of numbers, or an array of such arrays.
+/// Returns the states and whether the file held a single one.
+fn read_states(state: &std::path::Path) -> Result<(Vec<Vec<f32>>, bool)> {
+    let len = std::fs::metadata(state)
+        .with_context(|| format!("reading {}", state.display()))?
+        .len();
+    anyhow::ensure!(
+        len <= 64 << 20,
+        "{}: expected a state file of at most 64 MiB, found {len} bytes",
+        state.display()
+    );
+    let text =
+        std::fs::read_to_string(state).with_context(|| format!("reading {}", state.display()))?;
+    if let Ok(one) = serde_json::from_str::<Vec<f32>>(&text) {
+        return Ok((vec![one], true));
+    }
+    let many: Vec<Vec<f32>> = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: expected a JSON array of numbers (one state) or an array of such arrays",
+            state.display()
+        )
+    })?;
+    Ok((many, false))
+}
+
+/// `inspect --state`: per state, a tree's soft and argmax reward, argmax leaf, p(left) per node
+/// and path probability per leaf, or a baseline's reward; one JSON object, or an array of them
+/// for a file of several states.
+fn inspect_states(path: &std::path::Path, state: &std::path::Path) -> Result<()> {
+    let (states, single) = read_states(state)?;
+    let fit = |i: usize| {
+        format!(
+            "{} (state {i}): the state does not fit the model",
+            state.display()
+        )
+    };
+    let outputs: Vec<serde_json::Value> = if ddt_learn::snapshot::is_model_file(path)? {
+        let scorer = load_scorer(path)?;
+        let mut out = Vec::with_capacity(states.len());
+        for (i, s) in states.iter().enumerate() {
+            let row = ndarray::ArrayView2::from_shape((1, s.len()), s).with_context(|| fit(i))?;
+            let (soft, _) = scorer.rewards(row).with_context(|| fit(i))?;
+            out.push(serde_json::json!({ "reward": soft[0] }));
+        }
+        out
+    } else {
+        let tree = ddt_core::io::read_tree_file(path)?;
+        let mut buffers = tree.buffers();
+        let mut out = Vec::with_capacity(states.len());
+        for (i, s) in states.iter().enumerate() {
+            let o = tree
+                .forward_state(s, &mut buffers)
+                .with_context(|| fit(i))?;
+            out.push(serde_json::json!({
+                "soft_reward": o.soft_reward,
+                "argmax_reward": o.argmax_reward,
+                "argmax_leaf": o.argmax_leaf,
+                "routing": buffers.routing(),
+                "path": buffers.path(),
+            }));
+        }
+        out
+    };
+    let json = if single {
+        outputs.into_iter().next().unwrap_or_default()
+    } else {
+        serde_json::Value::Array(outputs)
+    };
+    println!("{json}");
+    Ok(())
 }

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Optional: installs Stable-Baselines3 into the project's venv ($DDT_TOOLS/venv, made by
+# scripts/setup.sh) for ddt.sb3, its tests and the outside check of the CartPole RL results
+# (shared/python/examples/sb3_cartpole.py). SB3 pulls in torch; PyPI's Linux wheel is the CUDA
+# build (about 5 GB installed), so this is not part of the README's two commands. Idempotent:
+# does nothing when the pinned version is there.
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+source "$repo/scripts/env.sh"
+SB3_VERSION="2.9.2"
+TORCH_VERSION="2.15.0"
+venv="$DDT_TOOLS/venv"
+[ -x "$venv/bin/python" ] || bash "$repo/scripts/setup.sh"
+if "$venv/bin/python" -c "
+import sys
+from importlib.metadata import version
+sys.exit(version('stable-baselines3') != '$SB3_VERSION' or version('torch') != '$TORCH_VERSION')" 2>/dev/null; then
+  exit 0
+fi
+echo "setup-sb3: installing stable-baselines3 $SB3_VERSION and torch $TORCH_VERSION into $venv (about 5 GB)" >&2
+"$venv/bin/python" -m pip install -q --disable-pip-version-check \
+  "stable-baselines3==$SB3_VERSION" "torch==$TORCH_VERSION" >&2 || {
+  echo "setup-sb3: pip install failed; it needs PyPI (or a mirror configured for pip)" >&2
+  exit 1
+}
