@@ -49,3 +49,26 @@ def test_model_errors():
         ddt.RewardModel.from_json(json.dumps(text))
     with pytest.raises(ValueError, match="ddt-train-model"):
         ddt.RewardModel.from_json((REPO / "www" / "trees" / "cartpole.json").read_text())
+
+
+def test_a_trex_cnn_equals_ddt_train_inspect(inspect, tmp_path):
+    # T-REX's Atari network (4x84x84 -> convs 16 k7 s3, k5 s2, k3, k3 -> FC 784-64-1) with
+    # random weights: no recorded Atari model is committed, so this one is made here.
+    rng = np.random.default_rng(5)
+    convs = [(7, 3, 4), (5, 2, 16), (3, 1, 16), (3, 1, 16)]
+    params = []
+    for k, _, c in convs:
+        params += [rng.normal(0, 0.1, 16 * c * k * k).tolist(), rng.normal(0, 0.1, 16).tolist()]
+    params += [rng.normal(0, 0.05, 784 * 64).tolist(), rng.normal(0, 0.1, 64).tolist(),
+               rng.normal(0, 0.1, 64).tolist(), [0.1]]
+    config = {"model": "cnn", "channels": 4, "height": 84, "width": 84, "hidden": [64],
+              "leaky_relu_slope": 0.01,
+              "convs": [{"out_channels": 16, "kernel": k, "stride": s} for k, s, _ in convs]}
+    path = tmp_path / "model.json"
+    path.write_text(json.dumps({"format": "ddt-train-model", "version": 1,
+                                "model": {"kind": "burn", "config": config, "params": params}}))
+    model = ddt.load(path)
+    assert model.kind == "cnn" and model.input_shape == [4, 84, 84]
+    stacks = rng.integers(0, 256, size=(3, 4, 84, 84), dtype=np.uint8)
+    want = [w["reward"] for w in inspect(path, (stacks.reshape(3, -1) / 255.0).tolist())]
+    np.testing.assert_allclose(model.reward(stacks), want, rtol=1e-5, atol=1e-5)
