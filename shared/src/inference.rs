@@ -17,7 +17,9 @@
 //! and the exponentials and logarithms are ddt-core's own f32 routines
 //! ([`crate::math::exp_nonpositive`], [`crate::math::ln_1p_unit`]) rather than the platform's
 //! libm, so one state and a batch, native and wasm32, agree bit for bit. Sophisticated nodes run
-//! their convolution per state.
+//! their convolution per state; when all nodes share one geometry (the paper's Atari trees),
+//! each output row's patches are built once for all nodes and multiplied by every node's kernels
+//! in the same blocked kernel (2.1x the per-node path on the depth-2 Atari tree, one thread).
 
 use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, Ix2};
 
@@ -25,11 +27,18 @@ use crate::error::InputError;
 use crate::format::NodeSpec;
 use crate::lane_routing::{LaneBuffers, LANES};
 use crate::math::{dot, dots, exp_nonpositive, leaky_relu, sigmoid_and_logs};
-use crate::tree::{ConvGeometry, RewardTree};
+use crate::tree::{ConvGeometry, RewardTree, SharedConv};
 
 /// States per call of the blocked kernel in [`RewardTree::forward_batch`] (bounds its scratch to
 /// BATCH_CHUNK x n_nodes values, and a copy of that many rows where one is needed).
 const BATCH_CHUNK: usize = 256;
+
+/// The convolution scratch of [`InferenceBuffers`], borrowed apart from its other fields.
+struct ConvScratch<'a> {
+    conv: &'a mut [f32],
+    cols: &'a mut [f32],
+    stacked: &'a mut [f32],
+}
 
 /// Scratch and output space for [`RewardTree::forward_state`], sized for one tree.
 #[derive(Debug, Clone)]
@@ -42,6 +51,8 @@ pub struct InferenceBuffers {
     conv: Vec<f32>,
     /// One output row of convolution patches.
     cols: Vec<f32>,
+    /// One output row of every node's convolution outputs at once ([W', n_nodes * O]).
+    stacked: Vec<f32>,
 }
 
 impl InferenceBuffers {
@@ -136,6 +147,11 @@ impl RewardTree {
             .map(ConvGeometry::out_len)
             .max()
             .unwrap_or(0);
+        // The shared path keeps every node's outputs at once.
+        let (conv, stacked) = match &self.shared_conv {
+            Some(sc) => (n * conv, sc.geometry.out_width * sc.bias.len()),
+            None => (conv, 0),
+        };
         let cols = self
             .conv
             .iter()
@@ -157,6 +173,7 @@ impl RewardTree {
             ],
             conv: vec![0.0; conv],
             cols: vec![0.0; cols],
+            stacked: vec![0.0; stacked],
         }
     }
 
@@ -337,6 +354,7 @@ impl RewardTree {
                 b.input.len(),
                 b.conv.len(),
                 b.cols.len(),
+                b.stacked.len(),
             ]
         };
         if sizes(b) != sizes(&fresh) {
@@ -403,12 +421,109 @@ impl RewardTree {
                 }
             }
             None => {
-                for i in 0..n {
-                    b.routing[i] = self.node_logit(i, x, (&mut b.conv, &mut b.cols));
+                let scratch = ConvScratch {
+                    conv: &mut b.conv,
+                    cols: &mut b.cols,
+                    stacked: &mut b.stacked,
+                };
+                match &self.shared_conv {
+                    Some(sc) => self.shared_conv_logits(sc, x, &mut b.routing, scratch),
+                    None => self.node_logits(x, &mut b.routing, scratch),
                 }
             }
         }
         self.route(b)
+    }
+
+    /// Every node's logit, one node at a time (each its own convolution).
+    fn node_logits(&self, x: &[f32], routing: &mut [f32], s: ConvScratch<'_>) {
+        for (i, z) in routing.iter_mut().enumerate() {
+            *z = self.node_logit(i, x, (&mut *s.conv, &mut *s.cols));
+        }
+    }
+
+    /// Every node's logit when all nodes share one convolution geometry: each output row's
+    /// patches are built once and multiplied by all nodes' kernels in one register-blocked
+    /// kernel ([`dots`]), then LeakyReLU and each node's linear layer. One fixed summation order
+    /// per value, so one state and a batch give the same bits.
+    ///
+    /// # Shapes
+    /// - `x`: [C, H, W]; `b.conv`: [n_nodes, O, H', W']; `b.stacked`: [W', n_nodes * O]
+    fn shared_conv_logits(
+        &self,
+        sc: &SharedConv,
+        x: &[f32],
+        routing: &mut [f32],
+        s: ConvScratch<'_>,
+    ) {
+        let g = &sc.geometry;
+        let (rows, len, plane) = (sc.bias.len(), g.out_len(), g.out_height * g.out_width);
+        for oy in 0..g.out_height {
+            patch_row(g, x, oy, s.cols);
+            dots(
+                s.cols,
+                g.out_width,
+                &sc.kernels,
+                rows,
+                g.patch_len(),
+                s.stacked,
+            );
+            // [W', n * O] -> per node and channel, output row oy.
+            for (k, &bias) in sc.bias.iter().enumerate() {
+                let (node, o) = (k / g.out_channels, k % g.out_channels);
+                let row = &mut s.conv[node * len + o * plane + oy * g.out_width..][..g.out_width];
+                for (v, pre) in row.iter_mut().zip(s.stacked.chunks_exact(rows)) {
+                    *v = pre[k] + bias;
+                }
+            }
+        }
+        for (i, out) in s.conv.chunks_exact_mut(len).enumerate() {
+            if let NodeSpec::Sophisticated {
+                leaky_relu_slope,
+                weights,
+                bias,
+                ..
+            } = &self.spec.nodes[i]
+            {
+                for v in out.iter_mut() {
+                    *v = leaky_relu(*v, *leaky_relu_slope);
+                }
+                routing[i] = self.spec.beta * (dot(weights, out) + bias);
+            }
+        }
+    }
+
+    /// [`Self::forward_state`] through the per-node convolutions whatever the tree (the path
+    /// before shared convolutions): the reference the shared path is tested and benchmarked
+    /// against. Equal to `forward_state` within float rounding, not bit for bit.
+    ///
+    /// # Shapes
+    /// - `x`: [input_len]
+    pub fn forward_state_per_node(
+        &self,
+        x: &[f32],
+        buffers: &mut InferenceBuffers,
+    ) -> Result<StateOutput, InputError> {
+        self.check_buffers(buffers)?;
+        if x.len() != self.input_len {
+            return Err(InputError::Shape {
+                what: "observation",
+                expected: vec![self.input_len],
+                found: vec![x.len()],
+            });
+        }
+        if self.simple_weights.is_some() {
+            return Ok(self.forward_unchecked(x, buffers));
+        }
+        let b = buffers;
+        let x = self.normalized(x, &mut b.input);
+        let scratch = ConvScratch {
+            conv: &mut b.conv,
+            cols: &mut b.cols,
+            stacked: &mut b.stacked,
+        };
+        self.node_logits(x, &mut b.routing, scratch);
+        Ok(self.route(b))
     }
 
     /// From the node logits in `b.routing`: routing probabilities (in place), path

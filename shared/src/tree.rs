@@ -65,6 +65,20 @@ pub struct RewardTree {
     pub(crate) simple_weights: Option<Vec<f32>>,
     /// Simple-node trees: the biases, [n_nodes].
     pub(crate) simple_bias: Vec<f32>,
+    /// Sophisticated-node trees whose nodes share one convolution geometry (the paper's Atari
+    /// trees): every node's kernels stacked, so one state's patches feed all nodes at once.
+    pub(crate) shared_conv: Option<SharedConv>,
+}
+
+/// The stacked convolutions of a sophisticated-node tree whose nodes share a geometry.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct SharedConv {
+    /// The one geometry.
+    pub(crate) geometry: ConvGeometry,
+    /// [n_nodes * O, C * K * K]: node i's kernels are rows i*O .. (i+1)*O.
+    pub(crate) kernels: Vec<f32>,
+    /// [n_nodes * O].
+    pub(crate) bias: Vec<f32>,
 }
 
 /// Which leaf kind a tree has.
@@ -169,6 +183,7 @@ impl RewardTree {
             _ => None,
         };
         let (simple_weights, simple_bias) = simple_matrix(&spec.nodes, input_len);
+        let shared_conv = shared_conv(&spec.nodes, &conv);
         Ok(Self {
             spec,
             input_len,
@@ -179,6 +194,7 @@ impl RewardTree {
             leaf_distributions,
             simple_weights,
             simple_bias,
+            shared_conv,
         })
     }
 
@@ -684,6 +700,27 @@ fn check_leaves(leaves: &LeafSpec, n_leaves: usize) -> Result<LeafTables, Format
 
 /// The weights of a tree whose nodes are all simple as [n_nodes, input_len] rows, and the
 /// biases; `None` if any node is sophisticated.
+/// The nodes' kernels stacked, when every node is sophisticated with the same geometry.
+fn shared_conv(nodes: &[NodeSpec], conv: &[Option<ConvGeometry>]) -> Option<SharedConv> {
+    let geometry = (*conv.first()?)?;
+    let (mut kernels, mut bias) = (Vec::new(), Vec::new());
+    for (node, g) in nodes.iter().zip(conv) {
+        let NodeSpec::Sophisticated { conv: spec, .. } = node else {
+            return None;
+        };
+        if *g != Some(geometry) {
+            return None;
+        }
+        kernels.extend_from_slice(&spec.weights);
+        bias.extend_from_slice(&spec.bias);
+    }
+    Some(SharedConv {
+        geometry,
+        kernels,
+        bias,
+    })
+}
+
 fn simple_matrix(nodes: &[NodeSpec], input_len: usize) -> (Option<Vec<f32>>, Vec<f32>) {
     let mut w = Vec::with_capacity(nodes.len() * input_len);
     let mut bias = Vec::with_capacity(nodes.len());

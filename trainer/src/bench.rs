@@ -274,6 +274,8 @@ pub struct ConvBenchResult {
     pub burn_stacks_per_second: f64,
     /// Stacks per second through ddt-core inference of the exported tree, one thread.
     pub inference_stacks_per_second: f64,
+    /// The same through ddt-core's per-node convolutions (the path before the shared one).
+    pub inference_per_node_stacks_per_second: f64,
 }
 
 /// Times full steps of the paper's Atari tree (depth 2, conv 4 -> 4, kernel 7, stride 2 on
@@ -362,6 +364,16 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
                 .unwrap_or_else(|e| panic!("{e}")),
         );
     });
+    let mut buffers = tree.buffers();
+    let per_node = timed(min_time / 4, &mut || {
+        for row in states.outer_iter() {
+            let row = row.as_slice().unwrap_or(&[]);
+            std::hint::black_box(
+                tree.forward_state_per_node(row, &mut buffers)
+                    .unwrap_or_else(|e| panic!("{e}")),
+            );
+        }
+    });
     ConvBenchResult {
         name: format!(
             "atari depth-2 sophisticated IL (conv 4->4 k7 s2, penalty 0.05), batch {pairs} pairs x 2 x 25 stacks"
@@ -371,6 +383,7 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
         threads,
         burn_stacks_per_second: burn,
         inference_stacks_per_second: inference,
+        inference_per_node_stacks_per_second: per_node,
     }
 }
 

@@ -15,7 +15,7 @@ pub(crate) fn run(seconds: f64, case: BenchCase) -> Result<()> {
         println!("training throughput (full steps: forward, loss, backward, Adam), at least {seconds} s per engine:");
         let r = ddt_train::bench::bench_atari(2, time);
         println!(
-            "  {}:\n    hand-derived gradient, 1 thread: {:.1} stacks/s\n    hand-derived gradient, {} threads: {:.1} stacks/s\n    burn 0.22.1 autodiff (ndarray): {:.1} stacks/s  -> {:.1}x (1 thread), {:.1}x ({} threads)\n    ddt-core inference of the same stacks, 1 thread: {:.1} stacks/s",
+            "  {}:\n    hand-derived gradient, 1 thread: {:.1} stacks/s\n    hand-derived gradient, {} threads: {:.1} stacks/s\n    burn 0.22.1 autodiff (ndarray): {:.1} stacks/s  -> {:.1}x (1 thread), {:.1}x ({} threads)\n    ddt-core inference of the same stacks, 1 thread: {:.1} stacks/s (per-node convolutions, the path before: {:.1} stacks/s -> {:.2}x)",
             r.name,
             r.native_stacks_per_second,
             r.threads,
@@ -25,6 +25,8 @@ pub(crate) fn run(seconds: f64, case: BenchCase) -> Result<()> {
             r.native_threaded_stacks_per_second / r.burn_stacks_per_second,
             r.threads,
             r.inference_stacks_per_second,
+            r.inference_per_node_stacks_per_second,
+            r.inference_stacks_per_second / r.inference_per_node_stacks_per_second,
         );
         if case == BenchCase::Atari {
             return Ok(());
