@@ -83,11 +83,15 @@ pub(crate) enum Command {
     #[command(subcommand)]
     Rl(RlCommand),
     /// Measure training throughput on the paper's shapes: MNIST trees (pairs/s, one thread), the
-    /// Atari tree and the CNN baselines (one thread and all cores), hand-derived gradient vs burn.
+    /// Atari tree and the CNN baselines (one thread and all cores), PPO on CartPole (one thread,
+    /// end to end), hand-derived gradient vs burn.
     Bench {
-        /// Seconds per case.
+        /// Seconds per case (not PPO: it trains --ppo-steps).
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
+        /// Environment steps of each PPO run (the paper's 500,000; whole rollouts of 10,240).
+        #[arg(long, default_value_t = 500_000)]
+        ppo_steps: usize,
         /// Which cases.
         #[arg(long, value_enum, default_value_t = BenchCase::All)]
         case: BenchCase,
@@ -316,6 +320,8 @@ pub(crate) enum BenchCase {
     Atari,
     /// The MNIST and T-REX CNN baselines.
     Cnn,
+    /// PPO on CartPole, the paper's settings, ground truth from the edge, one thread.
+    Ppo,
     /// All of them.
     All,
 }

@@ -4,13 +4,20 @@ use anyhow::Result;
 
 use super::args::*;
 
-/// Runs the benchmark cases, `seconds` per engine.
-pub(crate) fn run(seconds: f64, case: BenchCase) -> Result<()> {
+/// Runs the benchmark cases, `seconds` per engine (PPO: `ppo_steps` per engine).
+pub(crate) fn run(seconds: f64, ppo_steps: usize, case: BenchCase) -> Result<()> {
     anyhow::ensure!(
         seconds.is_finite() && seconds > 0.0,
         "--seconds: expected a positive number, found {seconds}"
     );
+    anyhow::ensure!(ppo_steps > 0, "--ppo-steps: expected at least 1, found 0");
     let time = std::time::Duration::from_secs_f64(seconds);
+    if matches!(case, BenchCase::Ppo | BenchCase::All) {
+        ppo(ppo_steps)?;
+        if case == BenchCase::Ppo {
+            return Ok(());
+        }
+    }
     if matches!(case, BenchCase::Atari | BenchCase::All) {
         println!("training throughput (full steps: forward, loss, backward, Adam), at least {seconds} s per engine:");
         let r = ddt_train::bench::bench_atari(2, time);
@@ -67,5 +74,43 @@ pub(crate) fn run(seconds: f64, case: BenchCase) -> Result<()> {
             r.inference_states_per_second
         );
     }
+    Ok(())
+}
+
+/// The PPO case: both engines on this thread, and the arithmetic bound.
+fn ppo(steps: usize) -> Result<()> {
+    use ddt_train::rl::ppo::PpoConfig;
+    let config = PpoConfig {
+        total_steps: steps,
+        ..PpoConfig::default()
+    };
+    println!(
+        "PPO on CartPole (the paper's settings: {} envs x {} steps, minibatches of {}, {} epochs; \
+         ground truth from the edge, seed 0), one thread, end to end:",
+        config.n_envs, config.n_steps, config.batch_size, config.epochs
+    );
+    let r = ddt_train::bench::ppo::bench_ppo(&config, &|engine| {
+        eprintln!("  training {steps} steps with the {engine} ...")
+    })?;
+    let line = |name: &str, run: &ddt_train::bench::ppo::PpoRun| {
+        println!(
+            "    {name}: {:.1} s, {:.0} steps/s (true return of the policy {:.1})",
+            run.seconds, run.steps_per_second, run.mean_return
+        )
+    };
+    println!("  {} steps:", r.steps);
+    line("hand-derived gradient", &r.hand_derived);
+    line("burn 0.22.1 autodiff (ndarray)", &r.autodiff);
+    println!(
+        "    -> {:.2}x\n  arithmetic: {:.3e} FLOP of network passes; at this machine's f32 matrix product \
+         ({:.1} GFLOP/s on [{}, {h}] x [{h}, {h}]) that is {:.1} s, the hand-derived run takes {:.1}x that",
+        r.autodiff.seconds / r.hand_derived.seconds,
+        r.flops,
+        r.matmul_flops_per_second / 1e9,
+        config.batch_size,
+        r.bound_seconds(),
+        r.hand_derived.seconds / r.bound_seconds(),
+        h = config.hidden,
+    );
     Ok(())
 }

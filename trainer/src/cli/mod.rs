@@ -34,10 +34,14 @@ pub(crate) fn run(command: Command) -> Result<()> {
         Command::Export { from, out } => inspect::export(from, out),
         Command::Inspect { tree, state } => inspect::inspect(tree, state),
         #[cfg(feature = "burn")]
-        Command::Bench { seconds, case } => bench::run(seconds, case),
+        Command::Bench {
+            seconds,
+            ppo_steps,
+            case,
+        } => bench::run(seconds, ppo_steps, case),
         #[cfg(not(feature = "burn"))]
         Command::Reproduce { .. } | Command::Bench { .. } => anyhow::bail!(
-            "`reproduce` and `bench` run PPO and burn's reference models: this ddt-train \
+            "`reproduce` and `bench` run burn's reference models: this ddt-train \
              was built without the `burn` feature; rebuild with `cargo build --release -p \
              ddt-train` (default features)"
         ),

@@ -27,7 +27,6 @@ pub(crate) fn run(command: RlCommand) -> Result<()> {
 }
 
 /// `rl cartpole`: PPO on a learned or the true reward.
-#[cfg(feature = "burn")]
 fn cartpole(command: RlCommand) -> Result<()> {
     let RlCommand::Cartpole {
         model,
@@ -98,15 +97,6 @@ fn cartpole(command: RlCommand) -> Result<()> {
         )?;
     }
     Ok(())
-}
-
-/// Without burn there is no PPO.
-#[cfg(not(feature = "burn"))]
-fn cartpole(_: RlCommand) -> Result<()> {
-    anyhow::bail!(
-        "`rl cartpole` runs PPO on burn: this ddt-train was built without the `burn` feature; \
-         rebuild with default features"
-    )
 }
 
 /// `rl gridworld`: value iteration on the learned per-cell reward, scored exactly.

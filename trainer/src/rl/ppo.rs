@@ -1,6 +1,6 @@
 //! PPO on CartPole, in one module in the style of CleanRL: vectorised environments, GAE, the
 //! clipped surrogate objective, a value loss, an entropy bonus, minibatch epochs, gradient-norm
-//! clipping; separate 64x64 tanh actor and critic MLPs (burn) trained with Adam.
+//! clipping; separate 64x64 tanh actor and critic MLPs trained with Adam.
 //!
 //! The reward during training comes from a [`RewardSource`]: the ground truth, or a learned
 //! reward (a tree's soft or argmax reward, a baseline) computed on (x, theta) of each new state.
@@ -10,24 +10,32 @@
 //! with the pole within 12 degrees. (With gymnasium's termination a start at x > 2.4 would end at
 //! once, and a learned reward's arbitrary offset would decide whether ending early pays.)
 //!
-//! Rollouts run the actor outside burn (plain f32 matrix code on the current weights): a policy
-//! call on 5 states is a few hundred flops, far below burn's per-op overhead.
+//! The networks are plain f32 parameters ([`ActorCritic`]): rollouts call the actor on one state
+//! at a time, and each minibatch's loss gradient is derived by hand (`actor_critic`, batched
+//! matrix products). burn's autodiff of the same loss (`ppo_autodiff`, feature `burn`) is the
+//! reference it is tested against, and can train instead ([`PpoGradient::Autodiff`]).
 
-use burn::module::Module;
-use burn::tensor::activation::{log_softmax, tanh};
-use burn::tensor::{Device, Tensor, TensorData};
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
+use super::actor_critic::{ActorCritic, LossCoefficients, Minibatch, PlainMlp, OBS};
 use crate::env::cartpole::{CartPole, StartDistribution, HORIZON, REWARD_FEATURES};
 use crate::env::Environment;
 use crate::error::DataError;
-use crate::model::ddt::values;
-use crate::model::layers::{uniform_param, DenseLayer};
-use crate::model::params;
 use ddt_learn::adam::{Adam, AdamSettings};
 use ddt_learn::pairs::StateRewards;
 use ddt_learn::rng::Rng;
+
+/// How each minibatch's gradient is computed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PpoGradient {
+    /// Derived by hand (`actor_critic`).
+    #[default]
+    HandDerived,
+    /// burn's autodiff of the same loss (the path before; slower, the tests' reference).
+    #[cfg(feature = "burn")]
+    Autodiff,
+}
 
 /// PPO's hyperparameters (defaults: the paper's, via stable-baselines3 where it is silent).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,6 +68,9 @@ pub struct PpoConfig {
     pub hidden: usize,
     /// Seed of initialisation, environments and minibatches.
     pub seed: u64,
+    /// How minibatch gradients are computed (hand-derived).
+    #[serde(default)]
+    pub gradient: PpoGradient,
 }
 
 impl Default for PpoConfig {
@@ -79,6 +90,7 @@ impl Default for PpoConfig {
             total_steps: 500_000,
             hidden: 64,
             seed: 0,
+            gradient: PpoGradient::HandDerived,
         }
     }
 }
@@ -94,76 +106,6 @@ pub enum RewardSource<'a> {
         /// Use the argmax reward (trees only).
         argmax: bool,
     },
-}
-
-/// Actor (2 logits) and critic (1 value), each obs -> hidden -> hidden -> out with tanh.
-#[derive(Module, Debug)]
-pub struct ActorCritic {
-    /// Policy layers.
-    pub actor: Vec<DenseLayer>,
-    /// Value layers.
-    pub critic: Vec<DenseLayer>,
-}
-
-fn mlp(dims: &[usize], device: &Device, rng: &mut Rng) -> Vec<DenseLayer> {
-    dims.windows(2)
-        .map(|w| DenseLayer {
-            weight: uniform_param([w[0], w[1]], w[0], device, rng),
-            bias: uniform_param([w[1]], w[0], device, rng),
-        })
-        .collect()
-}
-
-fn forward(layers: &[DenseLayer], x: Tensor<2>) -> Tensor<2> {
-    let last = layers.len() - 1;
-    let mut h = x;
-    for (i, l) in layers.iter().enumerate() {
-        h = h.matmul(l.weight.val()) + l.bias.val().unsqueeze::<2>();
-        if i < last {
-            h = tanh(h);
-        }
-    }
-    h
-}
-
-/// A plain-f32 copy of an MLP for rollouts and evaluation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PlainMlp {
-    /// Per layer: (weights [in, out] row-major, bias [out], in, out).
-    pub layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
-}
-
-impl PlainMlp {
-    fn of(layers: &[DenseLayer]) -> Self {
-        Self {
-            layers: layers
-                .iter()
-                .map(|l| {
-                    let [i, o] = l.weight.val().dims();
-                    (values(l.weight.val()), values(l.bias.val()), i, o)
-                })
-                .collect(),
-        }
-    }
-
-    /// Output of one input (tanh between layers).
-    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
-        let mut h = x.to_vec();
-        let last = self.layers.len() - 1;
-        for (k, (w, b, i, o)) in self.layers.iter().enumerate() {
-            let mut out = b.clone();
-            for (r, &hv) in h.iter().enumerate().take(*i) {
-                for (c, ov) in out.iter_mut().enumerate() {
-                    *ov += hv * w[r * o + c];
-                }
-            }
-            if k < last {
-                out.iter_mut().for_each(|v| *v = v.tanh());
-            }
-            h = out;
-        }
-        h
-    }
 }
 
 /// A trained policy: its actor, and the training curve.
@@ -239,11 +181,12 @@ fn learned_rewards(
     }
 }
 
-/// Steps every environment `config.n_steps` times with the sampled actions of `actor`.
+/// Steps every environment `config.n_steps` times with actions sampled from `net`'s actor
+/// (all environments' observations through the networks in one batch per step).
 fn collect_rollout(
     config: &PpoConfig,
     envs: &mut Envs,
-    (actor, critic): (&PlainMlp, &PlainMlp),
+    net: &ActorCritic,
     act_rng: &mut Rng,
     reward: &RewardSource<'_>,
 ) -> Result<Rollout, DataError> {
@@ -262,13 +205,17 @@ fn collect_rollout(
     };
     let mut next_xy = Array2::<f32>::zeros((n, 2));
     for t in 0..t_max {
+        let step_obs = &mut r.obs[t * n * OBS..(t + 1) * n * OBS];
+        for (k, e) in envs.envs.iter().enumerate() {
+            step_obs[k * OBS..(k + 1) * OBS].copy_from_slice(e.observation());
+        }
+        let (logits, values) = net.policy_and_values(observations(step_obs));
         for (k, e) in envs.envs.iter_mut().enumerate() {
             let i = t * n + k;
-            r.obs[i * 4..i * 4 + 4].copy_from_slice(e.observation());
-            let (a, lp) = sample_action(&actor.forward(e.observation()), act_rng);
+            let (a, lp) = sample_action(&[logits[[k, 0]], logits[[k, 1]]], act_rng);
             r.actions[i] = a;
             r.logps[i] = lp;
-            r.vals[i] = f64::from(critic.forward(e.observation())[0]);
+            r.vals[i] = f64::from(values[k]);
             e.step(a, &mut envs.rngs[k]);
             envs.lengths[k] += 1;
             for (j, &f) in REWARD_FEATURES.iter().enumerate() {
@@ -284,7 +231,7 @@ fn collect_rollout(
             envs.true_returns[k] += f64::from(e.true_reward());
             if envs.lengths[k] >= HORIZON {
                 r.done[i] = true;
-                r.boot[i] = f64::from(critic.forward(e.observation())[0]);
+                r.boot[i] = f64::from(net.values(observations(e.observation()))[0]);
                 r.finished += 1;
                 r.finished_sum += envs.true_returns[k];
                 envs.lengths[k] = 0;
@@ -296,13 +243,22 @@ fn collect_rollout(
     Ok(r)
 }
 
+/// Observations as the networks' input.
+///
+/// # Shapes
+/// - `obs`: [N * 4] -> [N, 4]
+fn observations(obs: &[f32]) -> ndarray::ArrayView2<'_, f32> {
+    ndarray::ArrayView2::from_shape((obs.len() / OBS, OBS), obs)
+        .unwrap_or_else(|_| unreachable!("OBS values per observation"))
+}
+
 /// GAE over each environment's sequence, bootstrapping the rollout's last state.
-fn advantages(config: &PpoConfig, r: &Rollout, envs: &Envs, critic: &PlainMlp) -> Vec<f64> {
+fn advantages(config: &PpoConfig, r: &Rollout, envs: &Envs, net: &ActorCritic) -> Vec<f64> {
     let (n, t_max) = (config.n_envs, config.n_steps);
     let mut adv = vec![0.0f64; n * t_max];
     for (k, env) in envs.envs.iter().enumerate() {
         let mut last = 0.0;
-        let tail_value = f64::from(critic.forward(env.observation())[0]);
+        let tail_value = f64::from(net.values(observations(env.observation()))[0]);
         for t in (0..t_max).rev() {
             let i = t * n + k;
             let next_value = if r.done[i] {
@@ -341,21 +297,9 @@ pub fn train_ppo(
             ),
         ));
     }
-    let device = crate::model::cpu_device().autodiff();
     let root = Rng::new(config.seed);
-    let mut init = root.fork(0);
-    let h = config.hidden;
-    let mut model = ActorCritic {
-        actor: mlp(&[4, h, h, 2], &device, &mut init),
-        critic: mlp(&[4, h, h, 1], &device, &mut init),
-    };
-    let mut adam = Adam::new(
-        AdamSettings {
-            epsilon: 1e-5, // PyTorch Adam as SB3 configures it
-            ..AdamSettings::new(config.learning_rate, 0.0)
-        },
-        &params::slot_lengths(&model),
-    );
+    let mut net = ActorCritic::init(config.hidden, &mut root.fork(0));
+    let mut learner = Learner::new(config, &net);
     let n = config.n_envs;
     let mut envs = Envs {
         rngs: (0..n).map(|i| root.fork(100 + i as u64)).collect(),
@@ -372,19 +316,15 @@ pub fn train_ppo(
     let rollouts = config.total_steps.div_ceil(m);
     let mut curve = Vec::with_capacity(rollouts);
     for rollout in 0..rollouts {
-        let actor = PlainMlp::of(&model.actor);
-        let critic = PlainMlp::of(&model.critic);
-        let r = collect_rollout(config, &mut envs, (&actor, &critic), &mut act_rng, reward)?;
-        let adv = advantages(config, &r, &envs, &critic);
+        let r = collect_rollout(config, &mut envs, &net, &mut act_rng, reward)?;
+        let adv = advantages(config, &r, &envs, &net);
         let returns: Vec<f64> = adv.iter().zip(&r.vals).map(|(a, v)| a + v).collect();
         for _ in 0..config.epochs {
             let mut idx: Vec<usize> = (0..m).collect();
             batch_rng.shuffle(&mut idx);
             for chunk in idx.chunks(config.batch_size) {
-                model = update(
-                    &model, &mut adam, config, chunk, &r.obs, &r.actions, &r.logps, &adv, &returns,
-                    &device,
-                );
+                let batch = minibatch(chunk, &r, &adv, &returns);
+                learner.step(&mut net, &batch);
             }
         }
         if r.finished > 0 {
@@ -392,64 +332,96 @@ pub fn train_ppo(
         }
     }
     Ok(TrainedPolicy {
-        actor: PlainMlp::of(&model.actor),
+        actor: net.actor(),
         curve,
     })
 }
 
-#[allow(clippy::too_many_arguments)]
-fn update(
-    model: &ActorCritic,
-    adam: &mut Adam,
-    config: &PpoConfig,
-    chunk: &[usize],
-    obs: &[f32],
-    actions: &[usize],
-    logps: &[f32],
-    adv: &[f64],
-    returns: &[f64],
-    device: &Device,
-) -> ActorCritic {
+/// The transitions `chunk` of a rollout, advantages normalised over the minibatch (SB3).
+fn minibatch(chunk: &[usize], r: &Rollout, adv: &[f64], returns: &[f64]) -> Minibatch {
     let b = chunk.len();
-    let x: Vec<f32> = chunk
+    let obs: Vec<f32> = chunk
         .iter()
-        .flat_map(|&i| obs[i * 4..i * 4 + 4].to_vec())
+        .flat_map(|&i| r.obs[i * OBS..(i + 1) * OBS].iter().copied())
         .collect();
-    let onehot: Vec<f32> = chunk
-        .iter()
-        .flat_map(|&i| {
-            if actions[i] == 1 {
-                [0.0, 1.0]
-            } else {
-                [1.0, 0.0]
-            }
-        })
-        .collect();
-    // Advantages normalised per minibatch (SB3).
     let a: Vec<f64> = chunk.iter().map(|&i| adv[i]).collect();
     let mean = a.iter().sum::<f64>() / b as f64;
     let std = (a.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (b.max(2) - 1) as f64).sqrt();
-    let a: Vec<f32> = a
+    Minibatch {
+        obs: Array2::from_shape_vec((b, OBS), obs)
+            .unwrap_or_else(|_| unreachable!("OBS values per transition")),
+        actions: chunk.iter().map(|&i| r.actions[i]).collect(),
+        old_logp: chunk.iter().map(|&i| r.logps[i]).collect(),
+        advantages: a
+            .iter()
+            .map(|v| ((v - mean) / (std + 1e-8)) as f32)
+            .collect(),
+        returns: chunk.iter().map(|&i| returns[i] as f32).collect(),
+    }
+}
+
+/// Adam on the actor-critic's slots, with the configured gradient.
+struct Learner {
+    adam: Adam,
+    coefficients: LossCoefficients,
+    max_grad_norm: f32,
+    gradient: PpoGradient,
+    #[cfg(feature = "burn")]
+    device: burn::tensor::Device,
+}
+
+impl Learner {
+    fn new(config: &PpoConfig, net: &ActorCritic) -> Self {
+        Self {
+            adam: Adam::new(
+                AdamSettings {
+                    epsilon: 1e-5, // PyTorch Adam as SB3 configures it
+                    ..AdamSettings::new(config.learning_rate, 0.0)
+                },
+                &net.slot_lengths(),
+            ),
+            coefficients: LossCoefficients {
+                clip: config.clip,
+                entropy: config.entropy_coef,
+                value: config.value_coef,
+            },
+            max_grad_norm: config.max_grad_norm,
+            gradient: config.gradient,
+            #[cfg(feature = "burn")]
+            device: crate::model::cpu_device().autodiff(),
+        }
+    }
+
+    /// One Adam step on `batch`'s loss, the gradient first clipped to the global norm.
+    fn step(&mut self, net: &mut ActorCritic, batch: &Minibatch) {
+        let (_, mut grads) = match self.gradient {
+            PpoGradient::HandDerived => net.loss_and_gradients(batch, self.coefficients),
+            #[cfg(feature = "burn")]
+            PpoGradient::Autodiff => {
+                super::ppo_autodiff::loss_and_gradients(net, batch, self.coefficients, &self.device)
+            }
+        };
+        clip_global_norm(&mut grads, self.max_grad_norm);
+        let mut params: Vec<&mut [f32]> = net.slots.iter_mut().map(Vec::as_mut_slice).collect();
+        let grads: Vec<&[f32]> = grads.iter().map(Vec::as_slice).collect();
+        self.adam.step(&mut params, &grads);
+    }
+}
+
+/// Scales `grads` so their global L2 norm is at most `max_norm` (PyTorch's `clip_grad_norm_`:
+/// by max_norm / (norm + 1e-6)); returns the norm before.
+fn clip_global_norm(grads: &mut [Vec<f32>], max_norm: f32) -> f32 {
+    let sum_squares: f64 = grads
         .iter()
-        .map(|v| ((v - mean) / (std + 1e-8)) as f32)
-        .collect();
-    let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [b]), device);
-    let x = Tensor::<2>::from_data(TensorData::new(x, [b, 4]), device);
-    let onehot = Tensor::<2>::from_data(TensorData::new(onehot, [b, 2]), device);
-    let old = t1(chunk.iter().map(|&i| logps[i]).collect());
-    let adv = t1(a);
-    let ret = t1(chunk.iter().map(|&i| returns[i] as f32).collect());
-    let logp_all = log_softmax(forward(&model.actor, x.clone()), 1); // [B, 2]
-    let logp = (logp_all.clone() * onehot).sum_dim(1).reshape([b]); // [B]
-    let entropy = (logp_all.clone().exp() * logp_all).sum_dim(1).neg().mean(); // [1]
-    let ratio = (logp - old).exp();
-    let surrogate = (adv.clone() * ratio.clone())
-        .min_pair(adv * ratio.clamp(1.0 - config.clip, 1.0 + config.clip));
-    let policy_loss = surrogate.mean().neg();
-    let value = forward(&model.critic, x).reshape([b]);
-    let value_loss = (value - ret).powi_scalar(2).mean();
-    let loss = policy_loss + value_loss * config.value_coef - entropy * config.entropy_coef;
-    params::adam_step_clipped(model.clone(), adam, loss, Some(config.max_grad_norm))
+        .flatten()
+        .map(|&g| f64::from(g) * f64::from(g))
+        .sum();
+    let norm = sum_squares.sqrt() as f32;
+    if norm > max_norm {
+        let scale = max_norm / (norm + 1e-6);
+        grads.iter_mut().flatten().for_each(|g| *g *= scale);
+    }
+    norm
 }
 
 /// One RL seed: its policy, the policy's true returns and the wall time of both.
@@ -607,18 +579,16 @@ mod tests {
     }
 
     #[test]
-    fn plain_forward_matches_burn() {
-        let device = crate::model::cpu_device();
-        let layers = mlp(&[4, 8, 8, 2], &device, &mut Rng::new(3));
-        let x = [0.1f32, -0.2, 0.03, 0.5];
-        let burn = values(forward(
-            &layers,
-            Tensor::from_data(TensorData::new(x.to_vec(), [1, 4]), &device),
-        ));
-        let plain = PlainMlp::of(&layers).forward(&x);
-        for (a, b) in plain.iter().zip(&burn) {
-            assert!((a - b).abs() < 1e-6, "{plain:?} vs {burn:?}");
-        }
+    fn clipping_scales_to_the_global_norm() {
+        // Norm sqrt(9 + 16) = 5 over two slots; clipped to 0.5 by 0.5 / (5 + 1e-6).
+        let mut g = vec![vec![3.0f32], vec![0.0, 4.0]];
+        assert_eq!(clip_global_norm(&mut g, 0.5), 5.0);
+        let scale = 0.5 / (5.0 + 1e-6);
+        assert_eq!(g, vec![vec![3.0 * scale], vec![0.0, 4.0 * scale]]);
+        // Below the limit nothing changes.
+        let mut small = vec![vec![0.1f32, -0.2]];
+        clip_global_norm(&mut small, 0.5);
+        assert_eq!(small, vec![vec![0.1, -0.2]]);
     }
 }
 

@@ -6,7 +6,9 @@
 //! burn's autodiff (the baseline). As a further in-run reference it times ddt-core's inference
 //! over the same batch's states. The MNIST cases (simple nodes) run on one thread; the Atari
 //! case (sophisticated nodes) and the CNN baselines time the hand-derived path on one thread
-//! and on all cores.
+//! and on all cores. PPO (`ppo`) is timed end to end, hand-derived against autodiff.
+
+pub mod ppo;
 
 use std::ops::Range;
 use std::time::{Duration, Instant};
@@ -278,12 +280,10 @@ pub struct ConvBenchResult {
     pub inference_per_node_stacks_per_second: f64,
 }
 
-/// Times full steps of the paper's Atari tree (depth 2, conv 4 -> 4, kernel 7, stride 2 on
-/// 4 x 84 x 84 stacks, IL leaves, penalty 0.05) on `pairs` pairs of 25-stack snippets.
-pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
-    let device = cpu_device().autodiff();
-    let mut rng = Rng::new(2);
-    let config = RewardDdtConfig {
+/// The paper's Atari tree: depth 2, conv 4 -> 4, kernel 7, stride 2 on 4 x 84 x 84 stacks, IL
+/// leaves.
+fn atari_config() -> RewardDdtConfig {
+    RewardDdtConfig {
         input: InputSpec::Image {
             channels: 4,
             height: 84,
@@ -305,7 +305,15 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
             r_min: 0.0,
             r_max: 1.0,
         },
-    };
+    }
+}
+
+/// Times full steps of the paper's Atari tree (depth 2, conv 4 -> 4, kernel 7, stride 2 on
+/// 4 x 84 x 84 stacks, IL leaves, penalty 0.05) on `pairs` pairs of 25-stack snippets.
+pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
+    let device = cpu_device().autodiff();
+    let mut rng = Rng::new(2);
+    let config = atari_config();
     let mut model = config
         .init(&device, &mut rng)
         .unwrap_or_else(|e| panic!("bench config: {e}"));
@@ -357,23 +365,7 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
     };
     let one = native(1);
     let all = native(threads);
-    let states = batch().states;
-    let inference = timed(min_time / 4, &mut || {
-        std::hint::black_box(
-            tree.forward_batch(states.view())
-                .unwrap_or_else(|e| panic!("{e}")),
-        );
-    });
-    let mut buffers = tree.buffers();
-    let per_node = timed(min_time / 4, &mut || {
-        for row in states.outer_iter() {
-            let row = row.as_slice().unwrap_or(&[]);
-            std::hint::black_box(
-                tree.forward_state_per_node(row, &mut buffers)
-                    .unwrap_or_else(|e| panic!("{e}")),
-            );
-        }
-    });
+    let (inference, per_node) = atari_inference(&tree, &batch().states, min_time / 4);
     ConvBenchResult {
         name: format!(
             "atari depth-2 sophisticated IL (conv 4->4 k7 s2, penalty 0.05), batch {pairs} pairs x 2 x 25 stacks"
@@ -385,6 +377,29 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
         inference_stacks_per_second: inference,
         inference_per_node_stacks_per_second: per_node,
     }
+}
+
+/// ddt-core's inference of `states` in stacks per second, one thread: the batch forward (all
+/// nodes' convolutions on shared patches), then state by state through per-node convolutions.
+fn atari_inference(tree: &RewardTree, states: &ndarray::Array2<f32>, min: Duration) -> (f64, f64) {
+    let m = states.nrows();
+    let shared = states_per_second(m, min, &mut || {
+        std::hint::black_box(
+            tree.forward_batch(states.view())
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
+    });
+    let mut buffers = tree.buffers();
+    let per_node = states_per_second(m, min, &mut || {
+        for row in states.outer_iter() {
+            let row = row.as_slice().unwrap_or(&[]);
+            std::hint::black_box(
+                tree.forward_state_per_node(row, &mut buffers)
+                    .unwrap_or_else(|e| panic!("{e}")),
+            );
+        }
+    });
+    (shared, per_node)
 }
 
 /// A CNN baseline's step and forward throughput, hand-derived vs burn.
