@@ -23,6 +23,7 @@
 
 use ndarray::{Array1, Array2, ArrayView2, ArrayViewD, Ix2};
 
+use crate::direct_conv::{conv_all, split_phases, Phases};
 use crate::error::InputError;
 use crate::format::NodeSpec;
 use crate::lane_routing::{LaneBuffers, LANES};
@@ -37,7 +38,7 @@ const BATCH_CHUNK: usize = 256;
 struct ConvScratch<'a> {
     conv: &'a mut [f32],
     cols: &'a mut [f32],
-    stacked: &'a mut [f32],
+    phases: &'a mut [f32],
 }
 
 /// Scratch and output space for [`RewardTree::forward_state`], sized for one tree.
@@ -51,8 +52,8 @@ pub struct InferenceBuffers {
     conv: Vec<f32>,
     /// One output row of convolution patches.
     cols: Vec<f32>,
-    /// One output row of every node's convolution outputs at once ([W', n_nodes * O]).
-    stacked: Vec<f32>,
+    /// The input split by column phase for the shared convolution ([C, H + 2P, S, len]).
+    phases: Vec<f32>,
 }
 
 impl InferenceBuffers {
@@ -148,8 +149,11 @@ impl RewardTree {
             .max()
             .unwrap_or(0);
         // The shared path keeps every node's outputs at once.
-        let (conv, stacked) = match &self.shared_conv {
-            Some(sc) => (n * conv, sc.geometry.out_width * sc.bias.len()),
+        let (conv, phases) = match &self.shared_conv {
+            Some(sc) => (
+                n * conv,
+                Phases::of(&sc.geometry).buffer_len(sc.geometry.in_channels),
+            ),
             None => (conv, 0),
         };
         let cols = self
@@ -173,7 +177,7 @@ impl RewardTree {
             ],
             conv: vec![0.0; conv],
             cols: vec![0.0; cols],
-            stacked: vec![0.0; stacked],
+            phases: vec![0.0; phases],
         }
     }
 
@@ -354,7 +358,7 @@ impl RewardTree {
                 b.input.len(),
                 b.conv.len(),
                 b.cols.len(),
-                b.stacked.len(),
+                b.phases.len(),
             ]
         };
         if sizes(b) != sizes(&fresh) {
@@ -424,7 +428,7 @@ impl RewardTree {
                 let scratch = ConvScratch {
                     conv: &mut b.conv,
                     cols: &mut b.cols,
-                    stacked: &mut b.stacked,
+                    phases: &mut b.phases,
                 };
                 match &self.shared_conv {
                     Some(sc) => self.shared_conv_logits(sc, x, &mut b.routing, scratch),
@@ -442,13 +446,13 @@ impl RewardTree {
         }
     }
 
-    /// Every node's logit when all nodes share one convolution geometry: each output row's
-    /// patches are built once and multiplied by all nodes' kernels in one register-blocked
-    /// kernel ([`dots`]), then LeakyReLU and each node's linear layer. One fixed summation order
+    /// Every node's logit when all nodes share one convolution geometry: the input is split by
+    /// column phase once and every node's kernels are convolved with it directly
+    /// (`direct_conv`), then LeakyReLU and each node's linear layer. One fixed summation order
     /// per value, so one state and a batch give the same bits.
     ///
     /// # Shapes
-    /// - `x`: [C, H, W]; `b.conv`: [n_nodes, O, H', W']; `b.stacked`: [W', n_nodes * O]
+    /// - `x`: [C, H, W]; `b.conv`: [n_nodes, O, H', W']; `b.phases`: [C, H + 2P, S, len]
     fn shared_conv_logits(
         &self,
         sc: &SharedConv,
@@ -457,26 +461,10 @@ impl RewardTree {
         s: ConvScratch<'_>,
     ) {
         let g = &sc.geometry;
-        let (rows, len, plane) = (sc.bias.len(), g.out_len(), g.out_height * g.out_width);
-        for oy in 0..g.out_height {
-            patch_row(g, x, oy, s.cols);
-            dots(
-                s.cols,
-                g.out_width,
-                &sc.kernels,
-                rows,
-                g.patch_len(),
-                s.stacked,
-            );
-            // [W', n * O] -> per node and channel, output row oy.
-            for (k, &bias) in sc.bias.iter().enumerate() {
-                let (node, o) = (k / g.out_channels, k % g.out_channels);
-                let row = &mut s.conv[node * len + o * plane + oy * g.out_width..][..g.out_width];
-                for (v, pre) in row.iter_mut().zip(s.stacked.chunks_exact(rows)) {
-                    *v = pre[k] + bias;
-                }
-            }
-        }
+        let layout = Phases::of(g);
+        split_phases(g, &layout, x, s.phases);
+        conv_all(g, &layout, &sc.kernels, &sc.bias, s.phases, s.conv);
+        let len = g.out_len();
         for (i, out) in s.conv.chunks_exact_mut(len).enumerate() {
             if let NodeSpec::Sophisticated {
                 leaky_relu_slope,
@@ -520,7 +508,7 @@ impl RewardTree {
         let scratch = ConvScratch {
             conv: &mut b.conv,
             cols: &mut b.cols,
-            stacked: &mut b.stacked,
+            phases: &mut b.phases,
         };
         self.node_logits(x, &mut b.routing, scratch);
         Ok(self.route(b))

@@ -34,6 +34,7 @@
 //! ```
 
 pub mod codec;
+mod direct_conv;
 pub mod error;
 pub mod explain;
 pub mod format;

@@ -66,7 +66,8 @@ pub struct RewardTree {
     /// Simple-node trees: the biases, [n_nodes].
     pub(crate) simple_bias: Vec<f32>,
     /// Sophisticated-node trees whose nodes share one convolution geometry (the paper's Atari
-    /// trees): every node's kernels stacked, so one state's patches feed all nodes at once.
+    /// trees): every node's kernels stacked, convolved at once with one phase-split copy of a
+    /// state (`direct_conv`).
     pub(crate) shared_conv: Option<SharedConv>,
 }
 

@@ -1,6 +1,6 @@
-//! Sophisticated-node trees whose nodes share one geometry (the paper's Atari trees) run all
-//! nodes' convolutions on one set of patches: the same numbers as the per-node path within float
-//! rounding, and one state and a batch bit for bit.
+//! Sophisticated-node trees whose nodes share one geometry (the paper's Atari trees) convolve
+//! all nodes' kernels directly on one phase-split copy of the input (`direct_conv`): the same
+//! numbers as the per-node path within float rounding, and one state and a batch bit for bit.
 #![cfg(not(target_arch = "wasm32"))]
 #![allow(missing_docs, clippy::unwrap_used)]
 

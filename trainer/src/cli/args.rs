@@ -138,12 +138,19 @@ pub(crate) enum RlCommand {
         /// RL seeds.
         #[arg(long, default_value_t = 10)]
         seeds: u64,
+        /// The first seed (seeds first-seed .. first-seed + seeds).
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
         /// Evaluation episodes per seed.
         #[arg(long, default_value_t = 100)]
         episodes: usize,
         /// Environment steps per seed (the paper: 500,000).
         #[arg(long, default_value_t = 500_000)]
         steps: usize,
+        /// PPO's minibatch gradients: `auto` derives them by hand; `autodiff` uses burn's
+        /// autodiff of the same loss (the reference; about 5x slower; needs the burn feature).
+        #[arg(long, value_enum, default_value = "auto")]
+        gradient: GradientArg,
         /// Write the per-seed returns and training curves here (JSON).
         #[arg(long)]
         out: Option<PathBuf>,

@@ -33,8 +33,10 @@ fn cartpole(command: RlCommand) -> Result<()> {
         reward,
         start,
         seeds,
+        first_seed,
         episodes,
         steps,
+        gradient,
         out,
     } = command
     else {
@@ -62,10 +64,11 @@ fn cartpole(command: RlCommand) -> Result<()> {
     };
     let config = PpoConfig {
         total_steps: steps,
+        gradient: ppo_gradient(gradient)?,
         ..PpoConfig::default()
     };
     let threads = ddt_learn::parallel::threads();
-    let seed_list: Vec<u64> = (0..seeds).collect();
+    let seed_list: Vec<u64> = (first_seed..first_seed.saturating_add(seeds)).collect();
     let report = |r: &ddt_train::rl::ppo::SeedRun| {
         let s = ReturnStats::of(&r.returns);
         eprintln!(
@@ -97,6 +100,21 @@ fn cartpole(command: RlCommand) -> Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// PPO's gradient for `--gradient`.
+fn ppo_gradient(arg: GradientArg) -> Result<ddt_train::rl::ppo::PpoGradient> {
+    use ddt_train::rl::ppo::PpoGradient;
+    match arg {
+        GradientArg::Auto => Ok(PpoGradient::HandDerived),
+        #[cfg(feature = "burn")]
+        GradientArg::Autodiff => Ok(PpoGradient::Autodiff),
+        #[cfg(not(feature = "burn"))]
+        GradientArg::Autodiff => anyhow::bail!(
+            "--gradient autodiff: burn's autodiff is not in this build (built without the \
+             `burn` feature); rebuild with default features"
+        ),
+    }
 }
 
 /// `rl gridworld`: value iteration on the learned per-cell reward, scored exactly.
