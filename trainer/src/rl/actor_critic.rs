@@ -136,7 +136,7 @@ impl ActorCritic {
             .collect()
     }
 
-    /// The actor as a plain MLP (rollouts, evaluation).
+    /// The actor as a plain MLP (evaluation of the trained policy).
     pub fn actor(&self) -> PlainMlp {
         PlainMlp::of(&self.net(0))
     }
@@ -348,8 +348,8 @@ fn value_terms(values: &Array2<f32>, returns: &[f32], c: LossCoefficients) -> (f
     (loss, g)
 }
 
-/// A plain-f32 copy of an MLP for rollouts and evaluation: a policy call on one state is a few
-/// thousand flops, done in place without matrices.
+/// A plain-f32 copy of an MLP for evaluating a trained policy one state at a time (a few
+/// thousand flops a call, without matrices).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlainMlp {
     /// Per layer: (weights [in, out] row-major, bias [out], in, out).

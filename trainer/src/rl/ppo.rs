@@ -10,9 +10,9 @@
 //! with the pole within 12 degrees. (With gymnasium's termination a start at x > 2.4 would end at
 //! once, and a learned reward's arbitrary offset would decide whether ending early pays.)
 //!
-//! The networks are plain f32 parameters ([`ActorCritic`]): rollouts call the actor on one state
-//! at a time, and each minibatch's loss gradient is derived by hand (`actor_critic`, batched
-//! matrix products). burn's autodiff of the same loss (`ppo_autodiff`, feature `burn`) is the
+//! The networks are plain f32 parameters ([`ActorCritic`]): rollouts pass every environment's
+//! observation through both networks in one batch per step, and each minibatch's loss gradient
+//! is derived by hand (`actor_critic`, batched matrix products). burn's autodiff of the same loss (`ppo_autodiff`, feature `burn`) is the
 //! reference it is tested against, and can train instead ([`PpoGradient::Autodiff`]).
 
 use ndarray::Array2;
