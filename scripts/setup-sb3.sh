@@ -9,17 +9,21 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$repo/scripts/env.sh"
 SB3_VERSION="2.9.2"
 TORCH_VERSION="2.15.0"
+# SB3's AtariWrapper resizes frames with OpenCV (trainer/scripts/atari_rl.py).
+OPENCV_VERSION="4.12.0.88"
 venv="$DDT_TOOLS/venv"
 [ -x "$venv/bin/python" ] || bash "$repo/scripts/setup.sh"
 if "$venv/bin/python" -c "
 import sys
 from importlib.metadata import version
-sys.exit(version('stable-baselines3') != '$SB3_VERSION' or version('torch') != '$TORCH_VERSION')" 2>/dev/null; then
+sys.exit(version('stable-baselines3') != '$SB3_VERSION' or version('torch') != '$TORCH_VERSION'
+         or version('opencv-python-headless') != '$OPENCV_VERSION')" 2>/dev/null; then
   exit 0
 fi
-echo "setup-sb3: installing stable-baselines3 $SB3_VERSION and torch $TORCH_VERSION into $venv (about 5 GB)" >&2
+echo "setup-sb3: installing stable-baselines3 $SB3_VERSION, torch $TORCH_VERSION and opencv-python-headless $OPENCV_VERSION into $venv (about 5 GB)" >&2
 "$venv/bin/python" -m pip install -q --disable-pip-version-check \
-  "stable-baselines3==$SB3_VERSION" "torch==$TORCH_VERSION" >&2 || {
+  "stable-baselines3==$SB3_VERSION" "torch==$TORCH_VERSION" \
+  "opencv-python-headless==$OPENCV_VERSION" >&2 || {
   echo "setup-sb3: pip install failed; it needs PyPI (or a mirror configured for pip)" >&2
   exit 1
 }

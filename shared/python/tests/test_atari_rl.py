@@ -1,0 +1,92 @@
+"""trainer/scripts/atari_rl.py (A2C on Atari with ddt rewards): its reward wrappers and a tiny
+run that checkpoints, resumes and writes its cell. Needs the optional ale-py (setup-atari.sh)
+and Stable-Baselines3 with OpenCV (setup-sb3.sh)."""
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+
+for module, script in (("ale_py", "setup-atari.sh"), ("stable_baselines3", "setup-sb3.sh"), ("cv2", "setup-sb3.sh")):
+    pytest.importorskip(module, reason=f"{module} is not installed (optional: bash scripts/{script})")
+
+import ddt
+from ddt import atari
+from conftest import REPO
+
+TREE = REPO / "www" / "trees" / "atari-breakout.json"
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location("atari_rl", REPO / "trainer" / "scripts" / "atari_rl.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_stacks_are_the_recorders_frames_and_continue_across_lost_lives():
+    rl = load_script()
+    env = rl.make_env("breakout", seed=3, rank=0, clip_reward=True)()  # reset once, a new game
+    ale = env.unwrapped.ale
+    _, _, _, _, info = env.step(1)
+    stack = info["ddt_stack"]
+    assert stack.shape == (4, 84, 84) and stack.dtype == np.uint8
+    lost_lives = games = 0
+    for t in range(5000):
+        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+        new = info["ddt_stack"]
+        assert (new[-1] == atari.preprocess_frame("breakout", ale.getScreenGrayscale())).all()
+        assert (new[:-1] == stack[1:]).all(), f"step {t}: the stack shifts by one frame"
+        stack = new
+        if terminated or truncated:
+            game_over = ale.game_over()
+            _, info = env.reset()
+            if game_over:
+                games += 1
+                first = info["ddt_stack"]
+                assert all((first[c] == first[-1]).all() for c in range(4)), "a new game repeats its first frame"
+                break
+            lost_lives += 1
+            assert (info["ddt_stack"][:-1] == stack[1:]).all(), "a lost life continues the stack"
+            stack = info["ddt_stack"]
+    assert lost_lives >= 1 and games == 1, (lost_lives, games)
+
+
+def test_learned_rewards_are_the_trees_of_the_reached_stacks():
+    rl = load_script()
+
+    class Args:
+        game, reward, model = "breakout", "soft", str(TREE)
+
+    venv, learned = rl.make_venv(Args, 2, seed=1)
+    tree = ddt.load(TREE)
+    venv.reset()
+    for _ in range(10):
+        _, rewards, _, infos = venv.step(np.array([1, 3]))
+        for r, info in zip(rewards, infos):
+            assert r == pytest.approx(float(tree.reward(info["ddt_stack"])), abs=1e-6)
+            assert "true_reward" in info
+    assert learned.seconds > 0
+    venv.close()
+
+
+def test_a_tiny_run_checkpoints_resumes_and_writes_its_cell(tmp_path, monkeypatch, capsys):
+    rl = load_script()
+    base = ["atari_rl.py", "run", "--reward", "argmax", "--model", str(TREE), "--out", str(tmp_path),
+            "--eval-episodes", "1", "--checkpoint-every", "80", "--threads", "1"]
+    monkeypatch.setattr("sys.argv", base + ["--steps", "80"])
+    rl.main()
+    cell_path = tmp_path / "cells" / "breakout__atari-breakout__argmax__seed0.json"
+    first = json.loads(cell_path.read_text())
+    assert first["steps"] == 80 and first["eval"]["episodes"] == 1
+    assert 0.0 < first["reward_share"] < 1.0
+    # Asked for more steps, the run continues from its checkpoint.
+    cell_path.unlink()
+    monkeypatch.setattr("sys.argv", base + ["--steps", "160"])
+    rl.main()
+    assert "continuing from step 80" in capsys.readouterr().err
+    second = json.loads(cell_path.read_text())
+    assert second["steps"] == 160 and second["seconds"] > first["seconds"]
+    # A finished cell is not run again.
+    rl.main()
+    assert "done, skipped" in capsys.readouterr().err

@@ -1,0 +1,264 @@
+#!/usr/bin/env python3
+"""A2C on Atari with a ddt reward model (a tree's soft or argmax reward, the T-REX CNN's) or the
+game's own reward, at rl-baselines3-zoo's Atari settings; policies evaluated on the true score.
+
+    bash scripts/setup-atari.sh && bash scripts/setup-sb3.sh     # ale-py, SB3 + torch, once
+    PY=$DDT_TOOLS/venv/bin/python
+    $PY trainer/scripts/atari_rl.py run --reward true --seed 0 --steps 1000000 --out docs/reproduction/atari-rl
+    $PY trainer/scripts/atari_rl.py run --reward soft --model www/trees/atari-breakout.json --seed 0 ...
+    $PY trainer/scripts/atari_rl.py run --reward argmax --model www/trees/atari-breakout.json ...
+    $PY trainer/scripts/atari_rl.py run --reward soft --model runs/<trex run>/model.json ...
+
+Training (the zoo's A2C for Atari): SB3's AtariWrapper (no-op starts, frame skip 4 with max
+pooling, a lost life ends the agent's episode, FIRE on reset, 84x84 grayscale), 4 stacked
+frames, CnnPolicy, 16 environments, n_steps 5, lr 7e-4, ent_coef 0.01, vf_coef 0.25, RMSprop
+(TF-like) eps 1e-5; ALE v5 with sticky actions off, as the recorder played. With ``--reward
+true`` the agent learns the game's reward clipped to its sign (the zoo's setting); otherwise
+the learned reward, not clipped, of the state each action reached, computed on the recorder's
+preprocessing (``ddt.atari``: ALE's grayscale screen after the 4 skipped frames, area-averaged
+to 84x84, score area masked, the last 4 such frames), all environments in one batched call.
+
+Evaluation: ``--eval-episodes`` full games (all lives) with the final policy, actions sampled
+from it, on the game's true score. Every run is a cell, ``OUT/cells/<game>__<reward>__seed<N>.json``:
+the evaluation returns (mean, std, IQM), the training curve (true score of each finished game
+against steps), steps per second and the reward model's share of the wall time. Training
+checkpoints every ``--checkpoint-every`` steps to ``OUT/checkpoints/``; a run started again
+continues from its checkpoint (new episodes from there). Progress: one JSON line per checkpoint
+on stderr.
+"""
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+try:
+    import ddt
+    from ddt import atari
+except ImportError as e:
+    sys.exit(f"atari_rl: the ddt Python package is missing ({e}); run scripts/setup.sh and use "
+             "$DDT_TOOLS/venv/bin/python")
+try:
+    import gymnasium
+    import torch
+    from stable_baselines3 import A2C
+    from stable_baselines3.common.atari_wrappers import AtariWrapper
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecFrameStack
+except ImportError as e:
+    sys.exit(f"atari_rl: {e}; install the optional parts with bash scripts/setup-atari.sh and "
+             "bash scripts/setup-sb3.sh")
+
+N_ENVS = 16
+
+
+class RecorderStack(gymnasium.Wrapper):
+    """Puts the recorder's (4, 84, 84) uint8 stack of the state each step reached into
+    ``info["ddt_stack"]``: ALE's grayscale screen after the step (the last of the skipped frames,
+    the frame ALE v5 with frame skip 4 returns), preprocessed as ``ddt.atari`` does. A lost life
+    continues the stack (the recorder's episodes are whole games); a new game restarts it."""
+
+    def __init__(self, env, game):
+        super().__init__(env)
+        self.game, self.stack = game, atari.FrameStack()
+        self.ale = env.unwrapped.ale
+
+    def _frame(self):
+        return atari.preprocess_frame(self.game, self.ale.getScreenGrayscale())
+
+    def reset(self, **kwargs):
+        # AtariWrapper's EpisodicLifeEnv: was_real_done is False after a lost life (its reset
+        # then only steps a no-op), True at the start and after a game's end or time limit.
+        new_game = self.env.get_wrapper_attr("was_real_done")
+        obs, info = self.env.reset(**kwargs)
+        stack = self.stack.reset(self._frame()) if new_game else self.stack.push(self._frame())
+        return obs, dict(info, ddt_stack=stack)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, dict(info, ddt_stack=self.stack.push(self._frame()))
+
+
+class LearnedAtariReward(VecEnvWrapper):
+    """Replaces every environment's reward by ``model``'s reward of ``info["ddt_stack"]`` (one
+    batched call per step); the environment's reward stays in ``info["true_reward"]``. Times
+    the model's calls (``seconds``)."""
+
+    def __init__(self, venv, model, mode):
+        super().__init__(venv)
+        self.model, self.mode, self.seconds = model, mode, 0.0
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        stacks = np.stack([info["ddt_stack"] for info in infos])
+        t0 = time.perf_counter()
+        learned = np.asarray(self.model.reward(stacks, mode=self.mode), dtype=np.float32)
+        self.seconds += time.perf_counter() - t0
+        for info, r in zip(infos, rewards):
+            info["true_reward"] = float(r)
+        return obs, learned, dones, infos
+
+
+def make_env(game, seed, rank, clip_reward):
+    def thunk():
+        import ale_py
+        gymnasium.register_envs(ale_py)
+        env = gymnasium.make(atari.GAMES[game]["id"], frameskip=1, repeat_action_probability=0.0)
+        env = Monitor(env)  # whole games, the true score
+        env = AtariWrapper(env, clip_reward=clip_reward)
+        env = RecorderStack(env, game)
+        env.reset(seed=seed * 1000 + rank)
+        env.action_space.seed(seed * 1000 + rank)
+        return env
+    return thunk
+
+
+def make_venv(args, n_envs, seed):
+    venv = DummyVecEnv([make_env(args.game, seed, r, args.reward == "true") for r in range(n_envs)])
+    learned = None
+    if args.reward != "true":
+        learned = LearnedAtariReward(venv, ddt.load(args.model), args.reward)
+        venv = learned
+    return VecFrameStack(venv, 4), learned
+
+
+class Progress(BaseCallback):
+    """Records finished games (true score) and checkpoints every ``every`` steps."""
+
+    def __init__(self, every, save, state):
+        super().__init__()
+        self.every, self.save, self.state = every, save, state
+        self.next = (state["steps"] // every + 1) * every
+
+    def _on_step(self):
+        for info in self.locals["infos"]:
+            if "episode" in info:
+                self.state["curve"].append([int(self.num_timesteps), float(info["episode"]["r"])])
+        if self.num_timesteps >= self.next:
+            self.next += self.every
+            self.save(self.model, int(self.num_timesteps))
+        return True
+
+
+def iqm(x):
+    x = np.sort(np.asarray(x, float))
+    q = len(x) // 4
+    return float(x[q:len(x) - q].mean()) if len(x) else float("nan")
+
+
+def evaluate(model, args):
+    venv, _ = make_venv(args, 1, 10_000 + args.seed)
+    returns, obs = [], venv.reset()
+    while len(returns) < args.eval_episodes:
+        action, _ = model.predict(obs, deterministic=False)
+        obs, _, _, infos = venv.step(action)
+        returns += [float(i["episode"]["r"]) for i in infos if "episode" in i]
+    venv.close()
+    return returns
+
+
+def cell_name(args):
+    if args.reward == "true":
+        return f"{args.game}__true__seed{args.seed}"
+    model = Path(args.model)
+    label = model.parent.name if model.name == "model.json" else model.stem
+    return f"{args.game}__{label}__{args.reward}__seed{args.seed}"
+
+
+def atomic_json(path, value):
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(value, indent=1))
+    tmp.replace(path)  # a finished file or the one before: never half a file
+
+
+def run(args):
+    if args.reward != "true" and not args.model:
+        sys.exit("atari_rl: --reward soft/argmax needs --model (a tree or a model.json)")
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    name = cell_name(args)
+    cell_path = out / "cells" / f"{name}.json"
+    if cell_path.exists():
+        print(f"{cell_path}: done, skipped", file=sys.stderr)
+        return
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    (out / "checkpoints").mkdir(parents=True, exist_ok=True)
+    ckpt, state_path = out / "checkpoints" / f"{name}.zip", out / "checkpoints" / f"{name}.json"
+    state = {"steps": 0, "curve": [], "seconds": 0.0, "reward_seconds": 0.0}
+    venv, learned = make_venv(args, N_ENVS, args.seed)
+    if ckpt.exists() and state_path.exists():
+        state = json.loads(state_path.read_text())
+        model = A2C.load(ckpt, env=venv, device="cpu")
+        print(f"{name}: continuing from step {state['steps']}", file=sys.stderr)
+    else:
+        model = A2C("CnnPolicy", venv, n_steps=5, learning_rate=7e-4, ent_coef=0.01, vf_coef=0.25,
+                    policy_kwargs=dict(optimizer_class=RMSpropTFLike, optimizer_kwargs=dict(eps=1e-5)),
+                    seed=args.seed, device="cpu", verbose=0)
+    t0, reward0, steps0 = time.time(), state["reward_seconds"], state["steps"]
+
+    def save(m, steps):
+        m.save(str(ckpt) + ".tmp.zip")
+        os.replace(str(ckpt) + ".tmp.zip", ckpt)
+        state.update(steps=steps, seconds=state["seconds"] + time.time() - t_last[0],
+                     reward_seconds=reward0 + (learned.seconds if learned else 0.0))
+        t_last[0] = time.time()
+        atomic_json(state_path, state)
+        recent = [r for _, r in state["curve"][-50:]]
+        print(json.dumps({"cell": name, "steps": steps, "seconds": round(state["seconds"], 1),
+                          "steps_per_second": round((steps - steps0) / (time.time() - t0), 1),
+                          "recent_true_score": round(float(np.mean(recent)), 2) if recent else None}),
+              file=sys.stderr, flush=True)
+
+    t_last = [time.time()]
+    remaining = args.steps - state["steps"]
+    if remaining > 0:
+        model.learn(remaining, callback=Progress(args.checkpoint_every, save, state),
+                    reset_num_timesteps=state["steps"] == 0)
+        save(model, int(model.num_timesteps))
+    venv.close()
+    returns = evaluate(model, args)
+    cell = {"game": args.game, "reward": args.reward, "model": args.model, "seed": args.seed,
+            "steps": state["steps"], "n_envs": N_ENVS, "threads": args.threads,
+            "eval": {"returns": returns, "mean": float(np.mean(returns)), "std": float(np.std(returns)),
+                     "iqm": iqm(returns), "episodes": len(returns), "actions": "sampled from the policy"},
+            "curve": state["curve"], "seconds": state["seconds"], "reward_seconds": state["reward_seconds"],
+            "reward_share": state["reward_seconds"] / state["seconds"] if state["seconds"] else 0.0,
+            "steps_per_second": state["steps"] / state["seconds"] if state["seconds"] else 0.0,
+            "versions": versions()}
+    atomic_json(cell_path, cell)
+    print(f"{cell_path}: written; true score {cell['eval']['mean']:.1f} (std {cell['eval']['std']:.1f}, "
+          f"IQM {cell['eval']['iqm']:.1f}) over {len(returns)} games", file=sys.stderr)
+
+
+def versions():
+    from importlib.metadata import version
+    return {p: version(p) for p in ("stable-baselines3", "torch", "gymnasium", "ale-py")}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="train and evaluate one cell (resumes from its checkpoint)")
+    r.add_argument("--game", choices=sorted(atari.GAMES), default="breakout")
+    r.add_argument("--reward", choices=["true", "soft", "argmax"], required=True,
+                   help="the game's reward, or the model's soft / argmax (trees only) reward")
+    r.add_argument("--model", help="a tree (.json) or a baseline's model.json (the T-REX CNN)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--steps", type=int, default=1_000_000, help="environment steps (agent steps x 16 envs)")
+    r.add_argument("--eval-episodes", type=int, default=30)
+    r.add_argument("--checkpoint-every", type=int, default=100_000)
+    r.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="torch threads")
+    r.add_argument("--out", required=True)
+    run(p.parse_args())
+
+
+if __name__ == "__main__":
+    main()
