@@ -9,8 +9,12 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$repo/scripts/env.sh"
 SB3_VERSION="2.9.2"
 TORCH_VERSION="2.15.0"
-# SB3's AtariWrapper resizes frames with OpenCV (trainer/scripts/atari_rl.py).
-OPENCV_VERSION="4.12.0.88"
+# SB3's AtariWrapper resizes frames with OpenCV (trainer/scripts/atari_rl.py); 4.12 would
+# downgrade numpy.
+OPENCV_VERSION="4.14.0.94"
+# numpy stays at setup.sh's pin: a different numpy makes setup.sh rebuild the venv, and with it
+# remove what this script installed.
+NUMPY_VERSION="$(sed -n 's/^NUMPY_VERSION="\(.*\)"$/\1/p' "$repo/scripts/setup.sh")"
 venv="$DDT_TOOLS/venv"
 [ -x "$venv/bin/python" ] || bash "$repo/scripts/setup.sh"
 if "$venv/bin/python" -c "
@@ -23,7 +27,7 @@ fi
 echo "setup-sb3: installing stable-baselines3 $SB3_VERSION, torch $TORCH_VERSION and opencv-python-headless $OPENCV_VERSION into $venv (about 5 GB)" >&2
 "$venv/bin/python" -m pip install -q --disable-pip-version-check \
   "stable-baselines3==$SB3_VERSION" "torch==$TORCH_VERSION" \
-  "opencv-python-headless==$OPENCV_VERSION" >&2 || {
+  "opencv-python-headless==$OPENCV_VERSION" "numpy==$NUMPY_VERSION" >&2 || {
   echo "setup-sb3: pip install failed; it needs PyPI (or a mirror configured for pip)" >&2
   exit 1
 }
