@@ -6,8 +6,9 @@
 //! S j + q, makes the inputs of one kernel tap (c, ky, kx) over a whole output row one
 //! contiguous run: phase kx mod S from index kx / S. An output row of a kernel is then a sum of
 //! C K K scaled runs, computed eight output columns per vector (AVX2 and FMA where the CPU has
-//! them: two kernels x up to five vectors of accumulators in registers per pass), with no
-//! patch matrix built and every input value loaded once per tap instead of copied per output.
+//! them: two kernels x up to five vectors of accumulators in registers per pass; elsewhere 16
+//! columns of one kernel per pass), with no patch matrix built and every input value loaded
+//! once per tap instead of copied per output.
 //!
 //! Each output sums its taps in one fixed order, (c, ky, kx) as the kernel is stored, from
 //! zero, then adds the bias: one state alone and the same state in a batch give the same bits.
