@@ -51,6 +51,7 @@ wasm=$(ls -S www/dist/*_bg.wasm | head -1)
 echo "release wasm after wasm-opt: $wasm, $(stat -c %s "$wasm") bytes"
 step "browser smoke test" node tests/browser/smoke.mjs www/dist "$target/screenshots"
 step "browser test: deep trees (depth 6 to 12; navigation and the shared view)" node tests/browser/deep.mjs www/dist "$target/screenshots"
+step "browser test: the label tab (100 CartPole labels by key, reload, download, native training)" node tests/browser/label.mjs www/dist "$target/screenshots"
 
 echo "screenshots: $target/screenshots"
 printf '\nddt test: %s passed, %s failed (%ss)\n' "$passed" "$failed" $((SECONDS - start))

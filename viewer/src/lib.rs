@@ -12,15 +12,28 @@
 //! the input; [`traces`] shows each node's synthetic trace over the sample states; pure logic
 //! ([`brush`], [`evaluation`], [`url_state`], [`traces::trace_strips`]; the colour scales, thumbnails and tree layout
 //! live in `ddt_core::explain`, shared with the CLI's figures) is tested natively. `main.rs` only mounts [`App`].
+//!
+//! The label tab ([`label_view`], `?label=URL`): a person labels a pool's pairs
+//! ([`label_session`], [`snippet_view`], [`cartpole_drawing`]), the session persists
+//! ([`label_storage`]), and a tree learns from the answers in slices between frames
+//! ([`label_training`], on ddt-learn, the code `ddt-train` trains with; [`label_actions`]).
 
 pub mod atari;
 pub mod brush;
+pub mod cartpole_drawing;
 pub mod edge_probe;
 pub mod evaluation;
 pub mod images;
 pub mod input_panel;
+pub mod label_actions;
+pub mod label_session;
+pub mod label_state;
+pub mod label_storage;
+pub mod label_training;
+pub mod label_view;
 pub mod loading;
 pub mod navigation;
+pub mod snippet_view;
 pub mod state;
 pub mod traces;
 pub mod tree_camera;
@@ -75,7 +88,13 @@ pub const BUNDLED_TREES: [(&str, &str); 9] = [
 pub fn App() -> impl IntoView {
     let state = AppState::new();
     provide_context(state);
+    let labels = label_state::LabelState::new();
+    provide_context(labels);
     loading::load_initial_tree(state);
+    if let Some(url) = loading::query_param("label") {
+        labels.active.set(true);
+        label_actions::open_url(labels, state, url);
+    }
 
     let rewards = move || {
         state.evaluation.get().map(|e| match e {
@@ -99,6 +118,10 @@ pub fn App() -> impl IntoView {
             on:drop=move |ev: web_sys::DragEvent| { ev.prevent_default(); loading::load_dropped(state, &ev); }>
             <header>
                 <h1>"ddt explorer"</h1>
+                <nav class="tabs">
+                    <button id="tab-explore" class:active=move || !labels.active.get() on:click=move |_| labels.active.set(false)>"explore"</button>
+                    <button id="tab-label" class:active=move || labels.active.get() on:click=move |_| labels.active.set(true)>"label"</button>
+                </nav>
                 <span class="tree-name" id="tree-name">{move || state.tree.get().map(|t| t.name.clone()).unwrap_or_else(|| "no tree loaded".into())}</span>
                 <select id="bundled-trees" on:change=move |ev| {
                     let url = event_target_value(&ev);
@@ -114,6 +137,7 @@ pub fn App() -> impl IntoView {
             </header>
             {move || state.error.get().map(|e| view! { <div class="error" id="load-error">{e}</div> })}
             {move || state.loading.get().map(|m| view! { <div class="loading" id="loading">{m}</div> })}
+            {move || labels.active.get().then(|| view! { <label_view::LabelView /> })}
             <section class="summary">{rewards}</section>
             <div class="panels">
                 <section class="input"><input_panel::InputPanel /><atari::AtariPanel /></section>

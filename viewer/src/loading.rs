@@ -25,8 +25,9 @@ pub async fn fetch_text(url: &str) -> Result<String, String> {
         .ok_or_else(|| "the response is not text".into())
 }
 
-/// Fetches a text file relative to the page as a JavaScript string (not copied into wasm).
-async fn fetch_js_text(url: &str) -> Result<wasm_bindgen::JsValue, String> {
+/// The response to a GET of `url` (relative to the page), or why there is none (an HTTP
+/// status that is not OK included).
+async fn fetch_ok(url: &str) -> Result<web_sys::Response, String> {
     let window = web_sys::window().ok_or("no window")?;
     let response = JsFuture::from(window.fetch_with_str(url))
         .await
@@ -39,9 +40,50 @@ async fn fetch_js_text(url: &str) -> Result<wasm_bindgen::JsValue, String> {
             response.status_text()
         ));
     }
+    Ok(response)
+}
+
+/// Fetches a text file relative to the page as a JavaScript string (not copied into wasm).
+async fn fetch_js_text(url: &str) -> Result<wasm_bindgen::JsValue, String> {
+    let response = fetch_ok(url).await?;
     JsFuture::from(response.text().map_err(js_error)?)
         .await
         .map_err(js_error)
+}
+
+/// Fetches a binary file relative to the page; refuses one over `most` bytes (by its
+/// Content-Length when the server sends one, before reading it).
+pub async fn fetch_bytes(url: &str, most: f64) -> Result<Vec<u8>, String> {
+    let response = fetch_ok(url).await?;
+    let too_big = |n: f64| format!("expected at most {most} bytes, found {n}");
+    let declared = response.headers().get("content-length").ok().flatten();
+    if let Some(n) = declared.and_then(|v| v.parse::<f64>().ok()) {
+        if n > most {
+            return Err(too_big(n));
+        }
+    }
+    let buffer = JsFuture::from(response.array_buffer().map_err(js_error)?)
+        .await
+        .map_err(js_error)?;
+    let bytes = js_sys::Uint8Array::new(&buffer);
+    if f64::from(bytes.length()) > most {
+        return Err(too_big(f64::from(bytes.length())));
+    }
+    Ok(bytes.to_vec())
+}
+
+/// Reads a picked or dropped file's bytes; refuses one over `most` bytes before reading it.
+pub async fn file_bytes(file: &web_sys::File, most: f64) -> Result<Vec<u8>, String> {
+    if file.size() > most {
+        return Err(format!(
+            "expected at most {most} bytes, found {}",
+            file.size()
+        ));
+    }
+    let buffer = JsFuture::from(file.array_buffer())
+        .await
+        .map_err(js_error)?;
+    Ok(js_sys::Uint8Array::new(&buffer).to_vec())
 }
 
 /// Reads a tree file's text (a JavaScript string) into the page: a large one in the tree
@@ -71,10 +113,15 @@ async fn read_tree_text(
 
 /// The `tree` query parameter of the page URL, if any.
 pub fn tree_param() -> Option<String> {
+    query_param("tree")
+}
+
+/// A query parameter of the page URL, if any.
+pub fn query_param(name: &str) -> Option<String> {
     let search = web_sys::window()?.location().search().ok()?;
     web_sys::UrlSearchParams::new_with_str(&search)
         .ok()?
-        .get("tree")
+        .get(name)
 }
 
 /// Loads the view in the URL hash, else `?tree=URL`, else the bundled default tree; and the

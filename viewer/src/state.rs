@@ -167,6 +167,26 @@ impl AppState {
     }
 }
 
+impl AppState {
+    /// Shows `t` (a tree trained in the page) keeping the input and the tree panel's view
+    /// when its input and depth are the current tree's; otherwise as [`Self::install`].
+    pub fn show_trained(&self, name: &str, t: Arc<RewardTree>) {
+        let same_shape = self.tree.with_untracked(|c| {
+            c.as_ref().is_some_and(|c| {
+                c.tree.input() == t.input() && c.tree.depth() == t.depth() && c.url.is_none()
+            })
+        });
+        if !same_shape {
+            return self.install(name, None, (*t).clone());
+        }
+        self.tree.set(Some(LoadedTree {
+            name: name.to_string(),
+            url: None,
+            tree: t,
+        }));
+    }
+}
+
 /// The tree panel's part of a hash view, for a tree of `n_nodes` internal nodes (expanded
 /// slots that are not internal nodes are dropped).
 fn apply_navigation(view: &ViewState, n_nodes: usize, nav: &mut Navigation, camera: &mut Camera) {

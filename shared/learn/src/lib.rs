@@ -14,6 +14,7 @@
 //!   leaves, trained beta, the routing penalty); [`conv`]: patches and LeakyReLU;
 //! - [`baselines`]: the MLP's forward and the CNN's forward and backward;
 //! - [`adam`]: Adam with weight decay, its state serialisable;
+//! - [`presets`]: each environment's default model and training settings (`--preset`);
 //! - [`query`]: which pairs a person labels next (random, or the most uncertain);
 //! - [`training`], [`session`]: the training loop, driven batch by batch or with a deadline,
 //!   checkpoints and the metrics of every epoch;
@@ -33,6 +34,7 @@ pub mod error;
 pub mod loss;
 pub mod pairs;
 pub mod parallel;
+pub mod presets;
 pub mod query;
 pub mod rng;
 pub mod session;

@@ -5,6 +5,8 @@
 //! step; then the model is validated on the dataset's validation pairs, the best model by
 //! validation loss is kept, and training stops after `patience` epochs without a better one.
 
+use std::borrow::Cow;
+
 use ddt_core::RewardTree;
 
 use crate::adam::{Adam, AdamSettings};
@@ -32,9 +34,18 @@ struct EpochRun {
     started: f64,
 }
 
+/// Adam at `config`'s settings with zeroed moments for `learner`'s parameters.
+fn fresh_adam<L: Learner>(config: &TrainConfig, learner: &L) -> Adam {
+    Adam::new(
+        AdamSettings::new(config.learning_rate as f32, config.weight_decay),
+        &learner.slot_lengths(),
+    )
+}
+
 /// A training run in progress over one dataset.
 pub struct TrainSession<'a, L: Learner> {
-    dataset: &'a PreferenceDataset,
+    /// Borrowed, or owned by a session that outlives its caller's frame (the browser's).
+    dataset: Cow<'a, PreferenceDataset>,
     model: ModelConfig,
     config: TrainConfig,
     features: Vec<usize>,
@@ -63,11 +74,20 @@ impl<'a, L: Learner> TrainSession<'a, L> {
         config: &TrainConfig,
         learner: L,
     ) -> Result<Self, LearnError> {
-        let adam = Adam::new(
-            AdamSettings::new(config.learning_rate as f32, config.weight_decay),
-            &learner.slot_lengths(),
-        );
-        Self::start(dataset, model, config, learner, adam)
+        let adam = fresh_adam(config, &learner);
+        Self::start(Cow::Borrowed(dataset), model, config, learner, adam)
+    }
+
+    /// [`Self::new`] on a dataset the session owns, so it can live across the browser's time
+    /// slices (where nothing on the stack outlives one slice).
+    pub fn new_owned(
+        dataset: PreferenceDataset,
+        model: &ModelConfig,
+        config: &TrainConfig,
+        learner: L,
+    ) -> Result<Self, LearnError> {
+        let adam = fresh_adam(config, &learner);
+        Self::start(Cow::Owned(dataset), model, config, learner, adam)
     }
 
     /// The generator a fresh learner is initialised from.
@@ -76,14 +96,14 @@ impl<'a, L: Learner> TrainSession<'a, L> {
     }
 
     fn start(
-        dataset: &'a PreferenceDataset,
+        dataset: Cow<'a, PreferenceDataset>,
         model: &ModelConfig,
         config: &TrainConfig,
         learner: L,
         adam: Adam,
     ) -> Result<Self, LearnError> {
         config.check()?;
-        let features = model_features(dataset);
+        let features = model_features(&dataset);
         if model.input_len() != Some(features.len()) {
             return Err(LearnError::config(
                 "model input",
@@ -95,11 +115,11 @@ impl<'a, L: Learner> TrainSession<'a, L> {
         }
         // Pairs, or for the classification objective labelled observation rows.
         let (train, validation) = if config.objective == Objective::Classification {
-            let rows = classify::labelled_split(dataset)?;
+            let rows = classify::labelled_split(&dataset)?;
             classify::check_classifier(model, rows.classes)?;
             (rows.train, rows.validation)
         } else {
-            training_split(dataset)?
+            training_split(&dataset)?
         };
         Ok(Self {
             dataset,
@@ -157,7 +177,13 @@ impl<'a, L: Learner> TrainSession<'a, L> {
                 "a mismatch",
             ));
         }
-        let mut session = Self::start(dataset, model, config, learner, checkpoint.adam)?;
+        let mut session = Self::start(
+            Cow::Borrowed(dataset),
+            model,
+            config,
+            learner,
+            checkpoint.adam,
+        )?;
         session.history = checkpoint.history;
         session.best = checkpoint.best;
         session.epochs_done = checkpoint.epochs_done;
@@ -277,7 +303,7 @@ impl<'a, L: Learner> TrainSession<'a, L> {
 
     fn batch(&mut self, mut run: EpochRun) -> Result<Step, LearnError> {
         let k = run.next;
-        let source = run.fresh.as_ref().unwrap_or(self.dataset);
+        let source = run.fresh.as_ref().unwrap_or(&self.dataset);
         let states =
             match (self.config.objective, self.state_targets) {
                 (Objective::Preference, _) => {
@@ -367,7 +393,7 @@ impl<'a, L: Learner> TrainSession<'a, L> {
             })?;
             let s = classify::evaluate_classifier(
                 &tree,
-                self.dataset,
+                &self.dataset,
                 &self.validation,
                 &self.features,
             )?;
@@ -377,7 +403,7 @@ impl<'a, L: Learner> TrainSession<'a, L> {
         }
         let eval = evaluate_rewards(
             current.scorer()?.as_ref(),
-            self.dataset,
+            &self.dataset,
             &self.validation,
             &self.features,
         )?;
@@ -395,7 +421,7 @@ impl<'a, L: Learner> TrainSession<'a, L> {
             format: CHECKPOINT_FORMAT.into(),
             version: 1,
             train: self.config.clone(),
-            dataset: DatasetFingerprint::of(self.dataset),
+            dataset: DatasetFingerprint::of(&self.dataset),
             epochs_done: self.epochs_done,
             model: self.learner.snapshot(),
             adam: self.adam.clone(),

@@ -50,7 +50,7 @@ fn run_create(a: CreateArgs) -> Result<()> {
         Preset::Paper => "paper",
     };
     let t0 = Instant::now();
-    let dataset = match a.env {
+    let mut dataset = match a.env {
         EnvName::Cartpole => {
             let mut c = match a.preset {
                 Preset::Fast => CartPoleDataConfig::fast(),
@@ -78,6 +78,9 @@ fn run_create(a: CreateArgs) -> Result<()> {
             recipes::gridworld(&c, &images, a.seed)?
         }
     };
+    if a.compact {
+        dataset = dataset.subset(&dataset.pairs);
+    }
     let out = a.out.unwrap_or_else(|| {
         PathBuf::from(format!(
             "data/{}-{preset}-seed{}.safetensors",

@@ -1,8 +1,11 @@
 //! The preference dataset: observations, snippets (index ranges of steps), labelled pairs;
-//! [`file`] is its safetensors file (`trainer/DATASETS.md`), [`store`] the observations.
+//! [`file`] is its safetensors file (`trainer/DATASETS.md`), [`store`] the observations,
+//! [`subset`] a dataset cut down to some of its pairs, [`human`] a person's labels of a pool.
 
 pub mod file;
+pub mod human;
 pub mod store;
+pub mod subset;
 
 use std::path::Path;
 

@@ -1,0 +1,314 @@
+//! What the label tab does: open a pool (resuming its stored session), answer / skip / undo,
+//! train the tree in slices between the page's frames, and write the labels and the tree.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use ddt_learn::dataset::file::{dataset_bytes, fingerprint, parse_dataset};
+use ddt_learn::dataset::human::{human_dataset, LabellingInfo};
+use ddt_learn::pairs::StateRewards;
+use leptos::prelude::*;
+use leptos::task::spawn_local;
+
+use crate::label_session::{Choice, LabelSession};
+use crate::label_state::{LabelState, Pool};
+use crate::label_storage;
+use crate::label_training::LiveTrainer;
+use crate::state::AppState;
+
+/// Largest pool the page reads (a browser tab's memory, not the format's bound).
+pub const MAX_POOL_BYTES: f64 = 256.0 * 1024.0 * 1024.0;
+/// Milliseconds of training per slice: well inside a 60 Hz frame's budget with drawing.
+pub const SLICE_MS: f64 = 8.0;
+/// The explorer's tree is replaced at most this often while training (ms).
+pub const PUBLISH_EVERY_MS: f64 = 250.0;
+
+/// The pools bundled with the page (`scripts/bundle-pools.sh`).
+pub const BUNDLED_POOLS: [(&str, &str); 2] = [
+    ("CartPole pool (300 pairs)", "pools/cartpole.safetensors"),
+    ("MNIST 0-3 pool (240 pairs)", "pools/mnist-0-3.safetensors"),
+];
+
+/// A person's action in the label tab.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    /// An answer about the pair on screen.
+    Answer(Choice),
+    /// Ask again later.
+    Skip,
+    /// Take back the last answer.
+    Undo,
+}
+
+/// `performance.now()`, ms.
+pub fn now_ms() -> f64 {
+    web_sys::window()
+        .and_then(|w| w.performance())
+        .map_or(0.0, |p| p.now())
+}
+
+/// Fetches a pool from `url` and opens it.
+pub fn open_url(ls: LabelState, app: AppState, url: String) {
+    spawn_local(async move {
+        match crate::loading::fetch_bytes(&url, MAX_POOL_BYTES).await {
+            Ok(bytes) => open_bytes(ls, app, &url, &bytes),
+            Err(e) => ls.message.set(Some(format!("{url}: {e}"))),
+        }
+    });
+}
+
+/// Opens a picked or dropped file.
+pub fn open_file(ls: LabelState, app: AppState, file: web_sys::File) {
+    spawn_local(async move {
+        let name = file.name();
+        match crate::loading::file_bytes(&file, MAX_POOL_BYTES).await {
+            Ok(bytes) => open_bytes(ls, app, &name, &bytes),
+            Err(e) => ls.message.set(Some(format!("{name}: {e}"))),
+        }
+    });
+}
+
+/// Opens a dataset file's bytes as the pool, resuming its stored session; a bad file leaves
+/// the message and keeps the current pool and session.
+pub fn open_bytes(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
+    let opened = parse_dataset(Path::new(name), bytes).and_then(|d| {
+        let trainer = LiveTrainer::for_pool(&d)?;
+        Ok((d, trainer))
+    });
+    let (dataset, trainer) = match opened {
+        Ok(x) => x,
+        Err(e) => return ls.message.set(Some(e.to_string())),
+    };
+    let pool = Arc::new(Pool::new(name, fingerprint(bytes), dataset));
+    let session = label_storage::load(&pool.fingerprint)
+        .and_then(|s| s.checked(&pool.dataset))
+        .unwrap_or_else(|| LabelSession::new(&pool.fingerprint, name, js_sys::Date::now() as u64));
+    ls.trainer.set_value(Some(trainer));
+    ls.status.set(None);
+    ls.tree.set(None);
+    ls.file_agreement.set(None);
+    ls.message.set(None);
+    ls.pool.set(Some(pool));
+    ls.session.set(Some(session));
+    retrain(ls, app);
+    show_next(ls, app);
+}
+
+/// Starts a new session over the current pool, after the person confirms.
+pub fn clear(ls: LabelState, app: AppState) {
+    let Some(pool) = ls.pool.get_untracked() else {
+        return;
+    };
+    let sure = web_sys::window()
+        .and_then(|w| {
+            w.confirm_with_message("Forget every label of this pool in this browser?")
+                .ok()
+        })
+        .unwrap_or(false);
+    if !sure {
+        return;
+    }
+    label_storage::clear(&pool.fingerprint);
+    ls.session.set(Some(LabelSession::new(
+        &pool.fingerprint,
+        &pool.name,
+        js_sys::Date::now() as u64,
+    )));
+    if let Ok(t) = LiveTrainer::for_pool(&pool.dataset) {
+        ls.trainer.set_value(Some(t));
+    }
+    ls.status.set(None);
+    ls.tree.set(None);
+    show_next(ls, app);
+}
+
+/// Applies `action` to the pair on screen, stores the session, retrains, shows the next pair.
+pub fn act(ls: LabelState, app: AppState, action: Action) {
+    let mut labels_changed = false;
+    ls.session.update(|s| {
+        let Some(s) = s.as_mut() else {
+            return;
+        };
+        labels_changed = match action {
+            Action::Answer(c) => s.answer(c, js_sys::Date::now()).is_some(),
+            Action::Skip => {
+                s.skip();
+                false
+            }
+            Action::Undo => s.undo().is_some(),
+        };
+    });
+    if let Some(s) = ls.session.get_untracked() {
+        if let Err(e) = label_storage::save(&s) {
+            ls.message.set(Some(e));
+        }
+    }
+    if labels_changed {
+        ls.answered_at.set_value(Some(now_ms()));
+        retrain(ls, app);
+    }
+    show_next(ls, app);
+}
+
+/// The labelling metadata of the current session.
+pub fn labelling_info(ls: LabelState, session: &LabelSession) -> LabellingInfo {
+    LabellingInfo {
+        labeller: ls.labeller.get_untracked(),
+        written: String::from(js_sys::Date::new_0().to_iso_string()),
+        source_name: session.source_name.clone(),
+        source_fingerprint: session.fingerprint.clone(),
+        strategy: session.strategy.name().into(),
+        skipped: session.skipped.clone(),
+    }
+}
+
+/// Restarts the tree's training on the session's answers.
+fn retrain(ls: LabelState, app: AppState) {
+    let (Some(pool), Some(session)) = (ls.pool.get_untracked(), ls.session.get_untracked()) else {
+        return;
+    };
+    let info = labelling_info(ls, &session);
+    let result = ls.trainer.try_update_value(|t| {
+        t.as_mut()
+            .map(|t| t.labels_changed(&pool.dataset, &session.labels, &info))
+    });
+    if let Some(Some(Err(e))) = result {
+        ls.message.set(Some(format!("training: {e}")));
+    }
+    schedule_training(ls, app);
+}
+
+/// Draws the next pair (with the current tree for uncertain picks) and puts the left snippet's
+/// middle state into the explorer's input; resets the clips.
+fn show_next(ls: LabelState, app: AppState) {
+    let Some(pool) = ls.pool.get_untracked() else {
+        return;
+    };
+    let tree = ls.tree.get_untracked();
+    let model = tree.as_deref().map(|t| t as &dyn StateRewards);
+    let mut shown = None;
+    ls.session.update(|s| {
+        if let Some(s) = s.as_mut() {
+            match s.next(&pool.dataset, model, &pool.features) {
+                Ok(x) => shown = x,
+                Err(e) => ls.message.set(Some(format!("choosing a pair: {e}"))),
+            }
+        }
+    });
+    ls.frame.set(0.0);
+    let Some(shown) = shown else {
+        return;
+    };
+    let (left, _) = shown.sides(&pool.dataset);
+    let steps = pool.dataset.snippet_steps(left);
+    let row = pool.dataset.observations.row(steps[steps.len() / 2]);
+    let state: Vec<f32> = pool.features.iter().map(|&j| row[j]).collect();
+    let fits = app.tree.with_untracked(|t| {
+        t.as_ref()
+            .is_some_and(|t| t.tree.input_len() == state.len())
+    });
+    if fits {
+        app.input.set(state);
+    }
+}
+
+/// Schedules a training slice after the current task, unless one is scheduled.
+fn schedule_training(ls: LabelState, app: AppState) {
+    if ls.training_scheduled.get_value() {
+        return;
+    }
+    ls.training_scheduled.set_value(true);
+    set_timeout(move || training_slice(ls, app), std::time::Duration::ZERO);
+}
+
+/// Trains for [`SLICE_MS`], publishes a changed tree (at most every [`PUBLISH_EVERY_MS`], and
+/// always when training stops) and schedules the next slice while there is work.
+fn training_slice(ls: LabelState, app: AppState) {
+    ls.training_scheduled.set_value(false);
+    let deadline = now_ms() + SLICE_MS;
+    let outcome = ls.trainer.try_update_value(|t| {
+        let t = t.as_mut()?;
+        let changed = t.work(|| now_ms() < deadline);
+        Some((changed, t.is_running(), t.status().cloned()))
+    });
+    let Some(Some((changed, running, status))) = outcome else {
+        return;
+    };
+    match changed {
+        Err(e) => return ls.message.set(Some(format!("training: {e}"))),
+        Ok(true) => ls.publish_pending.set_value(true),
+        Ok(false) => {}
+    }
+    if status.is_some() {
+        ls.status.set(status);
+    }
+    let due = now_ms() - ls.published_at.get_value() >= PUBLISH_EVERY_MS;
+    if ls.publish_pending.get_value() && (due || !running) {
+        publish_tree(ls, app);
+    }
+    if running {
+        schedule_training(ls, app);
+    }
+}
+
+/// Shows the trainer's best tree under the snippets and in the explorer.
+fn publish_tree(ls: LabelState, app: AppState) {
+    ls.publish_pending.set_value(false);
+    ls.published_at.set_value(now_ms());
+    let tree = ls
+        .trainer
+        .with_value(|t| t.as_ref().and_then(|t| t.tree().cloned()));
+    let Some(tree) = tree.map(Arc::new) else {
+        return;
+    };
+    let agreement = ls.pool.with_untracked(|p| {
+        p.as_ref().and_then(|p| {
+            ls.trainer
+                .with_value(|t| t.as_ref().and_then(|t| t.agreement_with_file(&p.dataset)))
+        })
+    });
+    ls.file_agreement.set(agreement);
+    ls.tree.set(Some(tree.clone()));
+    app.show_trained("tree learnt from your labels", tree);
+    if let Some(t0) = ls.answered_at.get_value() {
+        ls.answered_at.set_value(None);
+        // After the DOM update this task queues.
+        set_timeout(
+            move || ls.update_ms.set(Some(now_ms() - t0)),
+            std::time::Duration::ZERO,
+        );
+    }
+}
+
+/// Writes the session's answers as a dataset file (a download).
+pub fn download_labels(ls: LabelState) {
+    let (Some(pool), Some(session)) = (ls.pool.get_untracked(), ls.session.get_untracked()) else {
+        return;
+    };
+    let info = labelling_info(ls, &session);
+    let stem = Path::new(&pool.name)
+        .file_stem()
+        .map_or("pool".into(), |s| s.to_string_lossy().into_owned());
+    let stem = stem.rsplit('/').next().unwrap_or("pool").to_string();
+    let name = format!("{stem}-labels.safetensors");
+    let written = human_dataset(&pool.dataset, &session.labels, &info)
+        .and_then(|d| dataset_bytes(Path::new(&name), &d))
+        .map_err(|e| e.to_string())
+        .and_then(|bytes| label_storage::download(&name, &bytes, "application/octet-stream"));
+    if let Err(e) = written {
+        ls.message.set(Some(format!("download: {e}")));
+    }
+}
+
+/// Writes the trainer's best tree (a download).
+pub fn download_tree(ls: LabelState) {
+    if let Some(t) = ls.tree.get_untracked() {
+        if let Err(e) = label_storage::download(
+            "label-tree.json",
+            t.to_json().as_bytes(),
+            "application/json",
+        ) {
+            ls.message.set(Some(format!("download: {e}")));
+        }
+    }
+}

@@ -1,0 +1,234 @@
+//! A labelling session over one pool (a dataset file): which pair is shown and on which sides,
+//! the answers, the skip queue, undo, and the progress line. Pure and serialisable: the page
+//! stores it after every answer (keyed by the pool file's fingerprint) and a reload resumes it.
+//!
+//! Pairs are the pool's training pairs (its validation pairs, when it has synthetic labels, are
+//! what the "answers" switch scores the tree on). The first [`FIRST_RANDOM`] pairs are drawn
+//! at random, then by the session's strategy ([`ddt_learn::query`], the code
+//! `ddt-train label simulate` runs); every [`HOLD_OUT_EVERY`]th answer is held out from
+//! training to measure the tree's agreement with the person.
+
+use std::collections::HashSet;
+
+use ddt_learn::dataset::human::HumanLabel;
+use ddt_learn::dataset::{PreferenceDataset, Split};
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::query::{next_queries, QueryStrategy};
+use ddt_learn::rng::Rng;
+use ddt_learn::LearnError;
+use serde::{Deserialize, Serialize};
+
+/// Answers before the strategy applies (there is no tree to be uncertain about before them).
+pub const FIRST_RANDOM: usize = 10;
+/// Every this many-th answer is held out.
+pub const HOLD_OUT_EVERY: usize = 5;
+
+/// What the person said about the pair on screen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Choice {
+    /// The left snippet is better.
+    Left,
+    /// The right snippet is better.
+    Right,
+    /// Equally good (stored as 0.5).
+    Equal,
+}
+
+/// The pair on screen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shown {
+    /// Its index in the pool.
+    pub pair: usize,
+    /// The pair's second snippet (`b`) is on the left.
+    pub swapped: bool,
+}
+
+impl Shown {
+    /// (left, right) snippet indices of the pool.
+    pub fn sides(self, pool: &PreferenceDataset) -> (usize, usize) {
+        let p = pool.pairs[self.pair];
+        if self.swapped {
+            (p.b, p.a)
+        } else {
+            (p.a, p.b)
+        }
+    }
+}
+
+/// The progress line's numbers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Answers.
+    pub labelled: usize,
+    /// Of which held out.
+    pub held_out: usize,
+    /// Pairs waiting in the skip queue.
+    pub skipped: usize,
+    /// Answers "left is better".
+    pub left: usize,
+    /// Answers "equally good".
+    pub ties: usize,
+    /// Pairs still to label (not answered, not skipped).
+    pub remaining: usize,
+    /// Answers per minute between the first and the last (None before two).
+    pub per_minute: Option<f64>,
+}
+
+/// One person's labelling of one pool.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LabelSession {
+    /// The pool file's fingerprint (`sha256:...`).
+    pub fingerprint: String,
+    /// The pool's file name.
+    pub source_name: String,
+    /// Seeds the draws (pairs and sides), so a resumed session continues the same sequence.
+    pub seed: u64,
+    /// Draws so far.
+    pub draws: u64,
+    /// How pairs are chosen after the first [`FIRST_RANDOM`].
+    pub strategy: QueryStrategy,
+    /// The answers, in order.
+    pub labels: Vec<HumanLabel>,
+    /// Skipped pairs, asked again when every other pair is answered.
+    pub skipped: Vec<usize>,
+    /// The pair on screen.
+    pub current: Option<Shown>,
+}
+
+impl LabelSession {
+    /// A fresh session over a pool with fingerprint `fingerprint`.
+    pub fn new(fingerprint: &str, source_name: &str, seed: u64) -> Self {
+        Self {
+            fingerprint: fingerprint.into(),
+            source_name: source_name.into(),
+            seed,
+            draws: 0,
+            strategy: QueryStrategy::Uncertain,
+            labels: Vec::new(),
+            skipped: Vec::new(),
+            current: None,
+        }
+    }
+
+    /// Checks a stored session against its pool: every pair index in range; `None` if not (a
+    /// stored session is outside data, so a bad one starts a new session, not a panic).
+    pub fn checked(self, pool: &PreferenceDataset) -> Option<Self> {
+        let n = pool.pairs.len();
+        let ok = self
+            .labels
+            .iter()
+            .all(|l| l.pair < n && (0.0..=1.0).contains(&l.label))
+            && self.skipped.iter().all(|&p| p < n)
+            && self.current.is_none_or(|c| c.pair < n);
+        ok.then_some(self)
+    }
+
+    /// The pool pairs a person labels: its training pairs.
+    pub fn labellable(pool: &PreferenceDataset) -> Vec<usize> {
+        pool.pair_indices(Split::Train)
+    }
+
+    /// The pair on screen, drawing the next one if none is: an unanswered, unskipped pair by
+    /// the strategy (random for the first answers, or without `model`), else the oldest
+    /// skipped one; `None` when every pair is answered.
+    pub fn next(
+        &mut self,
+        pool: &PreferenceDataset,
+        model: Option<&dyn StateRewards>,
+        features: &[usize],
+    ) -> Result<Option<Shown>, LearnError> {
+        if self.current.is_some() {
+            return Ok(self.current);
+        }
+        let answered: HashSet<usize> = self.labels.iter().map(|l| l.pair).collect();
+        let skipped: HashSet<usize> = self.skipped.iter().copied().collect();
+        let open: Vec<usize> = Self::labellable(pool)
+            .into_iter()
+            .filter(|p| !answered.contains(p) && !skipped.contains(p))
+            .collect();
+        let mut rng = Rng::new(self.seed).fork(self.draws);
+        self.draws += 1;
+        let pair = if open.is_empty() {
+            if self.skipped.is_empty() {
+                return Ok(None);
+            }
+            self.skipped.remove(0)
+        } else {
+            let strategy = if self.labels.len() < FIRST_RANDOM {
+                QueryStrategy::Random
+            } else {
+                self.strategy
+            };
+            let picked = next_queries(strategy, &open, 1, model, pool, features, &mut rng)?;
+            picked[0]
+        };
+        self.current = Some(Shown {
+            pair,
+            swapped: rng.bernoulli(0.5),
+        });
+        Ok(self.current)
+    }
+
+    /// Records `choice` about the pair on screen (none: nothing happens) at `now_ms`.
+    pub fn answer(&mut self, choice: Choice, now_ms: f64) -> Option<HumanLabel> {
+        let shown = self.current.take()?;
+        // Labels say P(b better); b is on the right unless swapped.
+        let label = match (choice, shown.swapped) {
+            (Choice::Equal, _) => 0.5,
+            (Choice::Right, false) | (Choice::Left, true) => 1.0,
+            (Choice::Left, false) | (Choice::Right, true) => 0.0,
+        };
+        let label = HumanLabel {
+            pair: shown.pair,
+            label,
+            swapped: shown.swapped,
+            held_out: (self.labels.len() + 1).is_multiple_of(HOLD_OUT_EVERY),
+            at_ms: now_ms,
+        };
+        self.labels.push(label);
+        Some(label)
+    }
+
+    /// Puts the pair on screen at the back of the skip queue.
+    pub fn skip(&mut self) {
+        if let Some(s) = self.current.take() {
+            self.skipped.push(s.pair);
+        }
+    }
+
+    /// Takes back the last answer: its pair is shown again, on the same sides (the pair that
+    /// was on screen goes back among the unanswered).
+    pub fn undo(&mut self) -> Option<HumanLabel> {
+        let last = self.labels.pop()?;
+        self.current = Some(Shown {
+            pair: last.pair,
+            swapped: last.swapped,
+        });
+        Some(last)
+    }
+
+    /// The numbers of the progress line.
+    pub fn progress(&self, pool: &PreferenceDataset) -> Progress {
+        let left = self
+            .labels
+            .iter()
+            .filter(|l| l.label == if l.swapped { 1.0 } else { 0.0 })
+            .count();
+        let per_minute = match (self.labels.first(), self.labels.last()) {
+            (Some(a), Some(b)) if self.labels.len() >= 2 && b.at_ms > a.at_ms => {
+                Some((self.labels.len() - 1) as f64 / ((b.at_ms - a.at_ms) / 60_000.0))
+            }
+            _ => None,
+        };
+        let total = Self::labellable(pool).len();
+        Progress {
+            labelled: self.labels.len(),
+            held_out: self.labels.iter().filter(|l| l.held_out).count(),
+            skipped: self.skipped.len(),
+            left,
+            ties: self.labels.iter().filter(|l| l.label == 0.5).count(),
+            remaining: total.saturating_sub(self.labels.len() + self.skipped.len()),
+            per_minute,
+        }
+    }
+}

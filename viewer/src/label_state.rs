@@ -1,0 +1,110 @@
+//! The label tab's state: the pool being labelled, the session, the tree learning from it, and
+//! what the page shows about them (signals, copied freely like [`crate::state::AppState`]).
+
+use std::sync::Arc;
+
+use ddt_core::RewardTree;
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::training::model_features;
+use leptos::prelude::*;
+
+use crate::label_session::LabelSession;
+use crate::label_training::{LiveTrainer, TrainerStatus};
+
+/// A dataset file opened for labelling.
+#[derive(Debug)]
+pub struct Pool {
+    /// Its file name or URL.
+    pub name: String,
+    /// Its fingerprint (`sha256:...`): the key of its stored session.
+    pub fingerprint: String,
+    /// The dataset.
+    pub dataset: PreferenceDataset,
+    /// The observation values a reward model reads (CartPole: x and theta).
+    pub features: Vec<usize>,
+}
+
+impl Pool {
+    /// A pool over a read dataset.
+    pub fn new(name: &str, fingerprint: String, dataset: PreferenceDataset) -> Self {
+        Self {
+            name: name.into(),
+            fingerprint,
+            features: model_features(&dataset),
+            dataset,
+        }
+    }
+}
+
+/// Signals of the label tab.
+#[derive(Clone, Copy)]
+pub struct LabelState {
+    /// The label tab is shown (else the explorer's own input panel).
+    pub active: RwSignal<bool>,
+    /// The pool.
+    pub pool: RwSignal<Option<Arc<Pool>>>,
+    /// The session over it.
+    pub session: RwSignal<Option<LabelSession>>,
+    /// The tree learning from the answers (not `Send`: it lives on the page's thread).
+    pub trainer: StoredValue<Option<LiveTrainer>, LocalStorage>,
+    /// The trainer's latest numbers.
+    pub status: RwSignal<Option<TrainerStatus>>,
+    /// The trainer's best tree, as shown under the snippets and in the explorer.
+    pub tree: RwSignal<Option<Arc<RewardTree>>>,
+    /// The tree's accuracy on the pool's own validation labels (shown behind a switch).
+    pub file_agreement: RwSignal<Option<f64>>,
+    /// Show `file_agreement` (off: a person labelling is not shown the answers).
+    pub show_answers: RwSignal<bool>,
+    /// The last problem (a bad file, storage refused); the session stays.
+    pub message: RwSignal<Option<String>>,
+    /// Position in the clips, in steps (both sides play in step).
+    pub frame: RwSignal<f64>,
+    /// Playback speed (1 = the environment's 50 steps per second).
+    pub speed: RwSignal<f64>,
+    /// Clips are playing.
+    pub playing: RwSignal<bool>,
+    /// The labeller's name written into downloads.
+    pub labeller: RwSignal<String>,
+    /// A training slice is scheduled.
+    pub training_scheduled: StoredValue<bool>,
+    /// When the last answer was given (`performance.now()`, ms), until the tree shows it.
+    pub answered_at: StoredValue<Option<f64>>,
+    /// Milliseconds from the last answer to the tree view updated.
+    pub update_ms: RwSignal<Option<f64>>,
+    /// The trainer's tree changed since it was last shown.
+    pub publish_pending: StoredValue<bool>,
+    /// When it was last shown (`performance.now()`, ms).
+    pub published_at: StoredValue<f64>,
+}
+
+impl LabelState {
+    /// Fresh state: no pool.
+    pub fn new() -> Self {
+        Self {
+            active: RwSignal::new(false),
+            pool: RwSignal::new(None),
+            session: RwSignal::new(None),
+            trainer: StoredValue::new_local(None),
+            status: RwSignal::new(None),
+            tree: RwSignal::new(None),
+            file_agreement: RwSignal::new(None),
+            show_answers: RwSignal::new(false),
+            message: RwSignal::new(None),
+            frame: RwSignal::new(0.0),
+            speed: RwSignal::new(1.0),
+            playing: RwSignal::new(true),
+            labeller: RwSignal::new("anonymous".into()),
+            training_scheduled: StoredValue::new(false),
+            answered_at: StoredValue::new(None),
+            update_ms: RwSignal::new(None),
+            publish_pending: StoredValue::new(false),
+            published_at: StoredValue::new(f64::NEG_INFINITY),
+        }
+    }
+}
+
+impl Default for LabelState {
+    fn default() -> Self {
+        Self::new()
+    }
+}

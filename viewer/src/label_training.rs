@@ -1,0 +1,192 @@
+//! The tree that learns while a person labels: the environment's default tree and training
+//! settings (`ddt_learn::presets`, as `ddt-train train` takes them) trained with ddt-learn's
+//! [`TrainSession`] on the answers so far, a little at a time so the page stays responsive.
+//! Each new answer restarts training on all answers, warm-started from the best tree so far;
+//! the held-out answers are the validation pairs, so the best epoch's validation accuracy is
+//! the tree's agreement with the person.
+
+use ddt_core::RewardTree;
+use ddt_learn::config::ModelConfig;
+use ddt_learn::dataset::human::{human_dataset, HumanLabel, LabellingInfo};
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::pairs::evaluate_pairs;
+use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind, Preset};
+use ddt_learn::snapshot::Snapshot;
+use ddt_learn::training::{model_features, NativeLearner, Silent, TrainConfig};
+use ddt_learn::{LearnError, TrainSession};
+
+use crate::label_session::FIRST_RANDOM;
+
+/// Answers before the first tree (two of them held out).
+pub const TRAIN_FROM: usize = FIRST_RANDOM;
+
+/// What the page shows about the tree.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainerStatus {
+    /// Answers the shown tree was trained on (training and held out).
+    pub labels: usize,
+    /// Epochs run for the latest answers.
+    pub epochs: usize,
+    /// Training on the latest answers goes on.
+    pub running: bool,
+    /// The best tree's accuracy on the held-out answers, in [0, 1].
+    pub agreement: Option<f64>,
+}
+
+/// Training across answers.
+pub struct LiveTrainer {
+    environment: String,
+    model: ModelConfig,
+    config: TrainConfig,
+    run: Option<TrainSession<'static, NativeLearner>>,
+    /// Answers the current run trains on.
+    run_labels: usize,
+    best: Option<Snapshot>,
+    tree: Option<RewardTree>,
+    status: Option<TrainerStatus>,
+    /// Bumped whenever `tree` changes.
+    version: u64,
+}
+
+impl LiveTrainer {
+    /// The default tree and settings for `pool`'s environment (paper preset).
+    pub fn for_pool(pool: &PreferenceDataset) -> Result<Self, LearnError> {
+        let preset = preset_values(&pool.meta.environment, Preset::Paper, ModelKind::Ddt);
+        Ok(Self {
+            environment: pool.meta.environment.clone(),
+            model: default_model(pool, ModelKind::Ddt, &preset)?,
+            config: default_train(&preset),
+            run: None,
+            run_labels: 0,
+            best: None,
+            tree: None,
+            status: None,
+            version: 0,
+        })
+    }
+
+    /// The model being trained.
+    pub fn model(&self) -> &ModelConfig {
+        &self.model
+    }
+
+    /// The training settings.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// Restarts training on `labels` (from [`TRAIN_FROM`] answers on; fewer stop it),
+    /// warm-started from the best tree so far.
+    pub fn labels_changed(
+        &mut self,
+        pool: &PreferenceDataset,
+        labels: &[HumanLabel],
+        info: &LabellingInfo,
+    ) -> Result<(), LearnError> {
+        self.run = None;
+        if labels.len() < TRAIN_FROM {
+            return Ok(());
+        }
+        let data = human_dataset(pool, labels, info)?;
+        let learner = match &self.best {
+            Some(s) => NativeLearner::from_snapshot(s, self.config.gradient)?,
+            None => NativeLearner::init(
+                &self.model,
+                self.config.gradient,
+                &mut TrainSession::<NativeLearner>::init_rng(&self.config),
+            )?,
+        }
+        .ok_or_else(|| LearnError::config("model", "a tree (trained without burn)", "another"))?;
+        self.run = Some(TrainSession::new_owned(
+            data,
+            &self.model,
+            &self.config,
+            learner,
+        )?);
+        self.run_labels = labels.len();
+        Ok(())
+    }
+
+    /// Trains while `keep_going()` (checked before every batch) and the run is not over;
+    /// true when the tree changed.
+    pub fn work(&mut self, keep_going: impl FnMut() -> bool) -> Result<bool, LearnError> {
+        let Some(run) = self.run.as_mut() else {
+            return Ok(false);
+        };
+        let ended = run.run_while(keep_going, &mut Silent)?;
+        let finished = run.is_finished();
+        let mut changed = false;
+        if !ended.is_empty() {
+            if let Some(best) = run.best() {
+                if self.best.as_ref() != Some(&best.model) {
+                    let metadata = tree_metadata(&self.environment, self.run_labels);
+                    self.tree = best.model.tree(metadata)?;
+                    self.best = Some(best.model.clone());
+                    self.version += 1;
+                    changed = true;
+                }
+                let agreement = run
+                    .history()
+                    .iter()
+                    .find(|m| m.epoch == best.epoch)
+                    .map(|m| m.accuracy_soft);
+                self.status = Some(TrainerStatus {
+                    labels: self.run_labels,
+                    epochs: run.history().len(),
+                    running: !finished,
+                    agreement,
+                });
+            }
+        }
+        if finished {
+            if let Some(s) = self.status.as_mut() {
+                s.running = false;
+            }
+            self.run = None;
+        }
+        Ok(changed)
+    }
+
+    /// Training has work left.
+    pub fn is_running(&self) -> bool {
+        self.run.is_some()
+    }
+
+    /// The best tree so far.
+    pub fn tree(&self) -> Option<&RewardTree> {
+        self.tree.as_ref()
+    }
+
+    /// Changes whenever [`Self::tree`] does.
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// What the page shows.
+    pub fn status(&self) -> Option<&TrainerStatus> {
+        self.status.as_ref()
+    }
+
+    /// The tree's soft-reward accuracy on `pool`'s own labels of its validation pairs (the
+    /// synthetic answers a generated pool carries); `None` without a tree or such pairs.
+    pub fn agreement_with_file(&self, pool: &PreferenceDataset) -> Option<f64> {
+        let tree = self.tree.as_ref()?;
+        let pairs = pool.pair_indices(ddt_learn::dataset::Split::Validation);
+        if pairs.is_empty() {
+            return None;
+        }
+        let (soft, _) = evaluate_pairs(tree, pool, &pairs, &model_features(pool)).ok()?;
+        Some(soft.accuracy)
+    }
+}
+
+/// What a tree trained in the page says about itself.
+fn tree_metadata(environment: &str, labels: usize) -> serde_json::Map<String, serde_json::Value> {
+    let mut m = serde_json::Map::new();
+    m.insert("environment".into(), environment.into());
+    m.insert(
+        "trained_on".into(),
+        format!("{labels} human labels in the explorer's label tab").into(),
+    );
+    m
+}

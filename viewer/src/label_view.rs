@@ -1,0 +1,260 @@
+//! The label tab: the two snippets of a pair side by side, the answer buttons and keys
+//! (Left / Right arrow, Down or `=` for equally good, `s` skip, Backspace undo), progress,
+//! the tree learning from the answers, and the files in and out. Hooks for tests on the root:
+//! `data-pair-index`, `data-left-snippet`, `data-right-snippet`, `data-labelled`,
+//! `data-agreement` (percent, once a tree exists), `data-update-ms` (last answer to updated
+//! tree view).
+
+use ddt_learn::query::QueryStrategy;
+use leptos::prelude::*;
+
+use crate::label_actions::{self as actions, Action, BUNDLED_POOLS};
+use crate::label_session::Choice;
+use crate::label_state::LabelState;
+use crate::snippet_view::{Side, SnippetView};
+use crate::state::AppState;
+
+/// The action a key stands for.
+pub fn key_action(key: &str) -> Option<Action> {
+    Some(match key {
+        "ArrowLeft" => Action::Answer(Choice::Left),
+        "ArrowRight" => Action::Answer(Choice::Right),
+        "ArrowDown" | "=" => Action::Answer(Choice::Equal),
+        "s" | "S" => Action::Skip,
+        "Backspace" => Action::Undo,
+        _ => return None,
+    })
+}
+
+/// Keys act while the label tab is shown, except when typing in a field.
+fn listen_to_keys(ls: LabelState, app: AppState) {
+    let handle = window_event_listener(leptos::ev::keydown, move |ev| {
+        if !ls.active.get_untracked() || ev.ctrl_key() || ev.meta_key() || ev.alt_key() {
+            return;
+        }
+        let typing = ev
+            .target()
+            .and_then(|t| wasm_bindgen::JsCast::dyn_into::<web_sys::Element>(t).ok())
+            .is_some_and(|e| matches!(e.tag_name().as_str(), "INPUT" | "SELECT" | "TEXTAREA"));
+        if typing {
+            return;
+        }
+        if let Some(a) = key_action(&ev.key()) {
+            ev.prevent_default();
+            actions::act(ls, app, a);
+        }
+    });
+    on_cleanup(move || handle.remove());
+}
+
+/// Advances the clips at 50 steps per second times the speed.
+fn play_clips(ls: LabelState) {
+    let handle = set_interval_with_handle(
+        move || {
+            if ls.active.get_untracked() && ls.playing.get_untracked() {
+                ls.frame.update(|f| *f += ls.speed.get_untracked());
+            }
+        },
+        std::time::Duration::from_millis(20),
+    );
+    if let Ok(h) = handle {
+        on_cleanup(move || h.clear());
+    }
+}
+
+/// Where pools come from: the bundled ones, a file, the labeller's name, the strategy.
+#[component]
+fn PoolSources() -> impl IntoView {
+    let ls = expect_context::<LabelState>();
+    let app = expect_context::<AppState>();
+    let bundled = BUNDLED_POOLS
+        .iter()
+        .map(|(name, url)| {
+            let url = url.to_string();
+            view! { <button on:click=move |_| actions::open_url(ls, app, url.clone())>{*name}</button> }
+        })
+        .collect_view();
+    let strategy = move || {
+        ls.session
+            .with(|s| s.as_ref().map_or("uncertain", |s| s.strategy.name()))
+    };
+    view! {
+        <div class="label-sources">
+            {bundled}
+            <label class="button">"open a dataset file…"
+                <input type="file" id="pool-file" accept=".safetensors" on:change=move |ev| {
+                    let input: web_sys::HtmlInputElement = event_target(&ev);
+                    if let Some(f) = input.files().and_then(|f| f.get(0)) { actions::open_file(ls, app, f); }
+                    input.set_value("");
+                } />
+            </label>
+            <label>"your name "<input type="text" id="labeller" prop:value=move || ls.labeller.get()
+                on:input=move |ev| ls.labeller.set(event_target_value(&ev)) /></label>
+            <label>"next pair "<select id="strategy" prop:value=strategy on:change=move |ev| {
+                let s = if event_target_value(&ev) == "random" { QueryStrategy::Random } else { QueryStrategy::Uncertain };
+                ls.session.update(|x| if let Some(x) = x.as_mut() { x.strategy = s });
+            }>
+                <option value="uncertain">"most uncertain (after 10 random)"</option>
+                <option value="random">"random"</option>
+            </select></label>
+        </div>
+    }
+}
+
+/// Speed, scrubber and play / pause for the clips.
+#[component]
+fn Playback() -> impl IntoView {
+    let ls = expect_context::<LabelState>();
+    let longest = move || {
+        let pool = ls.pool.get()?;
+        let shown = ls.session.with(|s| s.as_ref().and_then(|s| s.current))?;
+        let (l, r) = shown.sides(&pool.dataset);
+        Some(
+            pool.dataset.snippets[l]
+                .len
+                .max(pool.dataset.snippets[r].len),
+        )
+    };
+    view! {
+        <div class="playback">
+            <button on:click=move |_| ls.playing.update(|p| *p = !*p)>{move || if ls.playing.get() { "pause" } else { "play" }}</button>
+            <select id="speed" on:change=move |ev| ls.speed.set(event_target_value(&ev).parse().unwrap_or(1.0))>
+                <option value="0.5">"0.5x"</option>
+                <option value="1" selected>"1x (50 steps/s)"</option>
+                <option value="2">"2x"</option>
+            </select>
+            <input type="range" id="scrubber" min="0" max=move || longest().unwrap_or(1).saturating_sub(1)
+                prop:value=move || (ls.frame.get() as usize % longest().unwrap_or(1)).to_string()
+                on:input=move |ev| { ls.playing.set(false); ls.frame.set(event_target_value(&ev).parse().unwrap_or(0.0)); } />
+            <span class="num">{move || longest().map(|n| format!("step {} of {n}", ls.frame.get() as usize % n + 1))}</span>
+        </div>
+    }
+}
+
+/// The answer buttons.
+#[component]
+fn AnswerButtons() -> impl IntoView {
+    let ls = expect_context::<LabelState>();
+    let app = expect_context::<AppState>();
+    let button = move |text: &'static str, id: &'static str, a: Action| {
+        view! { <button id=id on:click=move |_| actions::act(ls, app, a)>{text}</button> }
+    };
+    view! {
+        <div class="answers">
+            {button("← left is better", "answer-left", Action::Answer(Choice::Left))}
+            {button("equally good (↓ or =)", "answer-equal", Action::Answer(Choice::Equal))}
+            {button("right is better →", "answer-right", Action::Answer(Choice::Right))}
+            {button("skip (s)", "answer-skip", Action::Skip)}
+            {button("undo (⌫)", "answer-undo", Action::Undo)}
+        </div>
+    }
+}
+
+/// Progress and the tree's numbers.
+#[component]
+fn LabelProgress() -> impl IntoView {
+    let ls = expect_context::<LabelState>();
+    let progress = move || {
+        let pool = ls.pool.get()?;
+        let p = ls
+            .session
+            .with(|s| s.as_ref().map(|s| s.progress(&pool.dataset)))?;
+        let rate = p
+            .per_minute
+            .map_or(String::new(), |r| format!(", {r:.0} per minute"));
+        Some(format!(
+            "{} labelled ({} held out), {} skipped, {} to go; left chosen {} times, {} ties{rate}",
+            p.labelled, p.held_out, p.skipped, p.remaining, p.left, p.ties
+        ))
+    };
+    let tree = move || {
+        let Some(s) = ls.status.get() else {
+            return "The tree trains from the 10th label on (every 5th label is held out to check it).".to_string();
+        };
+        let agreement = s
+            .agreement
+            .map_or("-".into(), |a| format!("{:.1}%", 100.0 * a));
+        let state = if s.running { "training" } else { "trained" };
+        format!("tree {state} on {} labels ({} epochs): agrees with {agreement} of your held-out labels", s.labels, s.epochs)
+    };
+    let answers = move || {
+        ls.show_answers.get().then(|| {
+            ls.file_agreement.get().map_or(
+                "the file has no labels of its own to compare with".into(),
+                |a| {
+                    format!(
+                        "agrees with {:.1}% of the file's own validation labels",
+                        100.0 * a
+                    )
+                },
+            )
+        })
+    };
+    view! {
+        <p class="progress" id="label-progress">{progress}</p>
+        <p class="progress" id="label-tree-status">{tree}</p>
+        <label class="answers-switch"><input type="checkbox" id="show-answers"
+            on:change=move |ev| ls.show_answers.set(event_target_checked(&ev)) />
+            " compare with the file's own labels (the answers)"</label>
+        <p class="progress">{answers}</p>
+    }
+}
+
+/// The label tab.
+#[component]
+pub fn LabelView() -> impl IntoView {
+    let ls = expect_context::<LabelState>();
+    let app = expect_context::<AppState>();
+    listen_to_keys(ls, app);
+    play_clips(ls);
+    let shown = move || ls.session.with(|s| s.as_ref().and_then(|s| s.current));
+    let sides = move || {
+        let pool = ls.pool.get()?;
+        Some(shown()?.sides(&pool.dataset))
+    };
+    let labelled = move || {
+        ls.session
+            .with(|s| s.as_ref().map_or(0, |s| s.labels.len()))
+    };
+    let agreement = move || {
+        ls.status
+            .get()
+            .and_then(|s| s.agreement)
+            .map(|a| format!("{:.1}", 100.0 * a))
+    };
+    let done = move || {
+        (ls.pool.with(Option::is_some) && shown().is_none()).then(
+            || view! { <p class="done">"Every pair is labelled: download the labels below."</p> },
+        )
+    };
+    view! {
+        <section id="label-view" class="label-view"
+            data-pair-index=move || shown().map(|s| s.pair.to_string())
+            data-left-snippet=move || sides().map(|s| s.0.to_string())
+            data-right-snippet=move || sides().map(|s| s.1.to_string())
+            data-labelled=move || labelled().to_string()
+            data-agreement=agreement
+            data-update-ms=move || ls.update_ms.get().map(|m| format!("{m:.1}"))
+            on:dragover=move |ev: web_sys::DragEvent| { ev.prevent_default(); ev.stop_propagation(); }
+            on:drop=move |ev: web_sys::DragEvent| {
+                ev.prevent_default();
+                ev.stop_propagation();
+                if let Some(f) = ev.data_transfer().and_then(|d| d.files()).and_then(|f| f.get(0)) { actions::open_file(ls, app, f); }
+            }>
+            <h2>"label pairs"</h2>
+            <PoolSources />
+            {move || ls.message.get().map(|m| view! { <div class="error" id="label-error">{m}</div> })}
+            {move || ls.pool.get().map(|p| view! { <p class="pool-name" id="pool-name">{p.name.clone()}</p> })}
+            <div class="pair"><SnippetView side=Side::Left /><SnippetView side=Side::Right /></div>
+            {done}
+            <Playback />
+            <AnswerButtons />
+            <LabelProgress />
+            <div class="label-files">
+                <button id="download-labels" on:click=move |_| actions::download_labels(ls)>"download labels"</button>
+                <button id="download-tree" on:click=move |_| actions::download_tree(ls)>"download the tree"</button>
+                <button id="clear-labels" on:click=move |_| actions::clear(ls, app)>"clear…"</button>
+            </div>
+        </section>
+    }
+}

@@ -1,0 +1,279 @@
+//! The label tab's logic, natively: sides and labels, the hold-out, skip and undo, resuming a
+//! stored session, uncertain picks, and the tree that learns from the answers (its agreement
+//! worked out here from its rewards).
+#![cfg(not(target_arch = "wasm32"))]
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use std::collections::HashSet;
+
+use ddt_learn::dataset::human::{HumanLabel, LabellingInfo};
+use ddt_learn::dataset::{
+    DatasetMeta, ObservationStore, PairRecord, PreferenceDataset, SnippetRecord, Split,
+};
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::query::QueryStrategy;
+use ddt_learn::rng::Rng;
+use ddt_viewer::label_session::{Choice, LabelSession, Shown, FIRST_RANDOM};
+use ddt_viewer::label_training::LiveTrainer;
+
+/// `train` training pairs and 4 validation pairs of one-state snippets; reward = x0, labels by
+/// it. Snippet 2k and 2k+1 form pair k.
+fn pool(train: usize) -> PreferenceDataset {
+    let mut rng = Rng::new(5);
+    let n = train + 4;
+    let mut observations = ObservationStore::new_f32(vec![2]);
+    let mut snippets = Vec::new();
+    for s in 0..2 * n {
+        let x = [rng.range(-1.0, 1.0) as f32, rng.range(-1.0, 1.0) as f32];
+        observations.push_f32(&x).unwrap();
+        snippets.push(SnippetRecord {
+            offset: s,
+            len: 1,
+            true_return: x[0],
+        });
+    }
+    let pairs = (0..n)
+        .map(|k| PairRecord {
+            a: 2 * k,
+            b: 2 * k + 1,
+            label: if snippets[2 * k + 1].true_return > snippets[2 * k].true_return {
+                1.0
+            } else {
+                0.0
+            },
+            split: if k < train {
+                Split::Train
+            } else {
+                Split::Validation
+            },
+        })
+        .collect();
+    let mut meta = DatasetMeta::new("toy", "tests/labelling.rs", Some(5), "synthetic");
+    meta.feature_names = vec!["x0".into(), "x1".into()];
+    PreferenceDataset {
+        observations,
+        steps: (0..2 * n).collect(),
+        snippets,
+        pairs,
+        observation_classes: None,
+        meta,
+    }
+}
+
+fn info() -> LabellingInfo {
+    LabellingInfo {
+        labeller: "test".into(),
+        written: "2026-12-16T00:00:00Z".into(),
+        source_name: "toy".into(),
+        source_fingerprint: "sha256:0".into(),
+        strategy: "random".into(),
+        skipped: vec![],
+    }
+}
+
+/// The answer a person following the true return gives about the pair on screen.
+fn truthful(pool: &PreferenceDataset, shown: Shown) -> Choice {
+    let (l, r) = shown.sides(pool);
+    if pool.snippets[l].true_return > pool.snippets[r].true_return {
+        Choice::Left
+    } else {
+        Choice::Right
+    }
+}
+
+#[test]
+fn answers_are_stored_as_p_of_b_whatever_side_b_was_shown_on() {
+    let d = pool(30);
+    let mut s = LabelSession::new("sha256:x", "toy", 1);
+    let mut sides = HashSet::new();
+    for k in 0..30 {
+        let shown = s.next(&d, None, &[0, 1]).unwrap().unwrap();
+        sides.insert(shown.swapped);
+        let choice = [Choice::Left, Choice::Right, Choice::Equal][k % 3];
+        let l = s.answer(choice, k as f64).unwrap();
+        let expected = match (choice, shown.swapped) {
+            (Choice::Equal, _) => 0.5,
+            (Choice::Left, false) | (Choice::Right, true) => 0.0,
+            _ => 1.0,
+        };
+        assert_eq!(
+            (l.pair, l.label, l.swapped),
+            (shown.pair, expected, shown.swapped)
+        );
+        assert_eq!(l.held_out, (k + 1) % 5 == 0);
+    }
+    // Both sides occur; every training pair once; then nothing is left.
+    assert_eq!(sides.len(), 2);
+    let pairs: HashSet<usize> = s.labels.iter().map(|l| l.pair).collect();
+    assert_eq!(pairs, (0..30).collect());
+    assert_eq!(s.next(&d, None, &[0, 1]).unwrap(), None);
+    let p = s.progress(&d);
+    assert_eq!(
+        (p.labelled, p.held_out, p.ties, p.remaining),
+        (30, 6, 10, 0)
+    );
+    // Left chosen: answers 0, 3, 6, ... (10 of them); 29 answers over 29 ms.
+    assert_eq!(p.left, 10);
+    assert!((p.per_minute.unwrap() - 60_000.0).abs() < 1e-6);
+}
+
+#[test]
+fn skipped_pairs_come_back_last_and_undo_shows_the_pair_again() {
+    let d = pool(6);
+    let mut s = LabelSession::new("sha256:x", "toy", 2);
+    let first = s.next(&d, None, &[0]).unwrap().unwrap();
+    s.skip();
+    let mut seen = vec![];
+    while let Some(shown) = s.next(&d, None, &[0]).unwrap() {
+        seen.push(shown.pair);
+        s.answer(Choice::Left, 0.0);
+    }
+    // The skipped pair is the last asked; 6 answers in all.
+    assert_eq!(seen.len(), 6);
+    assert_eq!(*seen.last().unwrap(), first.pair);
+    assert!(s.skipped.is_empty());
+    let last = *s.labels.last().unwrap();
+    assert_eq!(s.undo().unwrap(), last);
+    assert_eq!(
+        s.current,
+        Some(Shown {
+            pair: last.pair,
+            swapped: last.swapped
+        })
+    );
+    assert_eq!(s.labels.len(), 5);
+}
+
+#[test]
+fn a_stored_session_resumes_the_same_sequence_and_a_bad_one_is_refused() {
+    let d = pool(30);
+    let mut a = LabelSession::new("sha256:x", "toy", 9);
+    for _ in 0..7 {
+        a.next(&d, None, &[0]).unwrap();
+        a.answer(Choice::Right, 0.0);
+    }
+    a.next(&d, None, &[0]).unwrap();
+    a.skip();
+    let text = serde_json::to_string(&a).unwrap();
+    let mut b: LabelSession = serde_json::from_str(&text).unwrap();
+    b = b.checked(&d).unwrap();
+    for _ in 0..10 {
+        assert_eq!(
+            a.next(&d, None, &[0]).unwrap(),
+            b.next(&d, None, &[0]).unwrap()
+        );
+        a.answer(Choice::Left, 1.0);
+        b.answer(Choice::Left, 1.0);
+    }
+    assert_eq!(a, b);
+    let mut bad = b.clone();
+    bad.labels[0].pair = 99;
+    assert!(bad.checked(&d).is_none());
+    let mut bad = b;
+    bad.skipped.push(34);
+    assert!(bad.checked(&d).is_none());
+}
+
+/// Reward = the first feature; pair 13 is the only one whose snippets score alike.
+struct FirstFeature;
+
+impl StateRewards for FirstFeature {
+    fn rewards(
+        &self,
+        states: ndarray::ArrayView2<'_, f32>,
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), ddt_learn::LearnError> {
+        Ok((states.column(0).to_vec(), None))
+    }
+}
+
+#[test]
+fn after_the_first_random_answers_the_most_uncertain_pair_comes_next() {
+    let mut d = pool(14);
+    // Make pair 13's snippets equal under the reward: its predicted preference is exactly 1/2.
+    let row = d.observations.row(26);
+    d.observations = {
+        let mut o = ObservationStore::new_f32(vec![2]);
+        for r in 0..d.observations.len() {
+            o.push_f32(&if r == 27 {
+                row.clone()
+            } else {
+                d.observations.row(r)
+            })
+            .unwrap();
+        }
+        o
+    };
+    let mut s = LabelSession::new("sha256:x", "toy", 3);
+    s.strategy = QueryStrategy::Uncertain;
+    // Ten answers about pairs 0..10: four open pairs, all of them candidates.
+    s.labels = (0..FIRST_RANDOM)
+        .map(|pair| HumanLabel {
+            pair,
+            label: 1.0,
+            swapped: false,
+            held_out: false,
+            at_ms: 0.0,
+        })
+        .collect();
+    let shown = s.next(&d, Some(&FirstFeature), &[0, 1]).unwrap().unwrap();
+    assert_eq!(shown.pair, 13);
+}
+
+#[test]
+fn the_tree_learns_from_answers_and_its_agreement_is_its_held_out_accuracy() {
+    let d = pool(60);
+    let mut s = LabelSession::new("sha256:x", "toy", 4);
+    let mut trainer = LiveTrainer::for_pool(&d).unwrap();
+    for _ in 0..9 {
+        let shown = s.next(&d, None, &[0, 1]).unwrap().unwrap();
+        s.answer(truthful(&d, shown), 0.0);
+    }
+    // Nine answers: no training yet.
+    trainer.labels_changed(&d, &s.labels, &info()).unwrap();
+    assert!(!trainer.is_running());
+    while let Some(shown) = s
+        .next(&d, trainer.tree().map(|t| t as &dyn StateRewards), &[0, 1])
+        .unwrap()
+    {
+        s.answer(truthful(&d, shown), 0.0);
+        trainer.labels_changed(&d, &s.labels, &info()).unwrap();
+        // A few batches per answer, as the page's slices give it.
+        let mut budget = 40;
+        trainer
+            .work(|| {
+                budget -= 1;
+                budget > 0
+            })
+            .unwrap();
+    }
+    while trainer.is_running() {
+        trainer.work(|| true).unwrap();
+    }
+    let status = trainer.status().unwrap().clone();
+    assert_eq!(status.labels, 60);
+    assert!(!status.running);
+    // The agreement, by hand: the held-out answers the best tree orders the same way.
+    let tree = trainer.tree().unwrap();
+    let held: Vec<&HumanLabel> = s.labels.iter().filter(|l| l.held_out).collect();
+    assert_eq!(held.len(), 12);
+    let reward = |snippet: usize| {
+        let x = d.observations.row(d.snippet_steps(snippet)[0]);
+        tree.rewards(ndarray::Array2::from_shape_vec((1, 2), x).unwrap().view())
+            .unwrap()
+            .0[0]
+    };
+    let agree = held
+        .iter()
+        .filter(|l| {
+            let p = d.pairs[l.pair];
+            (reward(p.b) > reward(p.a)) == (l.label == 1.0)
+        })
+        .count();
+    assert!((status.agreement.unwrap() - agree as f64 / 12.0).abs() < 1e-9);
+    assert!(
+        agree >= 10,
+        "a depth-2 tree on x0 orders {agree} of 12 held-out pairs"
+    );
+    // And on the pool's own validation labels.
+    assert!(trainer.agreement_with_file(&d).unwrap() >= 0.75);
+}
