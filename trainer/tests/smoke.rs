@@ -280,6 +280,96 @@ fn label_simulation_writes_the_table_json_and_curve() {
     assert!(err.contains("label counts from 10"), "{err}");
 }
 
+/// Writes `who`'s answers (the pool's own labels, flipped where `flip` says) as the explorer's
+/// download would.
+fn human_file(dir: &Path, pool: &str, who: &str, pairs: std::ops::Range<usize>, flip: usize) {
+    use ddt_learn::dataset::human::{human_dataset, HumanLabel, LabellingInfo};
+    let path = dir.join(pool);
+    let d = ddt_learn::dataset::file::read_dataset(&path).unwrap();
+    let labels: Vec<HumanLabel> = pairs
+        .map(|pair| HumanLabel {
+            pair,
+            label: if pair % flip == 0 {
+                1.0 - d.pairs[pair].label
+            } else {
+                d.pairs[pair].label
+            },
+            swapped: false,
+            held_out: (pair + 1) % 5 == 0,
+            at_ms: 0.0,
+        })
+        .collect();
+    let info = LabellingInfo {
+        labeller: who.into(),
+        written: "2026-12-16T12:00:00Z".into(),
+        source_name: pool.into(),
+        source_fingerprint: ddt_learn::dataset::file::fingerprint(&std::fs::read(&path).unwrap()),
+        strategy: "random".into(),
+        skipped: vec![],
+    };
+    let out = human_dataset(&d, &labels, &info).unwrap();
+    ddt_learn::dataset::file::write_dataset(&dir.join(format!("{who}.safetensors")), &out).unwrap();
+}
+
+#[test]
+fn several_labellers_merge_report_agreement_and_train_on_the_majority() {
+    let dir = fresh("merge");
+    common::cartpole_data(&dir, "cp.safetensors");
+    // ada and bo share pairs 10..40; bo flips every 10th label (3 of the 30 shared).
+    human_file(&dir, "cp.safetensors", "ada", 0..40, 1000);
+    human_file(&dir, "cp.safetensors", "bo", 10..60, 10);
+    let out = ddt_train(
+        &[
+            "data",
+            "merge",
+            "ada.safetensors",
+            "bo.safetensors",
+            "--out",
+            "m.safetensors",
+        ],
+        &dir,
+    );
+    assert!(
+        out.contains("90 answers by 2 labellers about 60 pool pairs"),
+        "{out}"
+    );
+    assert!(
+        out.contains("ada and bo: 30 shared pairs, raw agreement 90.0%"),
+        "{out}"
+    );
+    let out = ddt_train(
+        &[
+            "train",
+            "--data",
+            "m.safetensors",
+            "--labels",
+            "majority",
+            "--preset",
+            "fast",
+            "--out",
+            "t.json",
+        ],
+        &dir,
+    );
+    assert!(dir.join("t.json").is_file(), "{out}");
+    let tree: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("t.json")).unwrap()).unwrap();
+    assert_eq!(tree["metadata"]["dataset"]["labels"], "majority");
+    let err = common::refused(
+        &[
+            "train",
+            "--data",
+            "m.safetensors",
+            "--labels",
+            "labeller:zed",
+            "--preset",
+            "fast",
+        ],
+        &dir,
+    );
+    assert!(err.contains("answers by the chosen labeller"), "{err}");
+}
+
 #[test]
 fn bad_input_is_a_clear_error() {
     let dir = fresh("bad");

@@ -396,7 +396,7 @@ pub(crate) struct TrainArgs {
     pub(crate) data: Option<PathBuf>,
     /// Continue an interrupted run from its directory's checkpoint (its dataset, model and
     /// settings are the run's; only --epochs and --progress may be given).
-    #[arg(long, conflicts_with_all = ["data", "config", "model", "depth", "seed", "learning_rate"])]
+    #[arg(long, conflicts_with_all = ["data", "config", "model", "depth", "seed", "learning_rate", "labels"])]
     pub(crate) resume: Option<PathBuf>,
     /// Which model.
     #[arg(long, value_enum)]
@@ -496,6 +496,11 @@ pub(crate) struct TrainArgs {
     /// one class value per class, 0 .. K-1; validation rows are those only validation pairs show.
     #[arg(long, conflicts_with = "resample_train_pairs")]
     pub(crate) classify: bool,
+    /// For a file of several people's labels (`data merge`): train on `labeller:NAME`'s
+    /// answers, the `majority` answer per pair (a tie between answers: 0.5) or the `mean` answer
+    /// as a soft label. Default: every answer as a pair of its own.
+    #[arg(long)]
+    pub(crate) labels: Option<ddt_learn::dataset::merge::LabelChoice>,
     /// Progress display.
     #[arg(long, value_enum, default_value = "bar")]
     pub(crate) progress: ProgressArg,
@@ -555,6 +560,18 @@ pub(crate) enum DataCommand {
     Inspect {
         /// The dataset file (.safetensors).
         file: PathBuf,
+    },
+    /// Combine several people's label files of one pool (the explorer's "download labels") into
+    /// one, each answer keeping its labeller's name, and print how often every two labellers
+    /// agree on the pairs both answered (raw agreement and Cohen's kappa); `train --labels`
+    /// then picks one labeller, the majority or the mean.
+    Merge {
+        /// The label files (.safetensors), at least one.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// The merged file.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Check a dataset file (every index, shape and label); exits non-zero if it is invalid.
     Validate {

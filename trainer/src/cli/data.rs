@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
+use ddt_learn::dataset::merge;
 use ddt_train::prefs::dataset::{PreferenceDataset, Split};
 use ddt_train::prefs::file::{read_dataset, write_dataset};
 use ddt_train::prefs::gatherer::{SyntheticLabeler, TiePolicy};
@@ -167,6 +168,48 @@ fn samples_from_dataset(
     ))
 }
 
+/// `data merge`: the merged file, and the agreement table.
+fn run_merge(files: &[PathBuf], out: &std::path::Path) -> Result<()> {
+    let read: Vec<(PathBuf, PreferenceDataset)> = files
+        .iter()
+        .map(|f| Ok((f.clone(), read_dataset(f)?)))
+        .collect::<Result<_>>()?;
+    let merged = merge::merge(&read)?;
+    write_dataset(out, &merged)?;
+    let labelling = merge::labelling_of(out, &merged)?;
+    let people: std::collections::BTreeSet<&String> = labelling.labellers.iter().collect();
+    println!(
+        "wrote {} ({} answers by {} labellers about {} pool pairs)",
+        out.display(),
+        merged.pairs.len(),
+        people.len(),
+        labelling
+            .source_pairs
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    );
+    let table = merge::agreements(out, &merged)?;
+    if table.is_empty() {
+        println!("no two labellers answered the same pair: no agreement to report");
+    }
+    for a in table {
+        let kappa = a
+            .kappa
+            .map_or("undefined (one answer throughout)".into(), |k| {
+                format!("{k:.3}")
+            });
+        println!(
+            "{} and {}: {} shared pairs, raw agreement {:.1}%, Cohen's kappa {kappa}",
+            a.a,
+            a.b,
+            a.shared,
+            100.0 * a.raw
+        );
+    }
+    Ok(())
+}
+
 /// Runs a `data` subcommand.
 pub(crate) fn run(command: DataCommand) -> Result<()> {
     match command {
@@ -231,6 +274,7 @@ pub(crate) fn run(command: DataCommand) -> Result<()> {
             println!("{}: {} digits", out.display(), set.samples.len());
             Ok(())
         }
+        DataCommand::Merge { files, out } => run_merge(&files, &out),
         DataCommand::Validate { file } => {
             let d = read_dataset(&file)?;
             // The split `train` will use: validation agrees with training on what is usable.

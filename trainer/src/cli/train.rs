@@ -6,6 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use ddt_learn::config::{CnnRewardConfig, LeafConfig, ModelConfig, NodeConfig};
+use ddt_learn::dataset::merge::{choose_labels, LabelChoice};
 use ddt_learn::distill::regression_targets;
 use ddt_learn::training::{Checkpoint, Objective};
 use ddt_train::error::DataError;
@@ -54,6 +55,9 @@ struct RunConfig {
     resample_train_pairs: Option<usize>,
     #[serde(default)]
     mnist_dir: Option<PathBuf>,
+    /// Which labels of a merged label file train (`--labels`).
+    #[serde(default)]
+    labels: Option<LabelChoice>,
 }
 
 fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &presets::PresetValues) -> LeafConfig {
@@ -217,6 +221,7 @@ fn new_run_config(
         train,
         resample_train_pairs: a.resample_train_pairs,
         mnist_dir: a.mnist_dir.clone(),
+        labels: a.labels.clone(),
     })
 }
 
@@ -238,6 +243,22 @@ fn device(arg: DeviceArg) -> Result<burn::tensor::Device> {
 /// checkpoint.
 /// A dataset as read, with its file record for tree metadata.
 type ReadDataset = (PreferenceDataset, serde_json::Value);
+
+/// The labels `choice` picks from a merged label file (`data merge`), or the file as read; the
+/// record (tree metadata) says which.
+fn chosen_labels(
+    read: ReadDataset,
+    data: &std::path::Path,
+    choice: Option<&LabelChoice>,
+) -> Result<ReadDataset> {
+    let Some(c) = choice else {
+        return Ok(read);
+    };
+    let (d, mut record) = read;
+    let chosen = choose_labels(data, &d, c)?;
+    record["labels"] = serde_json::to_value(c)?;
+    Ok((chosen, record))
+}
 
 /// The run's config, directory and (resuming) checkpoint; a new run also returns its dataset,
 /// read once.
@@ -263,7 +284,8 @@ fn run_config(
         }
         None => {
             let data = a.data.clone().context("--data is required")?;
-            let (dataset, record) = read_dataset_with_record(&data)?;
+            let read = read_dataset_with_record(&data)?;
+            let (dataset, record) = chosen_labels(read, &data, a.labels.as_ref())?;
             let cfg = new_run_config(a, &data, &dataset)?;
             let run = a.runs.join(format!(
                 "{}__{}__{}__{}",
@@ -398,7 +420,11 @@ pub(crate) fn run_train(a: TrainArgs, teacher_rewards: Option<&[f32]>) -> Result
     check_device(&a, &cfg)?;
     let (dataset, record) = match read {
         Some(read) => read,
-        None => read_dataset_with_record(&cfg.dataset)?,
+        None => chosen_labels(
+            read_dataset_with_record(&cfg.dataset)?,
+            &cfg.dataset,
+            cfg.labels.as_ref(),
+        )?,
     };
     #[cfg(feature = "burn")]
     let device = device(a.device)?;

@@ -1,9 +1,11 @@
 //! The preference dataset: observations, snippets (index ranges of steps), labelled pairs;
 //! [`file`] is its safetensors file (`trainer/DATASETS.md`), [`store`] the observations,
-//! [`subset`] a dataset cut down to some of its pairs, [`human`] a person's labels of a pool.
+//! [`subset`] a dataset cut down to some of its pairs, [`human`] a person's labels of a pool, [`merge`]
+//! several people's.
 
 pub mod file;
 pub mod human;
+pub mod merge;
 pub mod store;
 pub mod subset;
 
