@@ -234,6 +234,10 @@ fn training_slice(ls: LabelState, app: AppState) {
     let Some(Some((changed, running, status))) = outcome else {
         return;
     };
+    let took = now_ms() - (deadline - SLICE_MS);
+    if took > ls.longest.get_untracked().0 {
+        ls.longest.update(|l| l.0 = took);
+    }
     match changed {
         Err(e) => return ls.message.set(Some(format!("training: {e}"))),
         Ok(true) => ls.publish_pending.set_value(true),
@@ -244,7 +248,12 @@ fn training_slice(ls: LabelState, app: AppState) {
     }
     let due = now_ms() - ls.published_at.get_value() >= PUBLISH_EVERY_MS;
     if ls.publish_pending.get_value() && (due || !running) {
+        let t0 = now_ms();
         publish_tree(ls, app);
+        let took = now_ms() - t0;
+        if took > ls.longest.get_untracked().1 {
+            ls.longest.update(|l| l.1 = took);
+        }
     }
     if running {
         schedule_training(ls, app);

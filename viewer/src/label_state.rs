@@ -71,6 +71,9 @@ pub struct LabelState {
     pub answered_at: StoredValue<Option<f64>>,
     /// Milliseconds from the last answer to the tree view updated.
     pub update_ms: RwSignal<Option<f64>>,
+    /// The longest training slice and the longest tree update so far (ms): what a frame gap
+    /// while training is made of.
+    pub longest: RwSignal<(f64, f64)>,
     /// The trainer's tree changed since it was last shown.
     pub publish_pending: StoredValue<bool>,
     /// When it was last shown (`performance.now()`, ms).
@@ -97,6 +100,7 @@ impl LabelState {
             training_scheduled: StoredValue::new(false),
             answered_at: StoredValue::new(None),
             update_ms: RwSignal::new(None),
+            longest: RwSignal::new((0.0, 0.0)),
             publish_pending: StoredValue::new(false),
             published_at: StoredValue::new(f64::NEG_INFINITY),
         }

@@ -3,7 +3,8 @@
 //! the tree learning from the answers, and the files in and out. Hooks for tests on the root:
 //! `data-pair-index`, `data-left-snippet`, `data-right-snippet`, `data-labelled`,
 //! `data-agreement` (percent, once a tree exists), `data-update-ms` (last answer to updated
-//! tree view).
+//! tree view), `data-longest-slice-ms` and `data-longest-publish-ms` (the longest training
+//! slice and tree update so far).
 
 use ddt_learn::query::QueryStrategy;
 use leptos::prelude::*;
@@ -93,6 +94,7 @@ fn PoolSources() -> impl IntoView {
             <label>"next pair "<select id="strategy" prop:value=strategy on:change=move |ev| {
                 let s = if event_target_value(&ev) == "random" { QueryStrategy::Random } else { QueryStrategy::Uncertain };
                 ls.session.update(|x| if let Some(x) = x.as_mut() { x.strategy = s });
+                if let Some(Err(e)) = ls.session.with_untracked(|x| x.as_ref().map(crate::label_storage::save)) { ls.message.set(Some(e)); }
             }>
                 <option value="uncertain">"most uncertain (after 10 random)"</option>
                 <option value="random">"random"</option>
@@ -235,6 +237,8 @@ pub fn LabelView() -> impl IntoView {
             data-labelled=move || labelled().to_string()
             data-agreement=agreement
             data-update-ms=move || ls.update_ms.get().map(|m| format!("{m:.1}"))
+            data-longest-slice-ms=move || format!("{:.1}", ls.longest.get().0)
+            data-longest-publish-ms=move || format!("{:.1}", ls.longest.get().1)
             on:dragover=move |ev: web_sys::DragEvent| { ev.prevent_default(); ev.stop_propagation(); }
             on:drop=move |ev: web_sys::DragEvent| {
                 ev.prevent_default();

@@ -159,6 +159,7 @@ async fn load_samples(state: AppState, url: String) {
     };
     state.samples.set(set.map(std::sync::Arc::new));
     state.samples_url.set(Some(url));
+    state.samples_arrived();
 }
 
 /// Fetches the samples that fit the current tree when it changes (an Atari tree's recorded

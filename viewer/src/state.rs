@@ -10,6 +10,10 @@ use crate::navigation::{Camera, Navigation};
 use crate::url_state::{decode_input, encode_input, ViewState};
 use ddt_core::samples::SampleSet;
 
+/// Which bundled sample a new image tree starts on (the MNIST set's 4th is a 3: a digit every
+/// bundled MNIST tree but the 0/1 one knows).
+pub const FIRST_SAMPLE: usize = 3;
+
 /// A tree and the name it was loaded under.
 #[derive(Debug, Clone)]
 pub struct LoadedTree {
@@ -125,6 +129,36 @@ impl AppState {
         }
     }
 
+    /// The state a newly loaded tree shows first: for an image tree, sample
+    /// [`FIRST_SAMPLE`] of the bundled samples when they fit it (a real routing, not a blank
+    /// image's); else [`initial_state`].
+    pub fn first_state(&self, t: &RewardTree) -> Vec<f32> {
+        let sample = self.samples.with_untracked(|s| {
+            let s = s.as_ref()?;
+            let ddt_core::format::InputSpec::Image { value_range, .. } = t.input() else {
+                return None;
+            };
+            let i = FIRST_SAMPLE.min(s.samples.len().checked_sub(1)?);
+            s.state(i, value_range[0], value_range[1])
+                .filter(|v| v.len() == t.input_len())
+        });
+        sample.unwrap_or_else(|| initial_state(t))
+    }
+
+    /// Shows the first sample when samples arrive after their tree (Atari trees' stacks) and
+    /// the input is still the blank start.
+    pub fn samples_arrived(&self) {
+        let Some(t) = self.tree.get_untracked() else {
+            return;
+        };
+        if self.input.with_untracked(|x| *x == initial_state(&t.tree)) {
+            let first = self.first_state(&t.tree);
+            if first != initial_state(&t.tree) {
+                self.input.set(first);
+            }
+        }
+    }
+
     /// Parses `text` as a tree; on success it replaces the current tree and resets the input,
     /// on failure the message names the source and the problem and the current tree stays.
     pub fn load_text(&self, name: &str, url: Option<&str>, text: &str) {
@@ -137,7 +171,7 @@ impl AppState {
     /// Makes `t` the current tree and resets the input and the tree panel. A pending view from
     /// the URL hash whose tree is `url` is applied now (its input only if it fits the tree).
     pub fn install(&self, name: &str, url: Option<&str>, t: RewardTree) {
-        let mut input = initial_state(&t);
+        let mut input = self.first_state(&t);
         let mut selected = None;
         let mut nav = Navigation::for_depth(t.depth());
         let mut camera = Camera::FIT;

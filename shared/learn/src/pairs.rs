@@ -239,8 +239,12 @@ impl StateRewards for RewardTree {
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), LearnError> {
         let threads = crate::parallel::threads();
         let rows = states.nrows();
-        let per = rows.div_ceil(threads).max(256);
-        // A few rows (PPO's per-step call) are not worth a thread.
+        // A part is worth a thread from about a million weight reads (nodes x inputs per row):
+        // a CartPole tree's few thousand validation rows, or PPO's per-step call, run inline
+        // (spawning cost more than the work, most on a busy machine); MNIST and Atari batches
+        // still split.
+        let per_row = (self.n_nodes() * self.input_len()).max(1);
+        let per = rows.div_ceil(threads).max((1 << 20) / per_row).max(1);
         let parts: Vec<std::ops::Range<usize>> = (0..rows)
             .step_by(per)
             .map(|s| s..(s + per).min(rows))
