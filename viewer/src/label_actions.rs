@@ -270,15 +270,11 @@ fn publish_tree(ls: LabelState, app: AppState) {
     let Some(tree) = tree.map(Arc::new) else {
         return;
     };
-    let agreement = ls.pool.with_untracked(|p| {
-        p.as_ref().and_then(|p| {
-            ls.trainer
-                .with_value(|t| t.as_ref().and_then(|t| t.agreement_with_file(&p.dataset)))
-        })
-    });
-    ls.file_agreement.set(agreement);
     ls.tree.set(Some(tree.clone()));
     app.show_trained("tree learnt from your labels", tree);
+    if ls.show_answers.get_untracked() {
+        update_file_agreement(ls);
+    }
     if let Some(t0) = ls.answered_at.get_value() {
         ls.answered_at.set_value(None);
         // After the DOM update this task queues.
@@ -287,6 +283,18 @@ fn publish_tree(ls: LabelState, app: AppState) {
             std::time::Duration::ZERO,
         );
     }
+}
+
+/// Scores the trainer's tree on the pool's own validation labels (only while the switch shows
+/// it: on an Atari pool that is hundreds of frame stacks).
+pub fn update_file_agreement(ls: LabelState) {
+    let agreement = ls.pool.with_untracked(|p| {
+        p.as_ref().and_then(|p| {
+            ls.trainer
+                .with_value(|t| t.as_ref().and_then(|t| t.agreement_with_file(&p.dataset)))
+        })
+    });
+    ls.file_agreement.set(agreement);
 }
 
 /// Writes the session's answers as a dataset file (a download).

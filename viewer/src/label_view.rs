@@ -196,7 +196,11 @@ fn LabelProgress() -> impl IntoView {
         <p class="progress" id="label-progress">{progress}</p>
         <p class="progress" id="label-tree-status">{tree}</p>
         <label class="answers-switch"><input type="checkbox" id="show-answers"
-            on:change=move |ev| ls.show_answers.set(event_target_checked(&ev)) />
+            on:change=move |ev| {
+                let on = event_target_checked(&ev);
+                ls.show_answers.set(on);
+                if on { actions::update_file_agreement(ls); }
+            } />
             " compare with the file's own labels (the answers)"</label>
         <p class="progress">{answers}</p>
     }
