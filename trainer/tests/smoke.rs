@@ -355,6 +355,23 @@ fn several_labellers_merge_report_agreement_and_train_on_the_majority() {
     let tree: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("t.json")).unwrap()).unwrap();
     assert_eq!(tree["metadata"]["dataset"]["labels"], "majority");
+    let out = ddt_train(
+        &[
+            "data",
+            "compact",
+            "cp.safetensors",
+            "--out",
+            "small.safetensors",
+        ],
+        &dir,
+    );
+    assert!(out.contains("observation rows kept"), "{out}");
+    let before = ddt_train(&["eval", "t.json", "--data", "cp.safetensors"], &dir);
+    let after = ddt_train(&["eval", "t.json", "--data", "small.safetensors"], &dir);
+    assert_eq!(
+        before, after,
+        "a compacted file scores a tree exactly as the original"
+    );
     let err = common::refused(
         &[
             "train",

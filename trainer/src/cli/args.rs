@@ -573,6 +573,16 @@ pub(crate) enum DataCommand {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Rewrite a dataset with only the observations its pairs' snippets show (the same pairs,
+    /// states, returns and labels): a recording of whole episodes becomes a pool small enough
+    /// to label in the explorer.
+    Compact {
+        /// The dataset file (.safetensors).
+        file: PathBuf,
+        /// The compacted file.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Check a dataset file (every index, shape and label); exits non-zero if it is invalid.
     Validate {
         /// The dataset file (.safetensors).

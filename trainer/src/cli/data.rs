@@ -275,6 +275,20 @@ pub(crate) fn run(command: DataCommand) -> Result<()> {
             Ok(())
         }
         DataCommand::Merge { files, out } => run_merge(&files, &out),
+        DataCommand::Compact { file, out } => {
+            let d = read_dataset(&file)?;
+            let compact = d.subset(&d.pairs);
+            write_dataset(&out, &compact)?;
+            println!(
+                "{}: {} of {} observation rows kept ({:.1} MB -> {:.1} MB)",
+                out.display(),
+                compact.observations.len(),
+                d.observations.len(),
+                std::fs::metadata(&file).map_or(0.0, |m| m.len() as f64 / 1e6),
+                std::fs::metadata(&out).map_or(0.0, |m| m.len() as f64 / 1e6),
+            );
+            Ok(())
+        }
         DataCommand::Validate { file } => {
             let d = read_dataset(&file)?;
             // The split `train` will use: validation agrees with training on what is usable.
