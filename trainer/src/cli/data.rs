@@ -168,6 +168,22 @@ fn samples_from_dataset(
     ))
 }
 
+/// `data compact`: the file with only the observation rows its pairs show.
+fn run_compact(file: &std::path::Path, out: &std::path::Path) -> Result<()> {
+    let d = read_dataset(file)?;
+    let compact = d.subset(&d.pairs);
+    write_dataset(out, &compact)?;
+    println!(
+        "{}: {} of {} observation rows kept ({:.1} MB -> {:.1} MB)",
+        out.display(),
+        compact.observations.len(),
+        d.observations.len(),
+        std::fs::metadata(file).map_or(0.0, |m| m.len() as f64 / 1e6),
+        std::fs::metadata(out).map_or(0.0, |m| m.len() as f64 / 1e6),
+    );
+    Ok(())
+}
+
 /// `data merge`: the merged file, and the agreement table.
 fn run_merge(files: &[PathBuf], out: &std::path::Path) -> Result<()> {
     let read: Vec<(PathBuf, PreferenceDataset)> = files
@@ -275,20 +291,7 @@ pub(crate) fn run(command: DataCommand) -> Result<()> {
             Ok(())
         }
         DataCommand::Merge { files, out } => run_merge(&files, &out),
-        DataCommand::Compact { file, out } => {
-            let d = read_dataset(&file)?;
-            let compact = d.subset(&d.pairs);
-            write_dataset(&out, &compact)?;
-            println!(
-                "{}: {} of {} observation rows kept ({:.1} MB -> {:.1} MB)",
-                out.display(),
-                compact.observations.len(),
-                d.observations.len(),
-                std::fs::metadata(&file).map_or(0.0, |m| m.len() as f64 / 1e6),
-                std::fs::metadata(&out).map_or(0.0, |m| m.len() as f64 / 1e6),
-            );
-            Ok(())
-        }
+        DataCommand::Compact { file, out } => run_compact(&file, &out),
         DataCommand::Validate { file } => {
             let d = read_dataset(&file)?;
             // The split `train` will use: validation agrees with training on what is usable.
