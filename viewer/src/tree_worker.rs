@@ -42,15 +42,24 @@ pub fn encode(tree: &RewardTree) -> Result<(String, Vec<f32>), String> {
 
 /// The tree [`encode`] took apart, validated again as any tree file.
 pub fn decode(header: &str, weights: &[f32]) -> Result<RewardTree, String> {
+    decode_with(header, weights.len(), |r| weights[r].to_vec())
+}
+
+/// [`decode`] with `len` weights that `take(range)` copies out (the browser copies each node's
+/// straight from the transferred `Float32Array`: one copy of the weights, not two).
+pub fn decode_with(
+    header: &str,
+    len: usize,
+    take: impl Fn(std::ops::Range<usize>) -> Vec<f32>,
+) -> Result<RewardTree, String> {
     let Header { mut spec, counts } =
         serde_json::from_str(header).map_err(|e| format!("tree worker header: {e}"))?;
-    if counts.len() != spec.nodes.len() || counts.iter().sum::<usize>() != weights.len() {
+    if counts.len() != spec.nodes.len() || counts.iter().sum::<usize>() != len {
         return Err(format!(
-            "tree worker: {} weight counts summing to {} for {} nodes and {} weights",
+            "tree worker: {} weight counts summing to {} for {} nodes and {len} weights",
             counts.len(),
             counts.iter().sum::<usize>(),
             spec.nodes.len(),
-            weights.len()
         ));
     }
     let mut at = 0;
@@ -58,7 +67,7 @@ pub fn decode(header: &str, weights: &[f32]) -> Result<RewardTree, String> {
         let w = match node {
             NodeSpec::Simple { weights, .. } | NodeSpec::Sophisticated { weights, .. } => weights,
         };
-        *w = weights[at..at + n].to_vec();
+        *w = take(at..at + n);
         at += n;
     }
     RewardTree::from_file(spec).map_err(|e| e.to_string())
@@ -70,7 +79,7 @@ mod browser {
     use wasm_bindgen::prelude::*;
     use wasm_bindgen::JsCast;
 
-    use super::{decode, encode};
+    use super::encode;
     use ddt_core::RewardTree;
 
     /// The worker's side: each message is a tree file's text; the answer is
@@ -149,7 +158,11 @@ mod browser {
         }
         let header = get("header")?.as_string()?;
         let weights: js_sys::Float32Array = get("weights")?.dyn_into().ok()?;
-        Some(decode(&header, &weights.to_vec()))
+        Some(super::decode_with(
+            &header,
+            weights.length() as usize,
+            |r| weights.subarray(r.start as u32, r.end as u32).to_vec(),
+        ))
     }
 }
 
