@@ -8,6 +8,7 @@ game's own reward, at rl-baselines3-zoo's Atari settings; policies evaluated on 
     $PY trainer/scripts/atari_rl.py run --reward soft --model www/trees/atari-breakout.json --seed 0 ...
     $PY trainer/scripts/atari_rl.py run --reward argmax --model www/trees/atari-breakout.json ...
     $PY trainer/scripts/atari_rl.py run --reward soft --model runs/<trex run>/model.json ...
+    $PY trainer/scripts/atari_rl.py report --out docs/reproduction/atari-rl   # report.md + curves
 
 Training (the zoo's A2C for Atari): SB3's AtariWrapper (no-op starts, frame skip 4 with max
 pooling, a lost life ends the agent's episode, FIRE on reset, 84x84 grayscale), 4 stacked
@@ -247,6 +248,92 @@ def run(args):
           f"IQM {cell['eval']['iqm']:.1f}) over {len(returns)} games", file=sys.stderr)
 
 
+# The paper's Breakout row (Kalra & Brown, Table: A2C for 10M steps; mean (IQM) of the true score).
+PAPER_BREAKOUT = {
+    "tree soft": (20.2, 12.8), "tree argmax": (50.0, 16.6),
+    "penalised tree soft": (83.5, 29.3), "penalised tree argmax": (51.5, 15.0),
+    "T-REX CNN": (58.3, 48.9),
+}
+
+
+def cell_label(cell):
+    """The paper's name for a cell's reward: the ground truth, a (penalised) tree's soft or argmax
+    output (the bundled trees: ``atari-<game>.json`` is penalised, ``...-nopenalty`` not), or the CNN."""
+    if cell["reward"] == "true":
+        return "ground truth (clipped)"
+    model = Path(cell["model"] or "").name
+    if model == "model.json":
+        return "T-REX CNN"
+    kind = "tree" if "nopenalty" in model else "penalised tree"
+    return f"{kind} {cell['reward']}"
+
+
+def curve_png(cells, path, width=900, height=420, window=100):
+    """Each cell's training curve (the true score of finished games, a running mean over
+    ``window`` games, against environment steps) as a PNG drawn with OpenCV."""
+    import cv2
+    img = np.full((height, width, 3), 255, np.uint8)
+    left, right, top, bottom = 60, width - 20, 20, height - 50
+    curves = []
+    for c in cells:
+        pts = np.asarray(c["curve"], float).reshape(-1, 2)
+        if len(pts):
+            k = min(window, len(pts))
+            curves.append((c, pts[k - 1:, 0], np.convolve(pts[:, 1], np.ones(k) / k, "valid")))
+    x_max = max([x.max() for _, x, _ in curves] + [1.0])
+    y_max = max([y.max() for _, _, y in curves] + [1.0]) * 1.1
+    to_px = lambda x, y: (int(left + (right - left) * x / x_max), int(bottom - (bottom - top) * y / y_max))
+    cv2.rectangle(img, (left, top), (right, bottom), (180, 180, 180), 1)
+    for i in range(6):
+        y = y_max * i / 5
+        cv2.putText(img, f"{y:.1f}", (5, to_px(0, y)[1] + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
+        x = x_max * i / 5
+        cv2.putText(img, f"{x / 1e6:.1f}M", (to_px(x, 0)[0] - 12, bottom + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
+    colours = [(31, 119, 180), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148), (75, 86, 140)]
+    for i, (c, x, y) in enumerate(curves):
+        colour = colours[i % len(colours)]
+        pts = np.array([to_px(a, b) for a, b in zip(x, y)], np.int32)
+        cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
+        cv2.putText(img, f"{cell_label(c)}, seed {c['seed']}", (left + 10, top + 18 + 18 * i),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
+    cv2.putText(img, f"true score per training game (running mean of {window}) against environment steps",
+                (left, height - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
+    tmp = path.with_suffix(".tmp.png")
+    cv2.imwrite(str(tmp), img)
+    tmp.replace(path)
+
+
+def report(args):
+    """OUT/report.md (the paper's Breakout table beside the finished cells) and
+    OUT/learning-curves.png, from OUT/cells/*.json."""
+    out = Path(args.out)
+    cells = [json.loads(p.read_text()) for p in sorted((out / "cells").glob("*.json"))]
+    cells = [c for c in cells if c.get("game") == "breakout"]
+    if not cells:
+        sys.exit(f"atari_rl report: no Breakout cells in {out / 'cells'}")
+    rows = ["| reward | paper (10M steps): mean (IQM) | ours: steps | mean (std), IQM over games | steps/s | reward's share of wall time |",
+            "|---|---|---|---|---|---|"]
+    for c in sorted(cells, key=lambda c: (cell_label(c), c["seed"])):
+        paper = PAPER_BREAKOUT.get(cell_label(c))
+        e = c["eval"]
+        rows.append(f"| {cell_label(c)}, seed {c['seed']} | {f'{paper[0]} ({paper[1]})' if paper else '-'} | "
+                    f"{c['steps']:,} | {e['mean']:.1f} ({e['std']:.1f}), {e['iqm']:.1f} over {e['episodes']} | "
+                    f"{c['steps_per_second']:.0f} | {100 * c['reward_share']:.0f}% |")
+    missing = [k for k in PAPER_BREAKOUT if k not in {cell_label(c) for c in cells}]
+    curve_png(cells, out / "learning-curves.png")
+    text = "\n".join([
+        "# Atari RL at CPU scale: A2C on Breakout (`trainer/scripts/atari_rl.py report`)", "",
+        "The paper ran A2C for 10M steps and evaluated 10 seeds x 100 episodes; these cells ran the",
+        "steps shown on 2 CPU cores and evaluated 30 full games of the final policy (actions sampled).", "",
+        *rows, "",
+        f"Not run yet: {', '.join(missing)}." if missing else "Every reward of the paper's row has a cell.", "",
+        "![training curves](learning-curves.png)", ""])
+    tmp = out / "report.md.tmp"
+    tmp.write_text(text)
+    tmp.replace(out / "report.md")
+    print(f"{out / 'report.md'}: {len(cells)} cells; {out / 'learning-curves.png'}", file=sys.stderr)
+
+
 def versions():
     from importlib.metadata import version
     return {p: version(p) for p in ("stable-baselines3", "torch", "gymnasium", "ale-py")}
@@ -266,7 +353,10 @@ def main():
     r.add_argument("--checkpoint-every", type=int, default=100_000)
     r.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="torch threads")
     r.add_argument("--out", required=True)
-    run(p.parse_args())
+    rep = sub.add_parser("report", help="OUT/report.md and OUT/learning-curves.png from the finished cells")
+    rep.add_argument("--out", required=True)
+    args = p.parse_args()
+    (run if args.command == "run" else report)(args)
 
 
 if __name__ == "__main__":

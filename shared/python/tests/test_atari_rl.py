@@ -95,3 +95,29 @@ def test_a_tiny_run_checkpoints_resumes_and_writes_its_cell(tmp_path, monkeypatc
     with pytest.raises(SystemExit) as refused:
         rl.main()
     assert "delete the cell to start again" in str(refused.value)
+
+
+def test_the_report_puts_the_papers_row_beside_the_cells_and_draws_their_curves(tmp_path):
+    rl = load_script()
+    cells = tmp_path / "cells"
+    cells.mkdir()
+    for name, reward, model, returns in (
+        ("breakout__true__seed0", "true", None, [0.0, 2.0, 4.0, 6.0]),
+        ("breakout__atari-breakout__soft__seed1", "soft", "www/trees/atari-breakout.json", [1.0, 1.0, 3.0, 3.0]),
+    ):
+        cell = {"game": "breakout", "reward": reward, "model": model, "seed": int(name[-1]), "steps": 2000,
+                "eval": {"returns": returns, "mean": float(np.mean(returns)), "std": float(np.std(returns)),
+                         "iqm": rl.iqm(returns), "episodes": 4},
+                "curve": [[k * 100, float(k % 3)] for k in range(1, 21)], "seconds": 10.0,
+                "reward_seconds": 2.5 if model else 0.0, "reward_share": 0.25 if model else 0.0,
+                "steps_per_second": 200.0}
+        (cells / f"{name}.json").write_text(json.dumps(cell))
+    rl.report(type("Args", (), {"out": str(tmp_path)})())
+    text = (tmp_path / "report.md").read_text()
+    # The penalised tree's soft reward: the paper's 83.5 (29.3) beside ours, 2.0 (1.0), IQM 2.0.
+    assert "| penalised tree soft, seed 1 | 83.5 (29.3) | 2,000 | 2.0 (1.0), 2.0 over 4 | 200 | 25% |" in text
+    assert "| ground truth (clipped), seed 0 | - | 2,000 | 3.0 (2.2), 3.0 over 4 | 200 | 0% |" in text
+    assert "Not run yet: tree soft, tree argmax, penalised tree argmax, T-REX CNN." in text
+    import cv2
+    png = cv2.imread(str(tmp_path / "learning-curves.png"))
+    assert png.shape == (420, 900, 3) and (png != 255).any()
