@@ -35,5 +35,6 @@ echo "[demo] building the explorer (release, wasm-opt) ..."
 url="http://127.0.0.1:$port/?tree=$tree"
 echo
 echo "[demo] explorer: $url"
+echo "[demo] label pairs yourself and watch a tree learn: http://127.0.0.1:$port/?label=pools/cartpole.safetensors"
 echo "[demo] (Ctrl-C stops the server)"
 cd www && exec trunk serve --release --address 127.0.0.1 --port "$port" --no-autoreload
