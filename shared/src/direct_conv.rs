@@ -17,7 +17,8 @@
 
 use crate::tree::ConvGeometry;
 
-/// Output columns per vector.
+/// Output columns per vector (of the AVX2 kernel).
+#[cfg(target_arch = "x86_64")]
 const LANES: usize = 8;
 
 /// Output columns per accumulator of the portable kernel: four 128-bit vectors in wasm32, so
@@ -41,7 +42,8 @@ pub(crate) struct Phases {
 impl Phases {
     /// The layout for `g`.
     pub(crate) fn of(g: &ConvGeometry) -> Self {
-        // Whole accumulators of either kernel (PORTABLE_LANES is a multiple of LANES).
+        // Whole accumulators of either kernel (PORTABLE_LANES is a multiple of the AVX2 kernel's
+        // LANES).
         let width = g.out_width.div_ceil(PORTABLE_LANES) * PORTABLE_LANES;
         Self {
             rows: g.in_height + 2 * g.padding,

@@ -1,9 +1,11 @@
 //! What the label tab does: open a pool (resuming its stored session), answer / skip / undo,
-//! train the tree in slices between the page's frames, and write the labels and the tree.
+//! train the tree (in the label worker, or where none starts in slices between the page's
+//! frames), and write the labels and the tree.
 
 use std::path::Path;
 use std::sync::Arc;
 
+use ddt_core::RewardTree;
 use ddt_learn::dataset::file::{dataset_bytes, fingerprint, parse_dataset};
 use ddt_learn::dataset::human::{human_dataset, LabellingInfo};
 use ddt_learn::pairs::StateRewards;
@@ -13,7 +15,7 @@ use leptos::task::spawn_local;
 use crate::label_session::{Choice, LabelSession};
 use crate::label_state::{LabelState, Pool};
 use crate::label_storage;
-use crate::label_training::LiveTrainer;
+use crate::label_training::{agreement_with_file, LiveTrainer};
 use crate::state::AppState;
 
 /// Largest pool the page reads (a browser tab's memory, not the format's bound).
@@ -90,8 +92,48 @@ pub fn open_bytes(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
     ls.message.set(None);
     ls.pool.set(Some(pool));
     ls.session.set(Some(session));
+    #[cfg(target_arch = "wasm32")]
+    open_in_worker(ls, app, name, bytes);
     retrain(ls, app);
     show_next(ls, app);
+}
+
+/// Hands the pool to the label worker (started on first use; where none starts the page
+/// trains in its own time slices).
+#[cfg(target_arch = "wasm32")]
+fn open_in_worker(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
+    if ls.worker.with_value(Option::is_none) {
+        let started = crate::label_worker::LabelWorker::start(move |r| worker_reply(ls, app, r));
+        ls.worker.set_value(started);
+    }
+    ls.worker.with_value(|w| {
+        if let Some(w) = w {
+            w.open(name, bytes);
+        }
+    });
+}
+
+/// What the label worker says.
+#[cfg(target_arch = "wasm32")]
+fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply) {
+    use crate::label_worker::Reply;
+    match reply {
+        Reply::Ready => {}
+        Reply::Error { message } => ls.message.set(Some(message)),
+        Reply::Status { status } => ls.status.set(Some(status.status())),
+        Reply::Tree { json, status } => {
+            ls.status.set(Some(status.status()));
+            let t0 = now_ms();
+            match RewardTree::from_json(&json) {
+                Ok(t) => show_tree(ls, app, Arc::new(t)),
+                Err(e) => ls.message.set(Some(format!("label worker's tree: {e}"))),
+            }
+            let took = now_ms() - t0;
+            if took > ls.longest.get_untracked().1 {
+                ls.longest.update(|l| l.1 = took);
+            }
+        }
+    }
 }
 
 /// Starts a new session over the current pool, after the person confirms.
@@ -168,6 +210,14 @@ fn retrain(ls: LabelState, app: AppState) {
         return;
     };
     let info = labelling_info(ls, &session);
+    #[cfg(target_arch = "wasm32")]
+    if ls
+        .worker
+        .with_value(|w| w.as_ref().map(|w| w.labels(&session.labels, &info)))
+        .is_some()
+    {
+        return;
+    }
     let result = ls.trainer.try_update_value(|t| {
         t.as_mut()
             .map(|t| t.labels_changed(&pool.dataset, &session.labels, &info))
@@ -267,9 +317,13 @@ fn publish_tree(ls: LabelState, app: AppState) {
     let tree = ls
         .trainer
         .with_value(|t| t.as_ref().and_then(|t| t.tree().cloned()));
-    let Some(tree) = tree.map(Arc::new) else {
-        return;
-    };
+    if let Some(tree) = tree {
+        show_tree(ls, app, Arc::new(tree));
+    }
+}
+
+/// Shows `tree` (trained here or in the worker) under the snippets and in the explorer.
+fn show_tree(ls: LabelState, app: AppState, tree: Arc<RewardTree>) {
     ls.tree.set(Some(tree.clone()));
     app.show_trained("tree learnt from your labels", tree);
     if ls.show_answers.get_untracked() {
@@ -289,10 +343,8 @@ fn publish_tree(ls: LabelState, app: AppState) {
 /// it: on an Atari pool that is hundreds of frame stacks).
 pub fn update_file_agreement(ls: LabelState) {
     let agreement = ls.pool.with_untracked(|p| {
-        p.as_ref().and_then(|p| {
-            ls.trainer
-                .with_value(|t| t.as_ref().and_then(|t| t.agreement_with_file(&p.dataset)))
-        })
+        let (p, t) = (p.as_ref()?, ls.tree.get_untracked()?);
+        agreement_with_file(&t, &p.dataset)
     });
     ls.file_agreement.set(agreement);
 }

@@ -47,6 +47,9 @@ pub struct LabelState {
     pub session: RwSignal<Option<LabelSession>>,
     /// The tree learning from the answers (not `Send`: it lives on the page's thread).
     pub trainer: StoredValue<Option<LiveTrainer>, LocalStorage>,
+    /// The worker that trains off the page's thread (none: the page trains in time slices).
+    #[cfg(target_arch = "wasm32")]
+    pub worker: StoredValue<Option<crate::label_worker::LabelWorker>, LocalStorage>,
     /// The trainer's latest numbers.
     pub status: RwSignal<Option<TrainerStatus>>,
     /// The trainer's best tree, as shown under the snippets and in the explorer.
@@ -88,6 +91,8 @@ impl LabelState {
             pool: RwSignal::new(None),
             session: RwSignal::new(None),
             trainer: StoredValue::new_local(None),
+            #[cfg(target_arch = "wasm32")]
+            worker: StoredValue::new_local(None),
             status: RwSignal::new(None),
             tree: RwSignal::new(None),
             file_agreement: RwSignal::new(None),

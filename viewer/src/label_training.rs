@@ -166,18 +166,17 @@ impl LiveTrainer {
     pub fn status(&self) -> Option<&TrainerStatus> {
         self.status.as_ref()
     }
+}
 
-    /// The tree's soft-reward accuracy on `pool`'s own labels of its validation pairs (the
-    /// synthetic answers a generated pool carries); `None` without a tree or such pairs.
-    pub fn agreement_with_file(&self, pool: &PreferenceDataset) -> Option<f64> {
-        let tree = self.tree.as_ref()?;
-        let pairs = pool.pair_indices(ddt_learn::dataset::Split::Validation);
-        if pairs.is_empty() {
-            return None;
-        }
-        let (soft, _) = evaluate_pairs(tree, pool, &pairs, &model_features(pool)).ok()?;
-        Some(soft.accuracy)
+/// `tree`'s soft-reward accuracy on `pool`'s own labels of its validation pairs (the synthetic
+/// answers a generated pool carries); `None` without such pairs.
+pub fn agreement_with_file(tree: &RewardTree, pool: &PreferenceDataset) -> Option<f64> {
+    let pairs = pool.pair_indices(ddt_learn::dataset::Split::Validation);
+    if pairs.is_empty() {
+        return None;
     }
+    let (soft, _) = evaluate_pairs(tree, pool, &pairs, &model_features(pool)).ok()?;
+    Some(soft.accuracy)
 }
 
 /// What a tree trained in the page says about itself.

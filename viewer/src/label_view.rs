@@ -4,7 +4,7 @@
 //! `data-pair-index`, `data-left-snippet`, `data-right-snippet`, `data-labelled`,
 //! `data-agreement` (percent, once a tree exists), `data-update-ms` (last answer to updated
 //! tree view), `data-longest-slice-ms` and `data-longest-publish-ms` (the longest training
-//! slice and tree update so far).
+//! slice on the page's thread, 0 while the label worker trains, and the longest tree update).
 
 use ddt_learn::query::QueryStrategy;
 use leptos::prelude::*;

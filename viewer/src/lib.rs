@@ -15,8 +15,9 @@
 //!
 //! The label tab ([`label_view`], `?label=URL`): a person labels a pool's pairs
 //! ([`label_session`], [`snippet_view`], [`cartpole_drawing`]), the session persists
-//! ([`label_storage`]), and a tree learns from the answers in slices between frames
-//! ([`label_training`], on ddt-learn, the code `ddt-train` trains with; [`label_actions`]).
+//! ([`label_storage`]), and a tree learns from the answers in a Web Worker ([`label_worker`];
+//! in slices between frames where none starts) ([`label_training`], on ddt-learn, the code
+//! `ddt-train` trains with; [`label_actions`]).
 
 pub mod atari;
 pub mod brush;
@@ -31,6 +32,7 @@ pub mod label_state;
 pub mod label_storage;
 pub mod label_training;
 pub mod label_view;
+pub mod label_worker;
 pub mod loading;
 pub mod navigation;
 pub mod snippet_view;

@@ -14,7 +14,7 @@ use ddt_learn::pairs::StateRewards;
 use ddt_learn::query::QueryStrategy;
 use ddt_learn::rng::Rng;
 use ddt_viewer::label_session::{Choice, LabelSession, Shown, FIRST_RANDOM};
-use ddt_viewer::label_training::LiveTrainer;
+use ddt_viewer::label_training::{agreement_with_file, LiveTrainer};
 
 /// `train` training pairs and 4 validation pairs of one-state snippets; reward = x0, labels by
 /// it. Snippet 2k and 2k+1 form pair k.
@@ -275,5 +275,5 @@ fn the_tree_learns_from_answers_and_its_agreement_is_its_held_out_accuracy() {
         "a depth-2 tree on x0 orders {agree} of 12 held-out pairs"
     );
     // And on the pool's own validation labels.
-    assert!(trainer.agreement_with_file(&d).unwrap() >= 0.75);
+    assert!(agreement_with_file(tree, &d).unwrap() >= 0.75);
 }
