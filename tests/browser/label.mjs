@@ -79,6 +79,10 @@ try {
   await page.goto(url);
   await page.waitForSelector("#label-view[data-pair-index]", { timeout: 30000 });
   check("the label tab opens on a pair of the bundled CartPole pool", (await hooks(page)).pairIndex !== undefined);
+  // Random pairs: "most uncertain" (the default, which the MNIST part below keeps) picks the
+  // pairs the tree finds hardest, so its held-out answers are the hardest to agree with (90-100%
+  // observed on 20); the agreement bound is about the tree, so the CartPole session draws at random.
+  await page.selectOption("#strategy", "random");
   for (let k = 0; k < LABELS / 2; k++) await labelOne(page, k);
   await page.waitForFunction((n) => Number(document.querySelector("#label-view").dataset.labelled) === n, LABELS / 2);
   await page.screenshot({ path: join(shots, "label-cartpole.png"), fullPage: true });
@@ -155,6 +159,10 @@ try {
   }
   await page.waitForSelector("#left-sum", { timeout: 60000 });
   check("the MNIST 0-3 pool shows digit strips and trains a tree from the 10th label", true);
+  // The tree is editable: depth 3 starts it over on the same answers.
+  await page.selectOption("#tree-depth", "3");
+  const deeper = await page.waitForFunction(() => document.querySelector(".text-tree")?.textContent.includes("depth 3"), null, { timeout: 60000 }).then(() => true, () => false);
+  check("choosing depth 3 retrains a depth-3 tree on the same answers", deeper);
   await page.screenshot({ path: join(shots, "label-mnist.png"), fullPage: true });
 
   // Speed: the measured numbers, for the note and docs/label-mode.

@@ -74,7 +74,7 @@ pub fn open_file(ls: LabelState, app: AppState, file: web_sys::File) {
 /// the message and keeps the current pool and session.
 pub fn open_bytes(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
     let opened = parse_dataset(Path::new(name), bytes).and_then(|d| {
-        let trainer = LiveTrainer::for_pool(&d)?;
+        let trainer = LiveTrainer::for_pool_with_depth(&d, ls.depth.get_untracked())?;
         Ok((d, trainer))
     });
     let (dataset, trainer) = match opened {
@@ -108,7 +108,7 @@ fn open_in_worker(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
     }
     ls.worker.with_value(|w| {
         if let Some(w) = w {
-            w.open(name, bytes);
+            w.open(name, bytes, ls.depth.get_untracked());
         }
     });
 }
@@ -156,12 +156,39 @@ pub fn clear(ls: LabelState, app: AppState) {
         &pool.name,
         js_sys::Date::now() as u64,
     )));
-    if let Ok(t) = LiveTrainer::for_pool(&pool.dataset) {
+    if let Ok(t) = LiveTrainer::for_pool_with_depth(&pool.dataset, ls.depth.get_untracked()) {
         ls.trainer.set_value(Some(t));
     }
+    #[cfg(target_arch = "wasm32")]
+    ls.worker.with_value(|w| {
+        if let Some(w) = w {
+            w.model(ls.depth.get_untracked());
+        }
+    });
     ls.status.set(None);
     ls.tree.set(None);
     show_next(ls, app);
+}
+
+/// Starts the tree over at `depth` (`None`: the preset's) and trains it on the answers so far.
+pub fn set_depth(ls: LabelState, app: AppState, depth: Option<usize>) {
+    ls.depth.set(depth);
+    let Some(pool) = ls.pool.get_untracked() else {
+        return;
+    };
+    match LiveTrainer::for_pool_with_depth(&pool.dataset, depth) {
+        Ok(t) => ls.trainer.set_value(Some(t)),
+        Err(e) => return ls.message.set(Some(e.to_string())),
+    }
+    #[cfg(target_arch = "wasm32")]
+    ls.worker.with_value(|w| {
+        if let Some(w) = w {
+            w.model(depth);
+        }
+    });
+    ls.status.set(None);
+    ls.tree.set(None);
+    retrain(ls, app);
 }
 
 /// Applies `action` to the pair on screen, stores the session, retrains, shows the next pair.

@@ -66,6 +66,8 @@ pub struct LabelState {
     pub speed: RwSignal<f64>,
     /// Clips are playing.
     pub playing: RwSignal<bool>,
+    /// The tree's depth (`None`: the environment's preset).
+    pub depth: RwSignal<Option<usize>>,
     /// The labeller's name written into downloads.
     pub labeller: RwSignal<String>,
     /// A training slice is scheduled.
@@ -101,6 +103,7 @@ impl LabelState {
             frame: RwSignal::new(0.0),
             speed: RwSignal::new(1.0),
             playing: RwSignal::new(true),
+            depth: RwSignal::new(None),
             labeller: RwSignal::new("anonymous".into()),
             training_scheduled: StoredValue::new(false),
             answered_at: StoredValue::new(None),

@@ -20,6 +20,9 @@ use crate::label_session::FIRST_RANDOM;
 /// Answers before the first tree (two of them held out).
 pub const TRAIN_FROM: usize = FIRST_RANDOM;
 
+/// The deepest tree the tab offers (63 nodes: trained in seconds, drawn whole).
+pub const MAX_DEPTH: usize = 6;
+
 /// What the page shows about the tree.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainerStatus {
@@ -51,10 +54,30 @@ pub struct LiveTrainer {
 impl LiveTrainer {
     /// The default tree and settings for `pool`'s environment (paper preset).
     pub fn for_pool(pool: &PreferenceDataset) -> Result<Self, LearnError> {
+        Self::for_pool_with_depth(pool, None)
+    }
+
+    /// [`Self::for_pool`] with the tree's depth set (`None`: the preset's); depths outside
+    /// 1 ..= [`MAX_DEPTH`] are refused.
+    pub fn for_pool_with_depth(
+        pool: &PreferenceDataset,
+        depth: Option<usize>,
+    ) -> Result<Self, LearnError> {
         let preset = preset_values(&pool.meta.environment, Preset::Paper, ModelKind::Ddt);
+        let mut model = default_model(pool, ModelKind::Ddt, &preset)?;
+        if let (Some(d), ModelConfig::Ddt(c)) = (depth, &mut model) {
+            if !(1..=MAX_DEPTH).contains(&d) {
+                return Err(LearnError::config(
+                    "tree depth",
+                    format!("1 ..= {MAX_DEPTH}"),
+                    d,
+                ));
+            }
+            c.depth = d;
+        }
         Ok(Self {
             environment: pool.meta.environment.clone(),
-            model: default_model(pool, ModelKind::Ddt, &preset)?,
+            model,
             config: default_train(&preset),
             run: None,
             run_labels: 0,

@@ -12,6 +12,7 @@ use leptos::prelude::*;
 use crate::label_actions::{self as actions, Action, BUNDLED_POOLS};
 use crate::label_session::Choice;
 use crate::label_state::LabelState;
+use crate::label_training::MAX_DEPTH;
 use crate::snippet_view::{Side, SnippetView};
 use crate::state::AppState;
 
@@ -91,6 +92,12 @@ fn PoolSources() -> impl IntoView {
             </label>
             <label>"your name "<input type="text" id="labeller" prop:value=move || ls.labeller.get()
                 on:input=move |ev| ls.labeller.set(event_target_value(&ev)) /></label>
+            <label>"tree depth "<select id="tree-depth" on:change=move |ev| {
+                actions::set_depth(ls, app, event_target_value(&ev).parse().ok());
+            }>
+                <option value="" selected>"the environment's (CartPole, MNIST 0-3, Atari: 2)"</option>
+                {(1..=MAX_DEPTH).map(|d| view! { <option value=d.to_string()>{d.to_string()}</option> }).collect_view()}
+            </select></label>
             <label>"next pair "<select id="strategy" prop:value=strategy on:change=move |ev| {
                 let s = if event_target_value(&ev) == "random" { QueryStrategy::Random } else { QueryStrategy::Uncertain };
                 ls.session.update(|x| if let Some(x) = x.as_mut() { x.strategy = s });

@@ -25,6 +25,13 @@ pub enum Request {
     Open {
         /// The file's name, for errors.
         name: String,
+        /// The tree's depth (`None`: the preset's).
+        depth: Option<usize>,
+    },
+    /// Start over with a tree of this depth (`None`: the preset's) on the open pool.
+    Model {
+        /// The depth.
+        depth: Option<usize>,
     },
     /// Train on these answers (restarting from the best tree so far).
     Labels {

@@ -277,3 +277,26 @@ fn the_tree_learns_from_answers_and_its_agreement_is_its_held_out_accuracy() {
     // And on the pool's own validation labels.
     assert!(agreement_with_file(tree, &d).unwrap() >= 0.75);
 }
+
+#[test]
+fn the_trees_depth_is_editable_within_bounds() {
+    use ddt_learn::config::ModelConfig;
+    let d = pool(20);
+    let depth = |t: &LiveTrainer| match t.model() {
+        ModelConfig::Ddt(c) => c.depth,
+        _ => 0,
+    };
+    // The preset of an unknown environment: depth 2.
+    assert_eq!(depth(&LiveTrainer::for_pool(&d).unwrap()), 2);
+    assert_eq!(
+        depth(&LiveTrainer::for_pool_with_depth(&d, Some(4)).unwrap()),
+        4
+    );
+    for bad in [0, ddt_viewer::label_training::MAX_DEPTH + 1] {
+        let e = LiveTrainer::for_pool_with_depth(&d, Some(bad))
+            .err()
+            .unwrap()
+            .to_string();
+        assert_eq!(e, format!("tree depth: expected 1 ..= 6, found {bad}"));
+    }
+}

@@ -58,14 +58,14 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
         Err(e) => return error(scope, format!("label worker: {e}")),
     };
     match request {
-        Request::Open { name } => {
+        Request::Open { name, depth } => {
             let bytes = js_sys::Reflect::get(data, &JsValue::from_str("bytes"))
                 .ok()
                 .and_then(|b| b.dyn_into::<js_sys::Uint8Array>().ok())
                 .map(|b| b.to_vec())
                 .unwrap_or_default();
             let opened = parse_dataset(Path::new(&name), &bytes)
-                .and_then(|pool| Ok((LiveTrainer::for_pool(&pool)?, pool)));
+                .and_then(|pool| Ok((LiveTrainer::for_pool_with_depth(&pool, depth)?, pool)));
             match opened {
                 Ok((trainer, pool)) => {
                     *state.borrow_mut() = Some(Training {
@@ -76,6 +76,19 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
                         posted_version: 0,
                         longest_step_ms: 0.0,
                     });
+                }
+                Err(e) => error(scope, e.to_string()),
+            }
+        }
+        Request::Model { depth } => {
+            let mut guard = state.borrow_mut();
+            let Some(t) = guard.as_mut() else {
+                return error(scope, "label worker: no pool opened".into());
+            };
+            match LiveTrainer::for_pool_with_depth(&t.pool, depth) {
+                Ok(trainer) => {
+                    t.trainer = trainer;
+                    t.posted_version = 0;
                 }
                 Err(e) => error(scope, e.to_string()),
             }
@@ -227,14 +240,25 @@ impl LabelWorker {
         };
     }
 
-    /// Sends the pool (a copy of its bytes, transferred).
-    pub fn open(&self, name: &str, bytes: &[u8]) {
-        let Ok(message) = serde_wasm_bindgen::to_value(&Request::Open { name: name.into() }) else {
+    /// Sends the pool (a copy of its bytes, transferred) and the tree's depth.
+    pub fn open(&self, name: &str, bytes: &[u8], depth: Option<usize>) {
+        let request = Request::Open {
+            name: name.into(),
+            depth,
+        };
+        let Ok(message) = serde_wasm_bindgen::to_value(&request) else {
             return;
         };
         let array = js_sys::Uint8Array::from(bytes);
         let _ = js_sys::Reflect::set(&message, &JsValue::from_str("bytes"), &array);
         self.send(message, Some(js_sys::Array::of1(&array.buffer())));
+    }
+
+    /// Starts over with a tree of `depth` on the open pool.
+    pub fn model(&self, depth: Option<usize>) {
+        if let Ok(message) = serde_wasm_bindgen::to_value(&Request::Model { depth }) {
+            self.send(message, None);
+        }
     }
 
     /// Sends the answers so far.
