@@ -171,7 +171,9 @@ try {
   // The target is 50 ms; on the 2-core test machine, with other work on the cores, single
   // gaps of 50-100 ms come from the scheduler, so the 99th percentile carries the target and
   // the maximum only guards against training or redrawing in one long task.
-  check("99% of frame gaps within 50 ms while labelling and training", result.p99FrameGapMs <= 50, `${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames} frames`);
+  // Frame times come in 16.7 ms steps at 60 Hz and jitter by a fraction of a millisecond: three
+  // frame intervals (two frames missed) read 50.0-50.1 ms, so the bound allows half a frame.
+  check("99% of frame gaps within 50 ms (3 frames at 60 Hz) while labelling and training", result.p99FrameGapMs <= 50 + 8, `${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames} frames`);
   check("no frame gap over 250 ms while labelling and training", result.maxFrameGapMs <= 250, `${result.maxFrameGapMs.toFixed(1)} ms`);
 } finally {
   await browser.close();

@@ -124,8 +124,16 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
         Reply::Tree { json, status } => {
             ls.status.set(Some(status.status()));
             let t0 = now_ms();
+            // A tree of the previous pool, posted before the worker read the new one, is dropped.
+            let fits = |t: &RewardTree| {
+                ls.pool.with_untracked(|p| {
+                    p.as_ref()
+                        .is_some_and(|p| p.features.len() == t.input_len())
+                })
+            };
             match RewardTree::from_json(&json) {
-                Ok(t) => show_tree(ls, app, Arc::new(t)),
+                Ok(t) if fits(&t) => show_tree(ls, app, Arc::new(t)),
+                Ok(_) => {}
                 Err(e) => ls.message.set(Some(format!("label worker's tree: {e}"))),
             }
             let took = now_ms() - t0;

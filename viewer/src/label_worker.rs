@@ -15,6 +15,9 @@ use crate::label_training::TrainerStatus;
 pub const POST_EVERY_MS: f64 = 250.0;
 /// Milliseconds of training between looks at the worker's message queue.
 pub const WORKER_SLICE_MS: f64 = 30.0;
+/// Milliseconds the worker rests after each slice: at most 60% of a core, so on a 2-core
+/// machine the page's thread and its compositor keep theirs.
+pub const WORKER_REST_MS: i32 = 20;
 
 /// What the page asks the worker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

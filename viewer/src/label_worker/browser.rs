@@ -12,7 +12,7 @@ use wasm_bindgen::prelude::*;
 use wasm_bindgen::JsCast;
 use web_sys::{DedicatedWorkerGlobalScope, MessageEvent};
 
-use super::{Reply, Request, WireStatus, POST_EVERY_MS, WORKER_SLICE_MS};
+use super::{Reply, Request, WireStatus, POST_EVERY_MS, WORKER_REST_MS, WORKER_SLICE_MS};
 use crate::label_training::LiveTrainer;
 
 /// The worker's pool and trainer.
@@ -113,7 +113,10 @@ fn schedule(scope: &DedicatedWorkerGlobalScope, state: &Shared) {
     }
     let (sc, st) = (scope.clone(), state.clone());
     let slice = Closure::once_into_js(move || training_slice(&sc, &st));
-    let _ = scope.set_timeout_with_callback_and_timeout_and_arguments_0(slice.unchecked_ref(), 0);
+    let _ = scope.set_timeout_with_callback_and_timeout_and_arguments_0(
+        slice.unchecked_ref(),
+        WORKER_REST_MS,
+    );
 }
 
 /// Trains for [`WORKER_SLICE_MS`] (then the queue gets a look: new answers restart training),
