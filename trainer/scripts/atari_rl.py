@@ -289,7 +289,8 @@ def curve_png(cells, path, width=900, height=420, window=100):
         cv2.putText(img, f"{y:.1f}", (5, to_px(0, y)[1] + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
         x = x_max * i / 5
         cv2.putText(img, f"{x / 1e6:.1f}M", (to_px(x, 0)[0] - 12, bottom + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
-    colours = [(31, 119, 180), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148), (75, 86, 140)]
+    # BGR (OpenCV): blue, orange, green, red, purple, brown.
+    colours = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148), (75, 86, 140)]
     for i, (c, x, y) in enumerate(curves):
         colour = colours[i % len(colours)]
         pts = np.array([to_px(a, b) for a, b in zip(x, y)], np.int32)
