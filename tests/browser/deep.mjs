@@ -18,7 +18,7 @@ import { execFileSync } from "node:child_process";
 import { existsSync } from "node:fs";
 import { deepTree } from "./deep_trees.mjs";
 
-import { checker, launch, serve } from "./harness.mjs";
+import { checker, launch, serve, strokeTimes } from "./harness.mjs";
 
 const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
@@ -50,31 +50,7 @@ const longTasks = () => {
 };
 
 // Strokes on the draw pad: pointer event -> changed display, median of `n` (ms).
-const strokeTimes = (page, n) => page.evaluate(async (n) => {
-  const pad = document.querySelector("#draw-pad");
-  const soft = document.querySelector("#soft-reward");
-  const svg = document.querySelector("#tree-svg");
-  const r = pad.getBoundingClientRect();
-  const channel = new MessageChannel();
-  const yieldNow = () => new Promise((res) => { channel.port1.onmessage = () => res(); channel.port2.postMessage(0); });
-  const settle = async () => { for (let i = 0; i < 3; i++) await new Promise(requestAnimationFrame); };
-  const out = [];
-  let seed = 11;
-  const rand = () => { seed = (seed * 1103515245 + 12345) % 2147483648; return seed / 2147483648; };
-  for (let k = 0; k < n; k++) {
-    document.querySelector("#clear-pad").click();
-    await settle();
-    const before = soft.textContent + svg.textContent;
-    const x = 0.3 + 0.4 * rand(), y = 0.3 + 0.4 * rand();
-    const t0 = performance.now();
-    pad.dispatchEvent(new PointerEvent("pointerdown", { bubbles: true, pointerId: 1, buttons: 1, clientX: r.left + x * r.width, clientY: r.top + y * r.height }));
-    while (soft.textContent + svg.textContent === before && performance.now() - t0 < 2000) await yieldNow();
-    out.push(performance.now() - t0);
-    pad.dispatchEvent(new PointerEvent("pointerup", { bubbles: true, pointerId: 1, buttons: 0 }));
-  }
-  out.sort((a, b) => a - b);
-  return out[Math.floor(n / 2)];
-}, n);
+const strokeMedian = async (page, n) => (await strokeTimes(page, n))[Math.floor(n / 2)];
 
 const browser = await launch();
 const rows = [];
@@ -93,8 +69,8 @@ try {
     const busyMs = Date.now() - t1;
     await page.waitForSelector("#tree-svg", { timeout: 60000 });
     const panelMs = Date.now() - t0;
-    await strokeTimes(page, 10); // warm-up: the first strokes of a page run before wasm tiers up
-    const stroke = await strokeTimes(page, 30);
+    await strokeMedian(page, 10); // warm-up: the first strokes of a page run before wasm tiers up
+    const stroke = await strokeMedian(page, 30);
     const longest = await page.evaluate(() => window.__longest);
     const cdp = await page.context().newCDPSession(page);
     await cdp.send("Performance.enable");

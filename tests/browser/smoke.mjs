@@ -21,7 +21,7 @@ import { tmpdir } from "node:os";
 import { execFileSync } from "node:child_process";
 import { existsSync } from "node:fs";
 
-import { checker, launch, serve } from "./harness.mjs";
+import { checker, launch, serve, strokeTimes } from "./harness.mjs";
 
 const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
@@ -164,31 +164,7 @@ try {
   await page2.close();
 
   // 100 strokes: from the pointer event to the updated display, median (performance.now).
-  const times = await page.evaluate(async () => {
-    const pad = document.querySelector("#draw-pad");
-    const soft = document.querySelector("#soft-reward");
-    const svg = document.querySelector("#tree-svg");
-    const r = pad.getBoundingClientRect();
-    const channel = new MessageChannel();
-    const yieldNow = () => new Promise((res) => { channel.port1.onmessage = () => res(); channel.port2.postMessage(0); });
-    const settle = async () => { for (let i = 0; i < 3; i++) await new Promise(requestAnimationFrame); };
-    const out = [];
-    let seed = 7;
-    const rand = () => { seed = (seed * 1103515245 + 12345) % 2147483648; return seed / 2147483648; };
-    for (let k = 0; k < 100; k++) {
-      document.querySelector("#clear-pad").click();
-      await settle();
-      const before = soft.textContent + svg.textContent;
-      const x = 0.3 + 0.4 * rand(), y = 0.3 + 0.4 * rand();
-      const t0 = performance.now();
-      pad.dispatchEvent(new PointerEvent("pointerdown", { bubbles: true, pointerId: 1, buttons: 1, clientX: r.left + x * r.width, clientY: r.top + y * r.height }));
-      while (soft.textContent + svg.textContent === before && performance.now() - t0 < 500) await yieldNow();
-      out.push(performance.now() - t0);
-      pad.dispatchEvent(new PointerEvent("pointerup", { bubbles: true, pointerId: 1, buttons: 0 }));
-    }
-    return out;
-  });
-  times.sort((a, b) => a - b);
+  const times = await strokeTimes(page, 100, { seed: 7, timeoutMs: 500 });
   const median = times[50];
   console.log(`stroke -> display (depth-4 MNIST tree, 100 strokes): median ${median.toFixed(2)} ms, p90 ${times[90].toFixed(2)} ms, max ${times[99].toFixed(2)} ms`);
   check("stroke updates the display within 16 ms (median)", median <= 16, `${median} ms`);

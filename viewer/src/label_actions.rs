@@ -393,7 +393,6 @@ pub fn download_labels(ls: LabelState) {
     let stem = Path::new(&pool.name)
         .file_stem()
         .map_or("pool".into(), |s| s.to_string_lossy().into_owned());
-    let stem = stem.rsplit('/').next().unwrap_or("pool").to_string();
     let name = format!("{stem}-labels.safetensors");
     let written = human_dataset(&pool.dataset, &session.labels, &info)
         .and_then(|d| dataset_bytes(Path::new(&name), &d))
