@@ -52,6 +52,19 @@ echo "release wasm after wasm-opt: $wasm, $(stat -c %s "$wasm") bytes"
 step "browser smoke test" node tests/browser/smoke.mjs www/dist "$target/screenshots"
 step "browser test: deep trees (depth 6 to 12; navigation and the shared view)" node tests/browser/deep.mjs www/dist "$target/screenshots"
 step "browser test: the label tab (100 CartPole labels by key, reload, download, native training)" node tests/browser/label.mjs www/dist "$target/screenshots"
+# A small Breakout pool (48 pairs, 24 to label; recorded once per target dir: about 45 s) for the label tab's
+# Atari path: frame stacks are the heavy case for the page between frames.
+atari_pool="$target/label-pools/breakout-48.safetensors"
+atari_pool_made() {
+  [ -f "$atari_pool" ] && return 0
+  mkdir -p "$(dirname "$atari_pool")"
+  "$DDT_TOOLS/venv/bin/python" trainer/scripts/record_atari.py breakout --pairs 48 --demos 8 --max-steps 200 \
+    --out "$atari_pool.full.safetensors" &&
+    "$target/debug/ddt-train" data compact "$atari_pool.full.safetensors" --out "$atari_pool" &&
+    rm -f "$atari_pool.full.safetensors"
+}
+step "Atari label pool (record_atari.py, once per target dir)" atari_pool_made
+step "browser test: the label tab on an Atari pool (20 labels; frame gaps while its tree trains)" node tests/browser/label_atari.mjs "$atari_pool" www/dist "$target/screenshots"
 
 echo "screenshots: $target/screenshots"
 printf '\nddt test: %s passed, %s failed (%ss)\n' "$passed" "$failed" $((SECONDS - start))

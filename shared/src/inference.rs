@@ -78,6 +78,17 @@ impl InferenceBuffers {
     }
 }
 
+/// One state prepared for node-by-node logits ([`RewardTree::node_logit_of`]): split by column
+/// phase once when the tree's nodes share a convolution geometry, so each node it reaches
+/// costs one direct convolution of its own kernels (the path of [`RewardTree::forward_state`],
+/// bit for bit), not a patch matrix.
+pub(crate) struct PreparedState<'a> {
+    /// The normalised state.
+    x: &'a [f32],
+    /// Whether `phases` holds it split (shared-convolution trees).
+    split: bool,
+}
+
 /// The scalar outputs of one state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StateOutput {
@@ -398,6 +409,55 @@ impl RewardTree {
             }
         };
         self.spec.beta * linear
+    }
+
+    /// Prepares normalised state `x` for [`Self::node_logit_of`] (splits it into `b`'s phase
+    /// buffer when the nodes share a convolution).
+    pub(crate) fn prepare<'a>(&self, x: &'a [f32], b: &mut InferenceBuffers) -> PreparedState<'a> {
+        if let Some(sc) = &self.shared_conv {
+            split_phases(&sc.geometry, &Phases::of(&sc.geometry), x, &mut b.phases);
+        }
+        PreparedState {
+            x,
+            split: self.shared_conv.is_some(),
+        }
+    }
+
+    /// Node `i`'s logit of a prepared state: equal to the one [`Self::forward_state`] computes
+    /// (the shared convolution restricted to node `i`'s kernels, or [`Self::node_logit`]).
+    pub(crate) fn node_logit_of(
+        &self,
+        i: usize,
+        x: &PreparedState<'_>,
+        b: &mut InferenceBuffers,
+    ) -> f32 {
+        let (Some(sc), true) = (&self.shared_conv, x.split) else {
+            return self.node_logit(i, x.x, b.conv_scratch());
+        };
+        let NodeSpec::Sophisticated {
+            leaky_relu_slope,
+            weights,
+            bias,
+            ..
+        } = &self.spec.nodes[i]
+        else {
+            return 0.0; // unreachable: a shared convolution means every node is sophisticated
+        };
+        let g = &sc.geometry;
+        let (o, patch) = (g.out_channels, g.patch_len());
+        let out = &mut b.conv[..g.out_len()];
+        conv_all(
+            g,
+            &Phases::of(g),
+            &sc.kernels[i * o * patch..(i + 1) * o * patch],
+            &sc.bias[i * o..(i + 1) * o],
+            &b.phases,
+            out,
+        );
+        for v in out.iter_mut() {
+            *v = leaky_relu(*v, *leaky_relu_slope);
+        }
+        self.spec.beta * (dot(weights, out) + bias)
     }
 
     /// Normalises `x` into `scratch` if the tree asks for it; returns the values nodes see.

@@ -61,3 +61,21 @@ fn one_state_and_a_batch_give_the_same_bits() {
         }
     }
 }
+
+#[test]
+fn one_node_traces_use_the_shared_convolution_bit_for_bit() {
+    // `synthetic_trace` evaluates one node's kernels on the phase-split state; the batch
+    // traces come from `forward_batch`'s shared convolution of all nodes: the same bits.
+    let tree = RewardTree::from_json(BREAKOUT).unwrap();
+    let x = stacks(6, tree.input_len());
+    let all = tree.synthetic_traces(x.view()).unwrap();
+    for (node, batch) in all.iter().enumerate() {
+        let one = tree.synthetic_trace(node, x.view()).unwrap();
+        assert_eq!(one.entries.len(), batch.entries.len(), "node {node}");
+        for (a, b) in one.entries.iter().zip(&batch.entries) {
+            assert_eq!(a.state, b.state, "node {node}");
+            assert_eq!(a.p_left.to_bits(), b.p_left.to_bits(), "node {node}");
+        }
+    }
+    assert!(all[0].entries.len() == 6 && all[1].entries.len() + all[2].entries.len() == 6);
+}

@@ -1,6 +1,7 @@
 // What the browser tests share: a static server for the built explorer (extra directories
 // mounted under URL prefixes), Debian's headless Chromium through playwright-core, and the
-// "test NAME ... ok / FAILED" lines with their counts, and the draw pad's stroke timing.
+// "test NAME ... ok / FAILED" lines with their counts, the draw pad's stroke timing, a
+// safetensors reader for the pools' tensors and the label tab's frame-gap bounds.
 import { createServer } from "node:http";
 import { readFile } from "node:fs/promises";
 import { extname, join, normalize } from "node:path";
@@ -79,4 +80,24 @@ export function strokeTimes(page, n, { seed = 11, timeoutMs = 2000 } = {}) {
     }
     return out.sort((a, b) => a - b);
   }, [n, seed, timeoutMs]);
+}
+
+// The F32 tensor `name` of a safetensors file (DATASETS.md: u64 header length, JSON header).
+export function tensor(bytes, name) {
+  const n = Number(bytes.readBigUInt64LE(0));
+  const header = JSON.parse(bytes.subarray(8, 8 + n).toString());
+  const [start, end] = header[name].data_offsets;
+  const data = bytes.subarray(8 + n + start, 8 + n + end);
+  return new Float32Array(data.buffer.slice(data.byteOffset, data.byteOffset + data.length));
+}
+
+// The label tab's responsiveness bounds on the gaps between animation frames (ms).
+// The target is 50 ms; on the 2-core test machine, with other work on the cores, single
+// gaps of 50-100 ms come from the scheduler, so the 99th percentile carries the target and
+// the maximum only guards against training or redrawing in one long task.
+// Frame times come in 16.7 ms steps at 60 Hz and jitter by a fraction of a millisecond: three
+// frame intervals (two frames missed) read 50.0-50.1 ms, so the bound allows half a frame.
+export function checkFrameGaps(check, { p99FrameGapMs, maxFrameGapMs, frames }) {
+  check("99% of frame gaps within 50 ms (3 frames at 60 Hz) while labelling and training", p99FrameGapMs <= 50 + 8, `${p99FrameGapMs.toFixed(1)} ms of ${frames} frames`);
+  check("no frame gap over 250 ms while labelling and training", maxFrameGapMs <= 250, `${maxFrameGapMs.toFixed(1)} ms`);
 }

@@ -16,7 +16,7 @@ import { tmpdir } from "node:os";
 import { execFileSync } from "node:child_process";
 import { existsSync } from "node:fs";
 
-import { checker, launch, serve } from "./harness.mjs";
+import { checker, checkFrameGaps, launch, serve, tensor } from "./harness.mjs";
 
 const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
@@ -25,15 +25,6 @@ const targetDir = process.env.CARGO_TARGET_DIR ?? join(repo, "target");
 const ddtTrain = process.env.DDT_TRAIN_BIN ?? join(targetDir, "debug/ddt-train");
 const work = join(tmpdir(), `ddt-label-test-${process.pid}`);
 const LABELS = 100;
-
-// The F32 tensor `name` of a safetensors file (DATASETS.md: u64 header length, JSON header).
-function tensor(bytes, name) {
-  const n = Number(bytes.readBigUInt64LE(0));
-  const header = JSON.parse(bytes.subarray(8, 8 + n).toString());
-  const [start, end] = header[name].data_offsets;
-  const data = bytes.subarray(8 + n + start, 8 + n + end);
-  return new Float32Array(data.buffer.slice(data.byteOffset, data.byteOffset + data.length));
-}
 
 await mkdir(work, { recursive: true });
 await mkdir(shots, { recursive: true });
@@ -168,13 +159,7 @@ try {
   // Speed: the measured numbers, for the note and docs/label-mode.
   console.log(`label tab: median answer -> updated tree view ${result.answerToTreeMs?.toFixed(1)} ms; frame gaps while labelling and training: longest ${result.maxFrameGapMs.toFixed(1)} ms, 99th percentile ${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames} (longest training slice ${result.longestSliceMs} ms, longest tree update ${result.longestPublishMs} ms); agreement ${result.agreement}%; native accuracy of the downloaded labels ${result.nativeAccuracy}%`);
   await writeFile(join(shots, "label.json"), JSON.stringify(result, null, 2));
-  // The target is 50 ms; on the 2-core test machine, with other work on the cores, single
-  // gaps of 50-100 ms come from the scheduler, so the 99th percentile carries the target and
-  // the maximum only guards against training or redrawing in one long task.
-  // Frame times come in 16.7 ms steps at 60 Hz and jitter by a fraction of a millisecond: three
-  // frame intervals (two frames missed) read 50.0-50.1 ms, so the bound allows half a frame.
-  check("99% of frame gaps within 50 ms (3 frames at 60 Hz) while labelling and training", result.p99FrameGapMs <= 50 + 8, `${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames} frames`);
-  check("no frame gap over 250 ms while labelling and training", result.maxFrameGapMs <= 250, `${result.maxFrameGapMs.toFixed(1)} ms`);
+  checkFrameGaps(check, result);
 } finally {
   await browser.close();
   server.close();

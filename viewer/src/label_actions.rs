@@ -12,6 +12,7 @@ use ddt_learn::pairs::StateRewards;
 use leptos::prelude::*;
 use leptos::task::spawn_local;
 
+use crate::background::now_ms;
 use crate::label_session::{Choice, LabelSession};
 use crate::label_state::{LabelState, Pool};
 use crate::label_storage;
@@ -40,13 +41,6 @@ pub enum Action {
     Skip,
     /// Take back the last answer.
     Undo,
-}
-
-/// `performance.now()`, ms.
-pub fn now_ms() -> f64 {
-    web_sys::window()
-        .and_then(|w| w.performance())
-        .map_or(0.0, |p| p.now())
 }
 
 /// Fetches a pool from `url` and opens it.

@@ -8,6 +8,7 @@ use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::training::model_features;
 use leptos::prelude::*;
 
+use crate::background::{Lazy, Same};
 use crate::label_session::LabelSession;
 use crate::label_training::{LiveTrainer, TrainerStatus};
 
@@ -36,6 +37,15 @@ impl Pool {
     }
 }
 
+/// The soft reward of each observation row of a pool under a tree, made in the background (on
+/// an Atari pool a frame stack costs milliseconds); the previous tree's values stand in.
+pub type StateRewardsOf = Lazy<(Same<RewardTree>, Same<Pool>), usize, Option<f32>>;
+
+/// Earlier trees' rewards may stand in for a later one's on the same pool.
+fn same_pool(old: &(Same<RewardTree>, Same<Pool>), new: &(Same<RewardTree>, Same<Pool>)) -> bool {
+    old.1 == new.1
+}
+
 /// Signals of the label tab.
 #[derive(Clone, Copy)]
 pub struct LabelState {
@@ -54,6 +64,8 @@ pub struct LabelState {
     pub status: RwSignal<Option<TrainerStatus>>,
     /// The trainer's best tree, as shown under the snippets and in the explorer.
     pub tree: RwSignal<Option<Arc<RewardTree>>>,
+    /// Its rewards of the snippets' states.
+    pub state_rewards: StateRewardsOf,
     /// The tree's accuracy on the pool's own validation labels (shown behind a switch).
     pub file_agreement: RwSignal<Option<f64>>,
     /// Show `file_agreement` (off: a person labelling is not shown the answers).
@@ -97,6 +109,7 @@ impl LabelState {
             worker: StoredValue::new_local(None),
             status: RwSignal::new(None),
             tree: RwSignal::new(None),
+            state_rewards: Lazy::new(same_pool),
             file_agreement: RwSignal::new(None),
             show_answers: RwSignal::new(false),
             message: RwSignal::new(None),

@@ -9,7 +9,9 @@
 //! Layout: [`state`] holds the signals; [`loading`] gets trees in and keeps the URL hash
 //! ([`url_state`]) in step; [`tree_view`] draws the SVG tree, as much of it as [`navigation`]
 //! says (focus mode, collapsed subtrees, zoom and pan); [`input_panel`] and [`atari`] edit
-//! the input; [`traces`] shows each node's synthetic trace over the sample states; pure logic
+//! the input; [`traces`] shows each node's synthetic trace over the sample states; thumbnails,
+//! traces and the label tab's snippet rewards are made in pieces between frames
+//! ([`background`]), so a tree that changes every quarter second never blocks the page; pure logic
 //! ([`brush`], [`evaluation`], [`url_state`], [`traces::trace_strips`]; the colour scales, thumbnails and tree layout
 //! live in `ddt_core::explain`, shared with the CLI's figures) is tested natively. `main.rs` only mounts [`App`].
 //!
@@ -20,6 +22,7 @@
 //! `ddt-train` trains with; [`label_actions`]).
 
 pub mod atari;
+pub mod background;
 pub mod brush;
 pub mod cartpole_drawing;
 pub mod edge_probe;

@@ -4,12 +4,14 @@
 //! newest frame; other features as one line per feature. Under it, once a tree exists, the
 //! tree's soft reward per state and the snippet's sum.
 
+use std::sync::Arc;
+
 use ddt_core::RewardTree;
 use ddt_learn::dataset::PreferenceDataset;
-use ddt_learn::pairs::StateRewards;
 use leptos::prelude::*;
 use wasm_bindgen::{Clamped, JsCast};
 
+use crate::background::Same;
 use crate::cartpole_drawing::cartpole_shapes;
 use crate::images::{data_url, frames_picture};
 use crate::label_state::{LabelState, Pool};
@@ -106,11 +108,39 @@ fn feature_rows(pool: &Pool, snippet: usize) -> ndarray::Array2<f32> {
     out
 }
 
-/// The tree's soft reward of each state of `snippet`.
-pub fn snippet_rewards(tree: &RewardTree, pool: &Pool, snippet: usize) -> Option<Vec<f32>> {
-    tree.rewards(feature_rows(pool, snippet).view())
-        .ok()
-        .map(|(s, _)| s)
+/// The soft reward of observation row `row` of the pool.
+fn row_reward(tree: &RewardTree, pool: &Pool, row: usize) -> Option<f32> {
+    let values = pool.dataset.observations.row(row);
+    let x: Vec<f32> = pool.features.iter().map(|&j| values[j]).collect();
+    tree.soft_reward(&x, &mut tree.buffers()).ok()
+}
+
+/// The tree's soft reward of each state of `snippet`, made in the background a state per job: `None` until every state has
+/// a value under `tree`, or else under one earlier tree (a line never mixes two trees).
+fn rewards_later(
+    ls: LabelState,
+    tree: &Arc<RewardTree>,
+    pool: &Arc<Pool>,
+    snippet: usize,
+) -> Option<Vec<f32>> {
+    let g = (Same(tree.clone()), Same(pool.clone()));
+    let steps = pool.dataset.snippet_steps(snippet);
+    let fresh: Vec<Option<f32>> = steps
+        .iter()
+        .map(|&r| {
+            let (t, p) = (tree.clone(), pool.clone());
+            ls.state_rewards
+                .fresh(&g, r, move || row_reward(&t, &p, r))
+                .flatten()
+        })
+        .collect();
+    if let Some(r) = fresh.into_iter().collect::<Option<Vec<_>>>() {
+        return Some(r);
+    }
+    steps
+        .iter()
+        .map(|r| ls.state_rewards.previous(r).flatten())
+        .collect()
 }
 
 fn context_2d(c: &web_sys::HtmlCanvasElement) -> Option<web_sys::CanvasRenderingContext2d> {
@@ -245,7 +275,7 @@ pub fn SnippetView(
     let rewards = move || {
         let tree = ls.tree.get()?;
         let (pool, snippet) = side_snippet(ls, side)?;
-        let r = snippet_rewards(&tree, &pool, snippet)?;
+        let r = rewards_later(ls, &tree, &pool, snippet)?;
         let leaves = tree.leaf_rewards();
         let lo = leaves.iter().copied().fold(f32::INFINITY, f32::min);
         let hi = leaves.iter().copied().fold(f32::NEG_INFINITY, f32::max);

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use ddt_core::RewardTree;
 use leptos::prelude::*;
 
+use crate::background::Same;
 use crate::evaluation::{evaluate, initial_state, Evaluation};
 use crate::navigation::{Camera, Navigation};
 use crate::url_state::{decode_input, encode_input, ViewState};
@@ -26,9 +27,32 @@ pub struct LoadedTree {
 }
 
 impl LoadedTree {
-    /// Identifies this load of a tree (the same file loaded twice is two loads).
-    pub fn key(&self) -> usize {
-        Arc::as_ptr(&self.tree) as usize
+    /// Identifies this load of a tree for what is computed from it in the background.
+    pub fn generation(&self) -> TreeGeneration {
+        TreeGeneration {
+            tree: Same(self.tree.clone()),
+            name: self.name.clone(),
+        }
+    }
+}
+
+/// One load of a tree (the same file loaded twice is two loads), with its name: pictures and
+/// traces are computed per generation ([`crate::background::Lazy`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TreeGeneration {
+    /// The tree, by identity.
+    pub tree: Same<RewardTree>,
+    /// The name it was loaded under.
+    pub name: String,
+}
+
+impl TreeGeneration {
+    /// Whether `old`'s pictures may stand in for `new`'s until those are made: a tree that
+    /// replaces one of the same name and shape (a tree learning from labels, update by
+    /// update); a tree loaded from another file never shows its predecessor's pictures.
+    pub fn keeps(old: &Self, new: &Self) -> bool {
+        let (a, b) = (&old.tree.0, &new.tree.0);
+        old.name == new.name && a.depth() == b.depth() && a.input() == b.input()
     }
 }
 
@@ -64,9 +88,6 @@ pub struct AppState {
     pub pending: RwSignal<Option<ViewState>>,
     /// What is being loaded, while a large tree is read in the background.
     pub loading: RwSignal<Option<String>>,
-    /// The tree ([`LoadedTree::key`]) whose first view has been shown: pictures and traces
-    /// wait for it, so loading a tree and drawing them are separate tasks of the page.
-    pub settled: RwSignal<usize>,
 }
 
 impl AppState {
@@ -89,7 +110,6 @@ impl AppState {
             samples_url: RwSignal::new(None),
             pending: RwSignal::new(None),
             loading: RwSignal::new(None),
-            settled: RwSignal::new(0),
         }
     }
 

@@ -1,8 +1,8 @@
 //! Synthetic traces of the current tree over the bundled sample states (the paper's Section
 //! 3.4): for every internal node, the samples nearest p(left) = 1, .75, .5, .25, 0 among those
-//! that reach it. Pure: computed once per tree and sample set, drawn by [`TracesView`]; a deep
-//! tree shows only its argmax path's nodes and the selected node, each traced along its own
-//! ancestors.
+//! that reach it. Each node is traced along its own ancestors, once per tree and sample set,
+//! in the background (a node per job, [`crate::background`]) and drawn by [`TracesView`]; a
+//! deep tree shows only its argmax path's nodes and the selected node.
 
 use ddt_core::explain::TRACE_TARGETS;
 use ddt_core::samples::SampleSet;
@@ -10,7 +10,10 @@ use ddt_core::RewardTree;
 use leptos::prelude::*;
 use ndarray::Array2;
 
-use crate::state::AppState;
+use std::sync::Arc;
+
+use crate::background::{Lazy, Same};
+use crate::state::{AppState, TreeGeneration};
 
 /// One node's strip: per target probability, the sample picked and its p(left).
 #[derive(Debug, Clone, PartialEq)]
@@ -65,11 +68,12 @@ fn strip(t: &ddt_core::explain::NodeTrace) -> TraceStrip {
     }
 }
 
-/// The trace strips of `tree` over `samples`; `None` when the samples do not fit its input.
+/// The trace strips of every internal node of `tree` over `samples` (each node traced along its
+/// own ancestors, as the view computes them); `None` when the samples do not fit its input.
 pub fn trace_strips(tree: &RewardTree, samples: &SampleSet) -> Option<Vec<TraceStrip>> {
     let states = sample_states(tree, samples)?;
-    let traces = tree.synthetic_traces(states.view()).ok()?;
-    Some(traces.iter().map(strip).collect())
+    let nodes: Vec<usize> = (0..tree.n_nodes()).collect();
+    Some(trace_strips_of(tree, &states, &nodes))
 }
 
 /// The strips of `nodes` alone (each along its ancestors only: what a deep tree shows).
@@ -88,56 +92,62 @@ pub fn trace_strips_of(
 /// Sample pictures (data URLs) by sample index, for one sample set.
 type Pictures = StoredValue<(usize, std::collections::HashMap<usize, Option<String>>)>;
 
-/// A deep tree's strips: the argmax path's nodes and the selected one (a memo of its own, so a
-/// stroke that keeps the path redraws no trace), each strip computed once per tree.
-fn deep_strips(state: AppState) -> Memo<Option<Vec<TraceStrip>>> {
-    let states = Memo::new(move |_| {
-        let tree = state.tree.get()?;
-        let samples = state.samples.get()?;
-        (tree.tree.n_nodes() > ALL_TRACES_UP_TO)
-            .then(|| sample_states(&tree.tree, &samples).map(std::sync::Arc::new))
-            .flatten()
-    });
-    let nodes = Memo::new(move |_| {
-        let depth = state.tree.with(|t| t.as_ref().map(|t| t.tree.depth()))?;
+/// What traces are computed for: a tree and a sample set.
+type TraceGeneration = (TreeGeneration, Same<SampleSet>);
+
+/// Strips by node, made in the background (a node per job) for each tree and sample set.
+type Strips = Lazy<TraceGeneration, usize, Option<TraceStrip>>;
+
+fn keeps_traces(old: &TraceGeneration, new: &TraceGeneration) -> bool {
+    TreeGeneration::keeps(&old.0, &new.0) && old.1 == new.1
+}
+
+/// The nodes whose strips are shown: all of them up to [`ALL_TRACES_UP_TO`], else the argmax
+/// path's and the selected one (a memo of its own, so a stroke that keeps the path redraws no
+/// trace).
+fn shown_nodes(state: AppState) -> Memo<Option<Vec<usize>>> {
+    Memo::new(move |_| {
+        let (depth, n) = state
+            .tree
+            .with(|t| t.as_ref().map(|t| (t.tree.depth(), t.tree.n_nodes())))?;
+        if n <= ALL_TRACES_UP_TO {
+            return Some((0..n).collect());
+        }
         let leaf = state
             .evaluation
             .with(|e| e.as_ref()?.as_ref().ok().map(|e| e.argmax_leaf))?;
         let mut nodes = ddt_core::explain::layout::TreeLayout::path_to_leaf(depth, leaf);
-        nodes.retain(|&s| s < (1usize << depth) - 1);
+        nodes.retain(|&s| s < n);
         if let Some(i) = state.selected.get().filter(|i| !nodes.contains(i)) {
             nodes.push(i);
         }
         Some(nodes)
-    });
-    let cache = StoredValue::new((
-        0usize,
-        std::collections::HashMap::<usize, TraceStrip>::new(),
-    ));
-    Memo::new(move |_| {
+    })
+}
+
+/// The shown nodes' strips that exist so far (the rest are being made).
+fn current_strips(state: AppState, strips: Strips) -> Memo<Option<Vec<TraceStrip>>> {
+    let states = Memo::new(move |_| {
         let tree = state.tree.get()?;
-        let states = states.get()?;
-        let nodes = nodes.get()?;
-        let key = std::sync::Arc::as_ptr(&tree.tree) as usize;
-        cache.update_value(|(k, strips)| {
-            if *k != key {
-                (*k, *strips) = (key, Default::default());
-            }
-            let missing: Vec<usize> = nodes
-                .iter()
-                .copied()
-                .filter(|n| !strips.contains_key(n))
-                .collect();
-            for s in trace_strips_of(&tree.tree, &states, &missing) {
-                strips.insert(s.node, s);
-            }
-        });
-        Some(cache.with_value(|(_, strips)| {
-            nodes
-                .iter()
-                .filter_map(|n| strips.get(n).cloned())
-                .collect::<Vec<_>>()
-        }))
+        let samples = state.samples.get()?;
+        let states = sample_states(&tree.tree, &samples)?;
+        Some((tree.generation(), Same(samples), Same(Arc::new(states))))
+    });
+    let nodes = shown_nodes(state);
+    Memo::new(move |_| {
+        let (tree, samples, states) = states.get()?;
+        let g = (tree, samples);
+        let shown = nodes.get()?;
+        Some(
+            shown
+                .into_iter()
+                .filter_map(|i| {
+                    let (t, x) = (g.0.tree.0.clone(), states.0.clone());
+                    let job = move || trace_strips_of(&t, &x, &[i]).pop();
+                    strips.fresh(&g, i, job).or_else(|| strips.previous(&i))?
+                })
+                .collect(),
+        )
     })
 }
 
@@ -191,26 +201,11 @@ fn trace_row(
 #[component]
 pub fn TracesView() -> impl IntoView {
     let state = expect_context::<AppState>();
-    let all = Memo::new(move |_| {
-        let tree = state.tree.get()?;
-        let samples = state.samples.get()?;
-        (tree.tree.n_nodes() <= ALL_TRACES_UP_TO)
-            .then(|| trace_strips(&tree.tree, &samples))
-            .flatten()
-    });
-    let deep = deep_strips(state);
-    // After the tree's first view (a separate task of the page).
-    let settled =
-        move || state.tree.with(|t| t.as_ref().map(|t| t.key())) == Some(state.settled.get());
-    let strips = move || {
-        settled()
-            .then(|| all.get().or_else(|| deep.get()))
-            .flatten()
-    };
+    let strips = current_strips(state, Strips::new(keeps_traces));
     // Sample pictures by sample, once per sample set (trace rows are redrawn as the path moves).
     let pictures: Pictures = StoredValue::new((0, Default::default()));
     move || {
-        let strips = strips()?;
+        let strips = strips.get().filter(|s| !s.is_empty())?;
         let samples = state.samples.get()?;
         let rows = strips
             .into_iter()

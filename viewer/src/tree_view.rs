@@ -5,7 +5,6 @@
 //! ([`crate::tree_camera`]). Thumbnails are made only for the nodes on screen, once per tree.
 
 use std::collections::HashMap;
-use std::sync::Arc;
 
 use leptos::prelude::*;
 
@@ -15,10 +14,11 @@ use ddt_core::explain::picture::{routing_map_spec, thumbnail};
 use ddt_core::explain::RoutingMapSpec;
 use ddt_core::RewardTree;
 
+use crate::background::Lazy;
 use crate::evaluation::Evaluation;
 use crate::images::data_url;
 use crate::navigation::{drawing, summary, Camera, Drawn, Mode, Placed};
-use crate::state::{AppState, LoadedTree};
+use crate::state::{AppState, LoadedTree, TreeGeneration};
 use crate::tree_camera::{on_key, on_pointer_down, on_pointer_move, on_pointer_up, on_wheel};
 
 /// Width of a node box in SVG units.
@@ -41,29 +41,21 @@ pub fn leaf_gap(depth: usize) -> f64 {
     }
 }
 
-/// Thumbnails (data URL, legend) by node, for one tree: filled as nodes come on screen.
-#[derive(Default)]
-pub struct ThumbnailCache {
-    tree: usize,
-    entries: HashMap<usize, Option<(String, String)>>,
-}
+/// Node thumbnails (data URL, legend) by node, made in the background as nodes come on
+/// screen, once per tree; a learning tree shows its previous pictures meanwhile.
+pub type Thumbnails = Lazy<TreeGeneration, usize, Option<(String, String)>>;
 
-impl ThumbnailCache {
-    /// Node `i`'s thumbnail, made on first use.
-    fn get(&mut self, tree: &Arc<RewardTree>, i: usize) -> Option<(String, String)> {
-        let key = Arc::as_ptr(tree) as usize;
-        if self.tree != key {
-            self.entries.clear();
-            self.tree = key;
-        }
-        self.entries
-            .entry(i)
-            .or_insert_with(|| {
-                let t = thumbnail(tree, i)?;
-                Some((data_url(&t)?, t.legend))
-            })
-            .clone()
-    }
+/// Node `i`'s thumbnail for `loaded` (or the stand-in from its predecessor while it is made).
+fn node_thumbnail(thumbs: Thumbnails, loaded: &LoadedTree, i: usize) -> Option<(String, String)> {
+    let tree = loaded.tree.clone();
+    let job = move || {
+        let t = thumbnail(&tree, i)?;
+        Some((data_url(&t)?, t.legend))
+    };
+    thumbs
+        .fresh(&loaded.generation(), i, job)
+        .or_else(|| thumbs.previous(&i))
+        .flatten()
 }
 
 /// Where a drawn slot sits in SVG units.
@@ -75,20 +67,14 @@ fn position(p: &Placed, col: f64) -> (f64, f64) {
 #[component]
 pub fn TreeView() -> impl IntoView {
     let state = expect_context::<AppState>();
-    let cache = StoredValue::new(ThumbnailCache::default());
+    let thumbs = Thumbnails::new(TreeGeneration::keeps);
     let pointers = StoredValue::new(Vec::new());
-    // Once a new tree's first view is on screen, a later task lets pictures and traces in.
-    Effect::new(move |_| {
-        if let Some(key) = state.tree.with(|t| t.as_ref().map(LoadedTree::key)) {
-            set_timeout(move || state.settled.set(key), std::time::Duration::ZERO);
-        }
-    });
     let diagram = move || {
         let loaded = state.tree.get()?;
         let eval = state.evaluation.get()?.ok()?;
-        Some(diagram(state, cache, &loaded.tree, &eval))
+        Some(diagram(state, thumbs, &loaded, &eval))
     };
-    let detail = move || node_detail(state, cache);
+    let detail = move || node_detail(state, thumbs);
     view! {
         <div class="tree-view">
             <TreeControls />
@@ -148,10 +134,11 @@ fn TreeControls() -> impl IntoView {
 /// The drawn part of `tree` for `eval`, through the camera.
 fn diagram(
     state: AppState,
-    cache: StoredValue<ThumbnailCache>,
-    tree: &Arc<RewardTree>,
+    thumbs: Thumbnails,
+    loaded: &LoadedTree,
     eval: &Evaluation,
 ) -> impl IntoView {
+    let tree = &loaded.tree;
     let depth = tree.depth();
     let on_path = TreeLayout::path_to_leaf(depth, eval.argmax_leaf);
     let nav = state.navigation.get();
@@ -164,7 +151,6 @@ fn diagram(
     let width = 2.0 * MARGIN + (d.columns.max(1) - 1) as f64 * col;
     let height = 2.0 * MARGIN + (d.levels.max(1) - 1) as f64 * LEVEL_GAP;
     let camera = state.camera.get();
-    let settled = state.settled.get() == Arc::as_ptr(tree) as usize;
     let at: HashMap<usize, (f64, f64)> = d
         .placed
         .iter()
@@ -182,9 +168,10 @@ fn diagram(
             if p.drawn == Drawn::Collapsed {
                 return collapsed_view(state, tree, eval, p.slot, (x, y)).into_any();
             }
-            // Thumbnails only for what is on screen (and a margin), after the first view.
-            let href = (settled && camera.shows((x / width, y / height), 0.2))
-                .then(|| cache.try_update_value(|c| c.get(tree, p.slot)).flatten())
+            // Thumbnails only for what is on screen (and a margin), made in later tasks.
+            let href = camera
+                .shows((x / width, y / height), 0.2)
+                .then(|| node_thumbnail(thumbs, loaded, p.slot))
                 .flatten()
                 .map(|(url, _)| url);
             let expanded = nav.expanded.contains(&p.slot);
@@ -403,10 +390,10 @@ fn leaf_view(
 }
 
 /// The selected node's explanation, enlarged, with its legend.
-fn node_detail(state: AppState, cache: StoredValue<ThumbnailCache>) -> Option<impl IntoView> {
+fn node_detail(state: AppState, thumbs: Thumbnails) -> Option<impl IntoView> {
     let i = state.selected.get()?;
-    let tree = state.tree.get()?.tree;
-    let (url, legend) = cache.try_update_value(|c| c.get(&tree, i)).flatten()?;
+    let loaded = state.tree.get()?;
+    let (url, legend) = node_thumbnail(thumbs, &loaded, i)?;
     Some(view! {
         <div class="detail" id="node-detail">
             <div class="detail-head"><b>{format!("node {i}")}</b>

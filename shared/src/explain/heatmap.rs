@@ -134,17 +134,24 @@ impl RewardTree {
                 (t % s == 0 && t / s < limit).then_some((kk, t / s))
             })
         };
+        // Listed once per row and per column (not per pixel and output channel).
+        let rows: Vec<Vec<(usize, usize)>> = (0..height)
+            .map(|y| outputs_covering(y, oh).collect())
+            .collect();
+        let cols: Vec<Vec<(usize, usize)>> = (0..width)
+            .map(|x| outputs_covering(x, ow).collect())
+            .collect();
         let mut values = vec![0.0f32; blank.len()];
         for c in 0..channels {
-            for y in 0..height {
-                for x in 0..width {
+            for (y, rows_y) in rows.iter().enumerate() {
+                for (x, cols_x) in cols.iter().enumerate() {
                     let j = (c * height + y) * width + x;
                     let d = on[j] - blank[j];
                     let mut dz = 0.0f32;
                     for o in 0..g.out_channels {
                         let wbase = (o * channels + c) * k * k;
-                        for (ky, oy) in outputs_covering(y, oh) {
-                            for (kx, ox) in outputs_covering(x, ow) {
+                        for &(ky, oy) in rows_y {
+                            for &(kx, ox) in cols_x {
                                 let q = (o * oh + oy) * ow + ox;
                                 let changed = leaky_relu(
                                     pre[q] + conv.weights[wbase + ky * k + kx] * d,

@@ -62,8 +62,11 @@ pub fn thumbnail(tree: &RewardTree, node: usize) -> Option<Thumbnail> {
         InputSpec::Image { height, width, .. } => {
             let h = tree.pixel_heatmap(node).ok()?;
             // Channels summed, so a frame stack shows where any frame matters.
-            let plane: Vec<f32> = (0..height * width)
-                .map(|j| h.values.iter().skip(j).step_by(height * width).sum())
+            let plane: Vec<f32> = h
+                .values
+                .sum_axis(ndarray::Axis(0))
+                .iter()
+                .copied()
                 .collect();
             let max = plane.iter().fold(0.0f32, |m, v| m.max(v.abs()));
             Some(Thumbnail {
@@ -227,6 +230,26 @@ mod tests {
         assert_eq!((t.len(), t[0].width, t[0].height), (1, 2, 2));
         // Pixel 0 has the largest positive effect (0.593): full red.
         assert_eq!(&t[0].rgba[..4], &[178, 24, 43, 255]);
+    }
+
+    #[test]
+    fn a_frame_stack_thumbnail_sums_the_channels_pixel_by_pixel() {
+        let tree = RewardTree::from_json(include_str!(
+            "../../tests/fixtures/image_depth1_sophisticated.json"
+        ))
+        .unwrap();
+        let h = tree.pixel_heatmap(0).unwrap();
+        let t = thumbnail(&tree, 0).unwrap();
+        assert_eq!((t.width, t.height), (3, 3));
+        let plane: Vec<f32> = (0..9)
+            .map(|j| h.values[[0, j / 3, j % 3]] + h.values[[1, j / 3, j % 3]])
+            .collect();
+        let max = plane.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(max > 0.0);
+        for (j, v) in plane.iter().enumerate() {
+            let c = diverging(f64::from(*v), f64::from(max));
+            assert_eq!(&t.rgba[4 * j..4 * j + 3], &[c.0, c.1, c.2], "pixel {j}");
+        }
     }
 }
 

@@ -71,8 +71,9 @@ impl RewardTree {
     /// The synthetic trace of internal node `node` alone: each state is routed from the root by
     /// its ancestors' argmax decisions (p >= 0.5 goes left, as [`Self::synthetic_traces`]),
     /// evaluating only the nodes on its way, so one node of a deep tree costs its depth, not
-    /// the tree. Equal to that node's entry of [`Self::synthetic_traces`] (within float
-    /// rounding of the logits).
+    /// the tree. Equal to that node's entry of [`Self::synthetic_traces`]: bit for bit when
+    /// the nodes share one convolution geometry (the paper's Atari trees: each node reached
+    /// is one direct convolution of its kernels), else within float rounding of the logits.
     ///
     /// # Shapes
     /// - `states`: [N, input_len]
@@ -112,13 +113,14 @@ impl RewardTree {
             row.clear();
             row.extend(x.iter().copied());
             let xn = self.normalized(&row, &mut scratch);
+            let xp = self.prepare(xn, &mut b);
             for &(a, left) in &way {
-                let p = crate::math::sigmoid(self.node_logit(a, xn, b.conv_scratch()));
+                let p = crate::math::sigmoid(self.node_logit_of(a, &xp, &mut b));
                 if (p >= 0.5) != left {
                     continue 'states;
                 }
             }
-            let p_left = crate::math::sigmoid(self.node_logit(node, xn, b.conv_scratch()));
+            let p_left = crate::math::sigmoid(self.node_logit_of(node, &xp, &mut b));
             entries.push(TraceEntry { state: s, p_left });
         }
         entries.sort_by(|a, b| b.p_left.total_cmp(&a.p_left).then(a.state.cmp(&b.state)));
