@@ -1,7 +1,13 @@
 //! Where a labelling session lives between page loads (the browser's localStorage, one entry per
-//! pool fingerprint, JSON) and how files leave the page (a download of bytes).
+//! pool fingerprint) and how files leave the page (a download of bytes).
+//!
+//! A session crosses into JavaScript as the worker's messages do, through serde-wasm-bindgen
+//! (its JSON-compatible form: plain objects and arrays, `null` for absent values), and is
+//! stored as that value's JSON text: localStorage holds strings, and it is written before the
+//! next key is handled (synchronously, unlike IndexedDB).
 
-use wasm_bindgen::JsCast;
+use serde::Serialize;
+use wasm_bindgen::{JsCast, JsValue};
 
 use crate::label_session::LabelSession;
 
@@ -17,12 +23,18 @@ fn storage() -> Option<web_sys::Storage> {
 /// The stored session over the pool with `fingerprint`, if any parses.
 pub fn load(fingerprint: &str) -> Option<LabelSession> {
     let text = storage()?.get_item(&storage_key(fingerprint)).ok()??;
-    serde_json::from_str(&text).ok()
+    let value = js_sys::JSON::parse(&text).ok()?;
+    serde_wasm_bindgen::from_value(value).ok()
 }
 
 /// Stores `session`; the message when the browser refuses (storage full or disabled).
 pub fn save(session: &LabelSession) -> Result<(), String> {
-    let text = serde_json::to_string(session).map_err(|e| e.to_string())?;
+    let value: JsValue = session
+        .serialize(&serde_wasm_bindgen::Serializer::json_compatible())
+        .map_err(|e| e.to_string())?;
+    let text: String = js_sys::JSON::stringify(&value)
+        .map_err(|_| "the session does not turn into JSON")?
+        .into();
     storage()
         .ok_or("this browser keeps no local storage")?
         .set_item(&storage_key(&session.fingerprint), &text)

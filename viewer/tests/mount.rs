@@ -89,3 +89,53 @@ fn hostile_names_are_shown_as_text_never_as_markup() {
     assert!(text.contains("evil<b>.json"), "{text}");
     drop(handle);
 }
+
+#[wasm_bindgen_test]
+fn a_stored_session_comes_back_whole_and_old_json_text_still_loads() {
+    use ddt_learn::dataset::human::HumanLabel;
+    use ddt_viewer::label_session::{LabelSession, Shown};
+    use ddt_viewer::label_storage::{clear, load, save, storage_key};
+    let mut s = LabelSession::new("sha256:storage-test", "pool.safetensors", 1_765_000_000_123);
+    s.draws = 4;
+    s.labels = vec![
+        HumanLabel {
+            pair: 3,
+            label: 1.0,
+            swapped: true,
+            held_out: false,
+            at_ms: 1.5e12,
+        },
+        HumanLabel {
+            pair: 0,
+            label: 0.5,
+            swapped: false,
+            held_out: true,
+            at_ms: 1.5e12 + 900.25,
+        },
+    ];
+    s.skipped = vec![7];
+    s.current = Some(Shown {
+        pair: 9,
+        swapped: false,
+    });
+    save(&s).unwrap();
+    assert_eq!(load(&s.fingerprint), Some(s.clone()));
+    // The stored text is plain JSON, through serde-wasm-bindgen's JSON-compatible form.
+    let storage = web_sys::window().unwrap().local_storage().unwrap().unwrap();
+    let text = storage
+        .get_item(&storage_key(&s.fingerprint))
+        .unwrap()
+        .unwrap();
+    let parsed: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(parsed["labels"][1]["label"], 0.5);
+    assert_eq!(parsed["current"]["pair"], 9);
+    // Sessions stored as serde_json text (before) load the same.
+    s.current = None;
+    let old = serde_json::to_string(&s).unwrap();
+    storage
+        .set_item(&storage_key(&s.fingerprint), &old)
+        .unwrap();
+    assert_eq!(load(&s.fingerprint), Some(s.clone()));
+    clear(&s.fingerprint);
+    assert_eq!(load(&s.fingerprint), None);
+}
