@@ -154,6 +154,11 @@ try {
   await page.selectOption("#tree-depth", "3");
   const deeper = await page.waitForFunction(() => document.querySelector(".text-tree")?.textContent.includes("depth 3"), null, { timeout: 60000 }).then(() => true, () => false);
   check("choosing depth 3 retrains a depth-3 tree on the same answers", deeper);
+  // And its leaves: CRL over MNIST 0-3's rewards 0..3, with the routing penalty on.
+  await page.selectOption("#tree-leaves", "crl");
+  await page.check("#tree-penalty");
+  const crl = await page.waitForFunction(() => document.querySelector(".text-tree")?.textContent.includes("depth 3, beta 1, 7 nodes, 8 leaves, CRL leaves, R = [0.0, 1.0, 2.0, 3.0]"), null, { timeout: 60000 }).then(() => true, () => false);
+  check("choosing CRL leaves and the penalty retrains a CRL tree over the rewards 0..3", crl, await page.textContent(".text-tree").catch(() => "no tree text"));
   await page.screenshot({ path: join(shots, "label-mnist.png"), fullPage: true });
 
   // Speed: the measured numbers, for the note and docs/label-mode.

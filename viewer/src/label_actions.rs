@@ -16,7 +16,7 @@ use crate::background::now_ms;
 use crate::label_session::{Choice, LabelSession};
 use crate::label_state::{LabelState, Pool};
 use crate::label_storage;
-use crate::label_training::{agreement_with_file, LiveTrainer};
+use crate::label_training::{agreement_with_file, LiveTrainer, TreeChoice};
 use crate::state::AppState;
 
 /// Largest pool the page reads (a browser tab's memory, not the format's bound).
@@ -68,7 +68,7 @@ pub fn open_file(ls: LabelState, app: AppState, file: web_sys::File) {
 /// the message and keeps the current pool and session.
 pub fn open_bytes(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
     let opened = parse_dataset(Path::new(name), bytes).and_then(|d| {
-        let trainer = LiveTrainer::for_pool_with_depth(&d, ls.depth.get_untracked())?;
+        let trainer = LiveTrainer::for_pool_with(&d, ls.tree_choice.get_untracked())?;
         Ok((d, trainer))
     });
     let (dataset, trainer) = match opened {
@@ -102,7 +102,7 @@ fn open_in_worker(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
     }
     ls.worker.with_value(|w| {
         if let Some(w) = w {
-            w.open(name, bytes, ls.depth.get_untracked());
+            w.open(name, bytes, ls.tree_choice.get_untracked());
         }
     });
 }
@@ -158,13 +158,13 @@ pub fn clear(ls: LabelState, app: AppState) {
         &pool.name,
         js_sys::Date::now() as u64,
     )));
-    if let Ok(t) = LiveTrainer::for_pool_with_depth(&pool.dataset, ls.depth.get_untracked()) {
+    if let Ok(t) = LiveTrainer::for_pool_with(&pool.dataset, ls.tree_choice.get_untracked()) {
         ls.trainer.set_value(Some(t));
     }
     #[cfg(target_arch = "wasm32")]
     ls.worker.with_value(|w| {
         if let Some(w) = w {
-            w.model(ls.depth.get_untracked());
+            w.model(ls.tree_choice.get_untracked());
         }
     });
     ls.status.set(None);
@@ -172,20 +172,20 @@ pub fn clear(ls: LabelState, app: AppState) {
     show_next(ls, app);
 }
 
-/// Starts the tree over at `depth` (`None`: the preset's) and trains it on the answers so far.
-pub fn set_depth(ls: LabelState, app: AppState, depth: Option<usize>) {
-    ls.depth.set(depth);
+/// Starts the tree over as `choice` describes and trains it on the answers so far.
+pub fn set_tree_choice(ls: LabelState, app: AppState, choice: TreeChoice) {
+    ls.tree_choice.set(choice);
     let Some(pool) = ls.pool.get_untracked() else {
         return;
     };
-    match LiveTrainer::for_pool_with_depth(&pool.dataset, depth) {
+    match LiveTrainer::for_pool_with(&pool.dataset, choice) {
         Ok(t) => ls.trainer.set_value(Some(t)),
         Err(e) => return ls.message.set(Some(e.to_string())),
     }
     #[cfg(target_arch = "wasm32")]
     ls.worker.with_value(|w| {
         if let Some(w) = w {
-            w.model(depth);
+            w.model(choice);
         }
     });
     ls.status.set(None);

@@ -10,7 +10,7 @@ use leptos::prelude::*;
 
 use crate::background::{Lazy, Same};
 use crate::label_session::LabelSession;
-use crate::label_training::{LiveTrainer, TrainerStatus};
+use crate::label_training::{LiveTrainer, TrainerStatus, TreeChoice};
 
 /// A dataset file opened for labelling.
 #[derive(Debug)]
@@ -78,8 +78,8 @@ pub struct LabelState {
     pub speed: RwSignal<f64>,
     /// Clips are playing.
     pub playing: RwSignal<bool>,
-    /// The tree's depth (`None`: the environment's preset).
-    pub depth: RwSignal<Option<usize>>,
+    /// The tree to train (depth, leaves, penalty; each defaults to the environment's).
+    pub tree_choice: RwSignal<TreeChoice>,
     /// The labeller's name written into downloads.
     pub labeller: RwSignal<String>,
     /// A training slice is scheduled.
@@ -116,7 +116,7 @@ impl LabelState {
             frame: RwSignal::new(0.0),
             speed: RwSignal::new(1.0),
             playing: RwSignal::new(true),
-            depth: RwSignal::new(None),
+            tree_choice: RwSignal::new(TreeChoice::default()),
             labeller: RwSignal::new("anonymous".into()),
             training_scheduled: StoredValue::new(false),
             answered_at: StoredValue::new(None),

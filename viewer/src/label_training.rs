@@ -6,7 +6,7 @@
 //! the tree's agreement with the person.
 
 use ddt_core::RewardTree;
-use ddt_learn::config::ModelConfig;
+use ddt_learn::config::{LeafConfig, ModelConfig};
 use ddt_learn::dataset::human::{human_dataset, HumanLabel, LabellingInfo};
 use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::pairs::evaluate_pairs;
@@ -14,6 +14,7 @@ use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind,
 use ddt_learn::snapshot::Snapshot;
 use ddt_learn::training::{model_features, NativeLearner, Silent, TrainConfig};
 use ddt_learn::{LearnError, TrainSession};
+use serde::{Deserialize, Serialize};
 
 use crate::label_session::FIRST_RANDOM;
 
@@ -22,6 +23,77 @@ pub const TRAIN_FROM: usize = FIRST_RANDOM;
 
 /// The deepest tree the tab offers (63 nodes: trained in seconds, drawn whole).
 pub const MAX_DEPTH: usize = 6;
+
+/// The routing penalty's weight when it is on: the paper's Atari value (its lambda).
+pub const PENALTY_LAMBDA: f32 = 0.05;
+
+/// The leaves a person may choose instead of the environment's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LeafChoice {
+    /// IL: a reward between the preset's lowest and highest reward.
+    Interpolation,
+    /// CRL: a distribution over the preset's reward values (every whole number between its
+    /// lowest and highest reward when they are at most 10 apart, else those two).
+    Classes,
+}
+
+impl LeafChoice {
+    /// The name the page's selector uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Interpolation => "il",
+            Self::Classes => "crl",
+        }
+    }
+
+    /// The choice a selector's value names (`None`: the environment's leaves).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Interpolation, Self::Classes]
+            .into_iter()
+            .find(|c| c.name() == name)
+    }
+
+    /// `preset`'s leaves turned into this kind, over the same reward range.
+    pub fn leaves(self, preset: &LeafConfig) -> LeafConfig {
+        let (lo, hi) = match preset {
+            LeafConfig::Interpolation { r_min, r_max } => (*r_min, *r_max),
+            LeafConfig::Classes { rewards } => rewards
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &r| {
+                    (a.min(r), b.max(r))
+                }),
+        };
+        match (self, preset) {
+            (Self::Interpolation, LeafConfig::Interpolation { .. })
+            | (Self::Classes, LeafConfig::Classes { .. }) => preset.clone(),
+            (Self::Interpolation, _) => LeafConfig::Interpolation {
+                r_min: lo,
+                r_max: hi,
+            },
+            (Self::Classes, _) => {
+                let whole = lo.fract() == 0.0 && hi.fract() == 0.0 && hi - lo <= 10.0;
+                let rewards = if whole {
+                    (0..=(hi - lo) as usize).map(|k| lo + k as f32).collect()
+                } else {
+                    vec![lo, hi]
+                };
+                LeafConfig::Classes { rewards }
+            }
+        }
+    }
+}
+
+/// The tree a person chose for the tab: each `None` / `false` is the environment's default.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TreeChoice {
+    /// Depth, 1 ..= [`MAX_DEPTH`].
+    pub depth: Option<usize>,
+    /// The leaves.
+    pub leaves: Option<LeafChoice>,
+    /// Train with the routing penalty ([`PENALTY_LAMBDA`]).
+    pub penalty: bool,
+}
 
 /// What the page shows about the tree.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,31 +126,37 @@ pub struct LiveTrainer {
 impl LiveTrainer {
     /// The default tree and settings for `pool`'s environment (paper preset).
     pub fn for_pool(pool: &PreferenceDataset) -> Result<Self, LearnError> {
-        Self::for_pool_with_depth(pool, None)
+        Self::for_pool_with(pool, TreeChoice::default())
     }
 
-    /// [`Self::for_pool`] with the tree's depth set (`None`: the preset's); depths outside
-    /// 1 ..= [`MAX_DEPTH`] are refused.
-    pub fn for_pool_with_depth(
-        pool: &PreferenceDataset,
-        depth: Option<usize>,
-    ) -> Result<Self, LearnError> {
+    /// [`Self::for_pool`] with the tree `choice` describes; depths outside 1 ..= [`MAX_DEPTH`]
+    /// are refused.
+    pub fn for_pool_with(pool: &PreferenceDataset, choice: TreeChoice) -> Result<Self, LearnError> {
         let preset = preset_values(&pool.meta.environment, Preset::Paper, ModelKind::Ddt);
         let mut model = default_model(pool, ModelKind::Ddt, &preset)?;
-        if let (Some(d), ModelConfig::Ddt(c)) = (depth, &mut model) {
-            if !(1..=MAX_DEPTH).contains(&d) {
-                return Err(LearnError::config(
-                    "tree depth",
-                    format!("1 ..= {MAX_DEPTH}"),
-                    d,
-                ));
+        if let ModelConfig::Ddt(c) = &mut model {
+            if let Some(d) = choice.depth {
+                if !(1..=MAX_DEPTH).contains(&d) {
+                    return Err(LearnError::config(
+                        "tree depth",
+                        format!("1 ..= {MAX_DEPTH}"),
+                        d,
+                    ));
+                }
+                c.depth = d;
             }
-            c.depth = d;
+            if let Some(l) = choice.leaves {
+                c.leaves = l.leaves(&preset.leaves);
+            }
+        }
+        let mut config = default_train(&preset);
+        if choice.penalty {
+            config.penalty_lambda = PENALTY_LAMBDA;
         }
         Ok(Self {
             environment: pool.meta.environment.clone(),
             model,
-            config: default_train(&preset),
+            config,
             run: None,
             run_labels: 0,
             best: None,

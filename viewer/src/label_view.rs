@@ -12,7 +12,7 @@ use leptos::prelude::*;
 use crate::label_actions::{self as actions, Action, BUNDLED_POOLS};
 use crate::label_session::Choice;
 use crate::label_state::LabelState;
-use crate::label_training::MAX_DEPTH;
+use crate::label_training::{LeafChoice, TreeChoice, MAX_DEPTH, PENALTY_LAMBDA};
 use crate::snippet_view::{Side, SnippetView};
 use crate::state::AppState;
 
@@ -92,12 +92,7 @@ fn PoolSources() -> impl IntoView {
             </label>
             <label>"your name "<input type="text" id="labeller" prop:value=move || ls.labeller.get()
                 on:input=move |ev| ls.labeller.set(event_target_value(&ev)) /></label>
-            <label>"tree depth "<select id="tree-depth" on:change=move |ev| {
-                actions::set_depth(ls, app, event_target_value(&ev).parse().ok());
-            }>
-                <option value="" selected>"the environment's (CartPole, MNIST 0-3, Atari: 2)"</option>
-                {(1..=MAX_DEPTH).map(|d| view! { <option value=d.to_string()>{d.to_string()}</option> }).collect_view()}
-            </select></label>
+            <TreeChoiceControls />
             <label>"next pair "<select id="strategy" prop:value=strategy on:change=move |ev| {
                 let s = if event_target_value(&ev) == "random" { QueryStrategy::Random } else { QueryStrategy::Uncertain };
                 ls.session.update(|x| if let Some(x) = x.as_mut() { x.strategy = s });
@@ -107,6 +102,41 @@ fn PoolSources() -> impl IntoView {
                 <option value="random">"random"</option>
             </select></label>
         </div>
+    }
+}
+
+/// The tree that learns: depth, leaves and the routing penalty (each the environment's by
+/// default); a change starts it over on the same answers.
+#[component]
+fn TreeChoiceControls() -> impl IntoView {
+    let ls = expect_context::<LabelState>();
+    let app = expect_context::<AppState>();
+    let change = move |f: &dyn Fn(&mut TreeChoice)| {
+        let mut choice = ls.tree_choice.get_untracked();
+        f(&mut choice);
+        actions::set_tree_choice(ls, app, choice);
+    };
+    view! {
+        <label>"tree depth "<select id="tree-depth" on:change=move |ev| {
+            let depth = event_target_value(&ev).parse().ok();
+            change(&|c| c.depth = depth);
+        }>
+            <option value="" selected>"the environment's (CartPole, MNIST 0-3, Atari: 2)"</option>
+            {(1..=MAX_DEPTH).map(|d| view! { <option value=d.to_string()>{d.to_string()}</option> }).collect_view()}
+        </select></label>
+        <label>"leaves "<select id="tree-leaves" on:change=move |ev| {
+            let leaves = LeafChoice::from_name(&event_target_value(&ev));
+            change(&|c| c.leaves = leaves);
+        }>
+            <option value="" selected>"the environment's (CartPole: CRL; MNIST, Atari: IL)"</option>
+            <option value=LeafChoice::Interpolation.name()>"IL (a reward between the lowest and highest)"</option>
+            <option value=LeafChoice::Classes.name()>"CRL (a distribution over reward values)"</option>
+        </select></label>
+        <label title=format!("Frosst and Hinton's routing penalty, lambda {PENALTY_LAMBDA} (the paper's Atari value)")>
+            <input type="checkbox" id="tree-penalty" on:change=move |ev| {
+                let on = event_target_checked(&ev);
+                change(&|c| c.penalty = on);
+            } />" routing penalty"</label>
     }
 }
 

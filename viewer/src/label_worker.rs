@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use ddt_learn::dataset::human::{HumanLabel, LabellingInfo};
 
-use crate::label_training::TrainerStatus;
+use crate::label_training::{TrainerStatus, TreeChoice};
 
 /// The worker posts a changed tree at most this often (ms).
 pub const POST_EVERY_MS: f64 = 250.0;
@@ -28,13 +28,13 @@ pub enum Request {
     Open {
         /// The file's name, for errors.
         name: String,
-        /// The tree's depth (`None`: the preset's).
-        depth: Option<usize>,
+        /// The tree to train.
+        tree: TreeChoice,
     },
-    /// Start over with a tree of this depth (`None`: the preset's) on the open pool.
+    /// Start over with this tree on the open pool.
     Model {
-        /// The depth.
-        depth: Option<usize>,
+        /// The tree to train.
+        tree: TreeChoice,
     },
     /// Train on these answers (restarting from the best tree so far).
     Labels {

@@ -14,7 +14,7 @@ use ddt_learn::pairs::StateRewards;
 use ddt_learn::query::QueryStrategy;
 use ddt_learn::rng::Rng;
 use ddt_viewer::label_session::{Choice, LabelSession, Shown, FIRST_RANDOM};
-use ddt_viewer::label_training::{agreement_with_file, LiveTrainer};
+use ddt_viewer::label_training::{agreement_with_file, LeafChoice, LiveTrainer, TreeChoice};
 
 /// `train` training pairs and 4 validation pairs of one-state snippets; reward = x0, labels by
 /// it. Snippet 2k and 2k+1 form pair k.
@@ -288,15 +288,82 @@ fn the_trees_depth_is_editable_within_bounds() {
     };
     // The preset of an unknown environment: depth 2.
     assert_eq!(depth(&LiveTrainer::for_pool(&d).unwrap()), 2);
+    let with_depth = |depth| TreeChoice {
+        depth,
+        ..TreeChoice::default()
+    };
     assert_eq!(
-        depth(&LiveTrainer::for_pool_with_depth(&d, Some(4)).unwrap()),
+        depth(&LiveTrainer::for_pool_with(&d, with_depth(Some(4))).unwrap()),
         4
     );
     for bad in [0, ddt_viewer::label_training::MAX_DEPTH + 1] {
-        let e = LiveTrainer::for_pool_with_depth(&d, Some(bad))
+        let e = LiveTrainer::for_pool_with(&d, with_depth(Some(bad)))
             .err()
             .unwrap()
             .to_string();
         assert_eq!(e, format!("tree depth: expected 1 ..= 6, found {bad}"));
     }
+}
+
+#[test]
+fn the_leaves_and_the_penalty_are_editable_over_the_presets_rewards() {
+    use ddt_learn::config::{LeafConfig, ModelConfig};
+    // The preset of an unknown environment: IL between 0 and 1, no penalty.
+    let d = pool(20);
+    let leaves = |t: &LiveTrainer| match t.model() {
+        ModelConfig::Ddt(c) => c.leaves.clone(),
+        _ => unreachable!("the tab trains trees"),
+    };
+    let default = LiveTrainer::for_pool(&d).unwrap();
+    assert_eq!(
+        leaves(&default),
+        LeafConfig::Interpolation {
+            r_min: 0.0,
+            r_max: 1.0
+        }
+    );
+    assert_eq!(default.config().penalty_lambda, 0.0);
+    let chosen = TreeChoice {
+        depth: None,
+        leaves: Some(LeafChoice::Classes),
+        penalty: true,
+    };
+    let t = LiveTrainer::for_pool_with(&d, chosen).unwrap();
+    assert_eq!(
+        leaves(&t),
+        LeafConfig::Classes {
+            rewards: vec![0.0, 1.0]
+        }
+    );
+    assert_eq!(t.config().penalty_lambda, 0.05);
+    // The conversions keep the reward range: MNIST 0-3's IL (0, 3) -> CRL over 0, 1, 2, 3;
+    // CartPole's CRL (0, 1) -> IL (0, 1); a range that is not whole numbers keeps its ends.
+    let il = |r_min, r_max| LeafConfig::Interpolation { r_min, r_max };
+    let crl = |rewards: &[f32]| LeafConfig::Classes {
+        rewards: rewards.to_vec(),
+    };
+    assert_eq!(
+        LeafChoice::Classes.leaves(&il(0.0, 3.0)),
+        crl(&[0.0, 1.0, 2.0, 3.0])
+    );
+    assert_eq!(
+        LeafChoice::Classes.leaves(&il(-0.5, 2.5)),
+        crl(&[-0.5, 2.5])
+    );
+    assert_eq!(
+        LeafChoice::Classes.leaves(&il(0.0, 40.0)),
+        crl(&[0.0, 40.0])
+    );
+    assert_eq!(
+        LeafChoice::Interpolation.leaves(&crl(&[1.0, 0.0, 0.5])),
+        il(0.0, 1.0)
+    );
+    assert_eq!(
+        LeafChoice::Classes.leaves(&crl(&[0.0, 1.0])),
+        crl(&[0.0, 1.0])
+    );
+    for c in [LeafChoice::Interpolation, LeafChoice::Classes] {
+        assert_eq!(LeafChoice::from_name(c.name()), Some(c));
+    }
+    assert_eq!(LeafChoice::from_name(""), None);
 }

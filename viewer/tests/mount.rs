@@ -13,7 +13,8 @@ fn document() -> web_sys::Document {
 
 #[wasm_bindgen_test]
 fn app_mounts_with_its_controls() {
-    let handle = leptos::mount::mount_to_body(ddt_viewer::App);
+    // mount_to_body keeps the app mounted for the rest of the page.
+    leptos::mount::mount_to_body(ddt_viewer::App);
     let doc = document();
     assert!(doc.query_selector("#ddt-app").unwrap().is_some());
     assert!(doc.query_selector("#tree-file").unwrap().is_some());
@@ -24,7 +25,6 @@ fn app_mounts_with_its_controls() {
         .text_content()
         .unwrap();
     assert_eq!(name, "no tree loaded");
-    std::mem::forget(handle); // keep the app mounted for the rest of the page
 }
 
 #[wasm_bindgen_test]

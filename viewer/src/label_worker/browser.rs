@@ -13,7 +13,7 @@ use wasm_bindgen::JsCast;
 use web_sys::{DedicatedWorkerGlobalScope, MessageEvent};
 
 use super::{Reply, Request, WireStatus, POST_EVERY_MS, WORKER_REST_MS, WORKER_SLICE_MS};
-use crate::label_training::LiveTrainer;
+use crate::label_training::{LiveTrainer, TreeChoice};
 
 /// The worker's pool and trainer.
 struct Training {
@@ -58,14 +58,14 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
         Err(e) => return error(scope, format!("label worker: {e}")),
     };
     match request {
-        Request::Open { name, depth } => {
+        Request::Open { name, tree } => {
             let bytes = js_sys::Reflect::get(data, &JsValue::from_str("bytes"))
                 .ok()
                 .and_then(|b| b.dyn_into::<js_sys::Uint8Array>().ok())
                 .map(|b| b.to_vec())
                 .unwrap_or_default();
             let opened = parse_dataset(Path::new(&name), &bytes)
-                .and_then(|pool| Ok((LiveTrainer::for_pool_with_depth(&pool, depth)?, pool)));
+                .and_then(|pool| Ok((LiveTrainer::for_pool_with(&pool, tree)?, pool)));
             match opened {
                 Ok((trainer, pool)) => {
                     *state.borrow_mut() = Some(Training {
@@ -80,12 +80,12 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
                 Err(e) => error(scope, e.to_string()),
             }
         }
-        Request::Model { depth } => {
+        Request::Model { tree } => {
             let mut guard = state.borrow_mut();
             let Some(t) = guard.as_mut() else {
                 return error(scope, "label worker: no pool opened".into());
             };
-            match LiveTrainer::for_pool_with_depth(&t.pool, depth) {
+            match LiveTrainer::for_pool_with(&t.pool, tree) {
                 Ok(trainer) => {
                     t.trainer = trainer;
                     t.posted_version = 0;
@@ -243,11 +243,11 @@ impl LabelWorker {
         };
     }
 
-    /// Sends the pool (a copy of its bytes, transferred) and the tree's depth.
-    pub fn open(&self, name: &str, bytes: &[u8], depth: Option<usize>) {
+    /// Sends the pool (a copy of its bytes, transferred) and the tree to train.
+    pub fn open(&self, name: &str, bytes: &[u8], tree: TreeChoice) {
         let request = Request::Open {
             name: name.into(),
-            depth,
+            tree,
         };
         let Ok(message) = serde_wasm_bindgen::to_value(&request) else {
             return;
@@ -257,9 +257,9 @@ impl LabelWorker {
         self.send(message, Some(js_sys::Array::of1(&array.buffer())));
     }
 
-    /// Starts over with a tree of `depth` on the open pool.
-    pub fn model(&self, depth: Option<usize>) {
-        if let Ok(message) = serde_wasm_bindgen::to_value(&Request::Model { depth }) {
+    /// Starts over with `tree` on the open pool.
+    pub fn model(&self, tree: TreeChoice) {
+        if let Ok(message) = serde_wasm_bindgen::to_value(&Request::Model { tree }) {
             self.send(message, None);
         }
     }
