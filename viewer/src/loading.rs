@@ -8,6 +8,7 @@ use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::JsFuture;
 
 use crate::state::AppState;
+use crate::tree_worker::{text_of, TreeWorker, WORKER_FROM_BYTES};
 use crate::url_state::ViewState;
 use crate::{DEFAULT_TREE_URL, SAMPLES_URL};
 
@@ -86,21 +87,28 @@ pub async fn file_bytes(file: &web_sys::File, most: f64) -> Result<Vec<u8>, Stri
     Ok(js_sys::Uint8Array::new(&buffer).to_vec())
 }
 
-/// Reads a tree file's text (a JavaScript string) into the page: a large one in the tree
-/// worker, with a progress line, a small one (or any when no worker starts) here.
-async fn read_tree_text(
+/// Reads a tree file's bytes (a JavaScript array, not yet copied into wasm) into the page: a
+/// large one in the tree worker (`worker`, if one was started while the file downloaded), with
+/// a progress line, a small one (or any when no worker runs) here.
+async fn read_tree_bytes(
     state: AppState,
     name: String,
     url: Option<String>,
-    text: wasm_bindgen::JsValue,
+    bytes: js_sys::Uint8Array,
+    worker: Option<TreeWorker>,
 ) {
-    let len = js_sys::JsString::from(text.clone()).length() as usize;
-    if len >= crate::tree_worker::WORKER_FROM_BYTES {
+    let len = bytes.length() as usize;
+    if len < WORKER_FROM_BYTES {
+        drop(worker);
+    } else {
         state.loading.set(Some(format!(
             "reading {name} ({:.1} MB) in a background thread…",
             len as f64 / 1e6
         )));
-        let result = crate::tree_worker::read_in_worker(text.clone()).await;
+        let result = match worker.or_else(TreeWorker::start) {
+            Some(w) => w.read(&bytes).await,
+            None => None,
+        };
         state.loading.set(None);
         match result {
             Some(Ok(tree)) => return state.install(&name, url.as_deref(), tree),
@@ -108,7 +116,7 @@ async fn read_tree_text(
             None => {}
         }
     }
-    state.load_text(&name, url.as_deref(), &text.as_string().unwrap_or_default());
+    state.load_text(&name, url.as_deref(), &text_of(bytes.to_vec()));
 }
 
 /// The `tree` query parameter of the page URL, if any.
@@ -219,11 +227,26 @@ fn keep_hash_in_step(state: AppState) {
     });
 }
 
-/// Fetches and loads a tree; a failure shows the message and keeps the current tree.
+/// Fetches and loads a tree; a failure shows the message and keeps the current tree. A file
+/// the server says is large gets its tree worker started while it downloads.
 pub fn load_url(state: AppState, url: String) {
     spawn_local(async move {
-        match fetch_js_text(&url).await {
-            Ok(text) => read_tree_text(state, url.clone(), Some(url), text).await,
+        let fetched = async {
+            let response = fetch_ok(&url).await?;
+            let declared = response.headers().get("content-length").ok().flatten();
+            let large = declared
+                .and_then(|v| v.parse::<usize>().ok())
+                .is_some_and(|n| n >= WORKER_FROM_BYTES);
+            let worker = large.then(TreeWorker::start).flatten();
+            let buffer = JsFuture::from(response.array_buffer().map_err(js_error)?)
+                .await
+                .map_err(js_error)?;
+            Ok::<_, String>((js_sys::Uint8Array::new(&buffer), worker))
+        };
+        match fetched.await {
+            Ok((bytes, worker)) => {
+                read_tree_bytes(state, url.clone(), Some(url), bytes, worker).await
+            }
             Err(e) => state.error.set(Some(format!("{url}: {e}"))),
         }
     });
@@ -232,8 +255,14 @@ pub fn load_url(state: AppState, url: String) {
 fn load_file(state: AppState, file: web_sys::File) {
     let name = file.name();
     spawn_local(async move {
-        match JsFuture::from(file.text()).await {
-            Ok(text) => read_tree_text(state, name, None, text).await,
+        let worker = (file.size() >= WORKER_FROM_BYTES as f64)
+            .then(TreeWorker::start)
+            .flatten();
+        match JsFuture::from(file.array_buffer()).await {
+            Ok(buffer) => {
+                let bytes = js_sys::Uint8Array::new(&buffer);
+                read_tree_bytes(state, name, None, bytes, worker).await;
+            }
             Err(e) => state.error.set(Some(format!("{name}: {}", js_error(e)))),
         }
     });

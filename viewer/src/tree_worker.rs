@@ -1,11 +1,12 @@
 //! Large tree files are read off the main thread: a Web Worker (the `tree-worker` binary of this
-//! crate, loaded by trunk) runs ddt-core's reader on the text, with every check the command line
-//! makes, and sends the tree back as a small JSON header plus one `Float32Array` of the nodes'
+//! crate, loaded by trunk; started while the file downloads) runs ddt-core's reader on the
+//! file's bytes (not a JavaScript string: no UTF-16 copy on either side), with every check the
+//! command line makes, and sends the tree back as a small JSON header plus one `Float32Array` of the nodes'
 //! weights (transferred, not copied); the page only puts the weights back and re-validates
 //! ([`RewardTree::from_file`], linear in the tree). Parsing 34 MB of JSON is what the page no
 //! longer waits on; a worker that fails to start leaves the main-thread reader in charge.
 //!
-//! [`encode`] and [`decode`] are the pure halves, tested natively.
+//! [`encode`], [`decode`] and [`read_bytes`] are the pure halves, tested natively.
 
 use ddt_core::format::{NodeSpec, TreeFile};
 use ddt_core::RewardTree;
@@ -73,16 +74,39 @@ pub fn decode_with(
     RewardTree::from_file(spec).map_err(|e| e.to_string())
 }
 
+/// A tree file's bytes as text (invalid UTF-8 replaced, as a browser's `text()` does, so the
+/// reader's JSON error names the place).
+pub fn text_of(bytes: Vec<u8>) -> String {
+    String::from_utf8(bytes).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned())
+}
+
+/// The worker's answer to a file's bytes: the tree taken apart, or the reader's message
+/// (a file over the format's size bound is refused before it is copied).
+pub fn read_bytes(
+    len: usize,
+    copy: impl FnOnce() -> Vec<u8>,
+) -> Result<(String, Vec<f32>), String> {
+    if len > ddt_core::format::MAX_FILE_BYTES {
+        return Err(ddt_core::FormatError::TooLarge {
+            found: len,
+            limit: ddt_core::format::MAX_FILE_BYTES,
+        }
+        .to_string());
+    }
+    RewardTree::from_json(&text_of(copy()))
+        .map_err(|e| e.to_string())
+        .and_then(|t| encode(&t))
+}
+
 // Browser only at run time (the calls need a page or a worker); compiled everywhere, like the
 // rest of the explorer's DOM code.
 mod browser {
     use wasm_bindgen::prelude::*;
     use wasm_bindgen::JsCast;
 
-    use super::encode;
     use ddt_core::RewardTree;
 
-    /// The worker's side: each message is a tree file's text; the answer is
+    /// The worker's side: each message is a tree file's bytes (a `Uint8Array`); the answer is
     /// `{header, weights}` or `{error}`.
     pub fn serve() {
         let Ok(scope) = js_sys::global().dyn_into::<web_sys::DedicatedWorkerGlobalScope>() else {
@@ -91,14 +115,11 @@ mod browser {
         let reply = scope.clone();
         let on_message =
             Closure::<dyn Fn(web_sys::MessageEvent)>::new(move |ev: web_sys::MessageEvent| {
-                let text = ev.data().as_string().unwrap_or_default();
+                let bytes: js_sys::Uint8Array = ev.data().unchecked_into();
                 let answer = js_sys::Object::new();
                 let set =
                     |k: &str, v: &JsValue| js_sys::Reflect::set(&answer, &JsValue::from_str(k), v);
-                match RewardTree::from_json(&text)
-                    .map_err(|e| e.to_string())
-                    .and_then(|t| encode(&t))
-                {
+                match super::read_bytes(bytes.length() as usize, || bytes.to_vec()) {
                     Ok((header, weights)) => {
                         let array = js_sys::Float32Array::from(weights.as_slice());
                         let _ = set("header", &JsValue::from_str(&header));
@@ -121,10 +142,11 @@ mod browser {
     /// What the worker says once it listens.
     const READY: &str = "ready";
 
-    /// The worker's next message (or its error, as a rejection).
-    async fn next_message(worker: &web_sys::Worker) -> Result<JsValue, JsValue> {
+    /// A promise of the worker's next message (or its error, as a rejection); the handlers are
+    /// set at once, so a message that comes while the page does other work is kept.
+    fn next_message(worker: &web_sys::Worker) -> js_sys::Promise {
         let w = worker.clone();
-        let message = js_sys::Promise::new(&mut |resolve, reject| {
+        js_sys::Promise::new(&mut |resolve, reject| {
             let on_message = Closure::once_into_js(move |ev: web_sys::MessageEvent| {
                 let _ = resolve.call1(&JsValue::NULL, &ev.data());
             });
@@ -133,44 +155,66 @@ mod browser {
             });
             w.set_onmessage(Some(on_message.unchecked_ref()));
             w.set_onerror(Some(on_error.unchecked_ref()));
-        });
-        wasm_bindgen_futures::JsFuture::from(message).await
+        })
     }
 
-    /// The page's side: reads `text` (a JavaScript string) in a fresh worker; `None` when no worker could be started
-    /// (the caller parses on the main thread), else the tree or the reader's message.
-    pub async fn read_in_worker(text: JsValue) -> Option<Result<RewardTree, String>> {
-        let worker = web_sys::Worker::new("./tree-worker_loader.js").ok()?;
-        let ready = next_message(&worker).await;
-        let data = match ready {
-            Ok(r) if r.as_string().as_deref() == Some(READY) => {
-                worker.post_message(&text).ok()?;
-                next_message(&worker).await
-            }
-            _ => Err(JsValue::NULL),
-        };
-        worker.terminate();
-        // A worker that could not run (no loader, a script error) hands back to the main thread.
-        let data = data.ok()?;
-        let get = |k: &str| js_sys::Reflect::get(&data, &JsValue::from_str(k)).ok();
-        if let Some(e) = get("error").and_then(|e| e.as_string()) {
-            return Some(Err(e));
+    /// A tree worker starting (loading its wasm) while the page fetches the file; dropped
+    /// unused, it is stopped.
+    pub struct TreeWorker {
+        worker: web_sys::Worker,
+        ready: js_sys::Promise,
+    }
+
+    impl TreeWorker {
+        /// Starts a worker; `None` where none can be started (the caller reads on the main
+        /// thread).
+        pub fn start() -> Option<Self> {
+            let worker = web_sys::Worker::new("./tree-worker_loader.js").ok()?;
+            let ready = next_message(&worker);
+            Some(Self { worker, ready })
         }
-        let header = get("header")?.as_string()?;
-        let weights: js_sys::Float32Array = get("weights")?.dyn_into().ok()?;
-        Some(super::decode_with(
-            &header,
-            weights.length() as usize,
-            |r| weights.subarray(r.start as u32, r.end as u32).to_vec(),
-        ))
+
+        /// Reads a tree file's `bytes` (copied to the worker; the page keeps its own); `None`
+        /// when the worker could not run (the caller reads on the main thread), else the tree
+        /// or the reader's message.
+        pub async fn read(self, bytes: &js_sys::Uint8Array) -> Option<Result<RewardTree, String>> {
+            let ready = wasm_bindgen_futures::JsFuture::from(self.ready.clone()).await;
+            let data = match ready {
+                Ok(r) if r.as_string().as_deref() == Some(READY) => {
+                    let reply = next_message(&self.worker);
+                    self.worker.post_message(bytes).ok()?;
+                    wasm_bindgen_futures::JsFuture::from(reply).await
+                }
+                _ => Err(JsValue::NULL),
+            };
+            // A worker that could not run (no loader, a script error) hands back to the page.
+            let data = data.ok()?;
+            let get = |k: &str| js_sys::Reflect::get(&data, &JsValue::from_str(k)).ok();
+            if let Some(e) = get("error").and_then(|e| e.as_string()) {
+                return Some(Err(e));
+            }
+            let header = get("header")?.as_string()?;
+            let weights: js_sys::Float32Array = get("weights")?.dyn_into().ok()?;
+            Some(super::decode_with(
+                &header,
+                weights.length() as usize,
+                |r| weights.subarray(r.start as u32, r.end as u32).to_vec(),
+            ))
+        }
+    }
+
+    impl Drop for TreeWorker {
+        fn drop(&mut self) {
+            self.worker.terminate();
+        }
     }
 }
 
-pub use browser::{read_in_worker, serve};
+pub use browser::{serve, TreeWorker};
 
 #[cfg(test)]
 mod tests {
-    use super::{decode, encode};
+    use super::{decode, encode, read_bytes};
     use ddt_core::RewardTree;
 
     const CARTPOLE: &str = include_str!("../../shared/tests/fixtures/cartpole_depth2_crl.json");
@@ -199,5 +243,25 @@ mod tests {
         assert!(decode("{", &weights)
             .unwrap_err()
             .contains("tree worker header"));
+    }
+
+    #[test]
+    fn the_worker_reads_bytes_and_bounds_them_before_copying() {
+        let (header, weights) =
+            read_bytes(CARTPOLE.len(), || CARTPOLE.as_bytes().to_vec()).unwrap();
+        let tree = RewardTree::from_json(CARTPOLE).unwrap();
+        assert_eq!(decode(&header, &weights).unwrap().to_json(), tree.to_json());
+        // Over the format's bound: refused without copying the bytes.
+        let e = read_bytes(ddt_core::format::MAX_FILE_BYTES + 1, || {
+            unreachable!("copied")
+        })
+        .unwrap_err();
+        assert!(e.contains("268435457"), "{e}");
+        // Bytes that are not UTF-8 reach the reader as text with a replacement character, so
+        // its message names the place, as for any bad JSON.
+        let mut bad = CARTPOLE.as_bytes().to_vec();
+        bad[0] = 0xff;
+        let e = read_bytes(bad.len(), || bad.clone()).unwrap_err();
+        assert!(e.contains("line 1 column 1"), "{e}");
     }
 }
