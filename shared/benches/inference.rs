@@ -1,9 +1,10 @@
-//! Inference and heatmap speed, each beside a naive baseline measured in the same run.
+//! Inference, heatmap and reading speed, each beside a baseline measured in the same run.
 //!
 //! `cargo bench -p ddt-core --bench inference` (one thread; criterion prints the time per
 //! iteration and the throughput). The baselines: the textbook implementation (an iterator dot
 //! product per node, path probabilities as products of p and 1 - p), and for batches the path
-//! ddt-core took before its matrix product (a vectorised dot product per node and state).
+//! ddt-core took before its matrix product (a vectorised dot product per node and state); for
+//! reading a tree file, the path-tracking parse (plus a header pass) every file took before.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -167,5 +168,36 @@ fn heatmaps(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, batch, single, heatmaps);
+/// The path-tracking reader every file went through before (the one that still reads files
+/// that fail, for messages naming the field).
+fn read_tracking_paths(text: &str) -> RewardTree {
+    #[derive(serde::Deserialize)]
+    #[allow(dead_code)] // read for the pass over the text, as the reader's header check does
+    struct Header {
+        format: Option<serde_json::Value>,
+        version: Option<serde_json::Value>,
+    }
+    let header: Header = serde_json::from_str(text).expect("valid");
+    black_box(header);
+    let mut de = serde_json::Deserializer::from_str(text);
+    let spec: TreeFile = serde_path_to_error::deserialize(&mut de).expect("valid");
+    RewardTree::from_file(spec).expect("valid")
+}
+
+fn read_json(c: &mut Criterion) {
+    // A depth-8 image tree: 255 nodes x 784 weights, about 1.4 MB of JSON.
+    let text = tree(8, 784).to_json();
+    let mut g = c.benchmark_group("read_json_depth8_784");
+    g.throughput(Throughput::Bytes(text.len() as u64));
+    g.sample_size(20);
+    g.bench_function("ddt_core_from_json", |b| {
+        b.iter(|| black_box(RewardTree::from_json(&text).expect("valid")))
+    });
+    g.bench_function("path_tracking_baseline", |b| {
+        b.iter(|| black_box(read_tracking_paths(&text)))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, batch, single, heatmaps, read_json);
 criterion_main!(benches);
