@@ -3,7 +3,8 @@
 // "test NAME ... ok / FAILED" lines with their counts, the draw pad's stroke timing, a
 // safetensors reader for the pools' tensors and the label tab's frame-gap bounds.
 import { createServer } from "node:http";
-import { readFile } from "node:fs/promises";
+import { stat } from "node:fs/promises";
+import { createReadStream } from "node:fs";
 import { extname, join, normalize } from "node:path";
 import { createRequire } from "node:module";
 
@@ -24,9 +25,14 @@ export async function serve(dist, mounts = []) {
     if (path.endsWith("/")) path += "index.html";
     const file = normalize(join(root, path));
     if (!file.startsWith(root)) { res.writeHead(403).end(); return; }
+    // Streamed with its length, as a static file server sends it (a large tree's first bytes
+    // and its Content-Length arrive before the whole file is read).
     try {
-      const body = await readFile(file);
-      res.writeHead(200, { "content-type": types[extname(file)] ?? "application/octet-stream" }).end(body);
+      const info = await stat(file);
+      if (!info.isFile()) throw new Error("not a file");
+      const size = info.size;
+      res.writeHead(200, { "content-type": types[extname(file)] ?? "application/octet-stream", "content-length": size });
+      createReadStream(file, { highWaterMark: 1 << 20 }).pipe(res);
     } catch {
       res.writeHead(404).end("not found");
     }

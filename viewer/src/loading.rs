@@ -149,10 +149,15 @@ pub fn load_initial_tree(state: AppState) {
         ..view
     }));
     spawn_local(async move {
-        // Samples first, so a hash that names a sample-drawn input finds them; a missing file
-        // only hides the sample buttons and traces.
-        load_samples(state, SAMPLES_URL.to_string()).await;
-        load_url(state, url);
+        // The tree downloads while the samples load; it is read after them, so a hash that
+        // names a sample-drawn input finds them (a missing sample file only hides the sample
+        // buttons and traces).
+        let (fetched, ()) = futures::future::join(
+            fetch_tree(&url),
+            load_samples(state, SAMPLES_URL.to_string()),
+        )
+        .await;
+        read_fetched(state, url, fetched).await;
     });
     keep_hash_in_step(state);
     keep_samples_in_step(state);
@@ -227,28 +232,37 @@ fn keep_hash_in_step(state: AppState) {
     });
 }
 
-/// Fetches and loads a tree; a failure shows the message and keeps the current tree. A file
-/// the server says is large gets its tree worker started while it downloads.
+/// A tree file downloaded, with its tree worker when the server said it is large or did not
+/// say (started as the headers arrive, so it loads while the body downloads; dropped unused
+/// when the file turns out small).
+type Fetched = Result<(js_sys::Uint8Array, Option<TreeWorker>), String>;
+
+async fn fetch_tree(url: &str) -> Fetched {
+    let response = fetch_ok(url).await?;
+    let declared = response.headers().get("content-length").ok().flatten();
+    let large = declared
+        .and_then(|v| v.parse::<usize>().ok())
+        .is_none_or(|n| n >= WORKER_FROM_BYTES);
+    let worker = large.then(TreeWorker::start).flatten();
+    let buffer = JsFuture::from(response.array_buffer().map_err(js_error)?)
+        .await
+        .map_err(js_error)?;
+    Ok((js_sys::Uint8Array::new(&buffer), worker))
+}
+
+/// Reads a downloaded tree; a failure shows the message and keeps the current tree.
+async fn read_fetched(state: AppState, url: String, fetched: Fetched) {
+    match fetched {
+        Ok((bytes, worker)) => read_tree_bytes(state, url.clone(), Some(url), bytes, worker).await,
+        Err(e) => state.error.set(Some(format!("{url}: {e}"))),
+    }
+}
+
+/// Fetches and loads a tree; a failure shows the message and keeps the current tree.
 pub fn load_url(state: AppState, url: String) {
     spawn_local(async move {
-        let fetched = async {
-            let response = fetch_ok(&url).await?;
-            let declared = response.headers().get("content-length").ok().flatten();
-            let large = declared
-                .and_then(|v| v.parse::<usize>().ok())
-                .is_some_and(|n| n >= WORKER_FROM_BYTES);
-            let worker = large.then(TreeWorker::start).flatten();
-            let buffer = JsFuture::from(response.array_buffer().map_err(js_error)?)
-                .await
-                .map_err(js_error)?;
-            Ok::<_, String>((js_sys::Uint8Array::new(&buffer), worker))
-        };
-        match fetched.await {
-            Ok((bytes, worker)) => {
-                read_tree_bytes(state, url.clone(), Some(url), bytes, worker).await
-            }
-            Err(e) => state.error.set(Some(format!("{url}: {e}"))),
-        }
+        let fetched = fetch_tree(&url).await;
+        read_fetched(state, url, fetched).await;
     });
 }
 
