@@ -39,7 +39,7 @@ for (const d of DEPTHS) {
 }
 
 const { server, base } = await serve(dist, [["deep", trees]]);
-const { check, counts } = checker();
+const { check, finish } = checker();
 
 // Before any page script: record the longest main-thread task.
 const longTasks = () => {
@@ -175,6 +175,4 @@ try {
   await browser.close();
   server.close();
 }
-const { passed, failed } = counts();
-console.log(`${passed} passed, ${failed} failed`);
-process.exit(failed === 0 ? 0 : 1);
+finish();

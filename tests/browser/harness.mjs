@@ -49,14 +49,20 @@ export function launch() {
   });
 }
 
-// Pass/fail bookkeeping: check(name, ok, detail) prints a line; counts() gives the totals.
+// Pass/fail bookkeeping: check(name, ok, detail) prints a line; counts() gives the totals;
+// finish() prints them and exits.
 export function checker() {
   let passed = 0, failed = 0;
   const check = (name, ok, detail = "") => {
     if (ok) { passed++; console.log(`test ${name} ... ok`); }
     else { failed++; console.log(`test ${name} ... FAILED ${detail}`); }
   };
-  return { check, counts: () => ({ passed, failed }) };
+  // The closing "N passed, M failed" line (after `label`), and the exit status it calls for.
+  const finish = (label = "") => {
+    console.log(`\n${label}${passed} passed, ${failed} failed`);
+    process.exit(failed === 0 ? 0 : 1);
+  };
+  return { check, counts: () => ({ passed, failed }), finish };
 }
 
 // Strokes on the draw pad: for each of `n` single-point strokes at seeded random places of a

@@ -30,7 +30,7 @@ await mkdir(work, { recursive: true });
 await mkdir(shots, { recursive: true });
 const returns = tensor(await readFile(join(dist, "pools/cartpole.safetensors")), "snippet_returns");
 const { server, base } = await serve(dist);
-const { check, counts } = checker();
+const { check, finish } = checker();
 
 // Before any page script: the longest gap between animation frames, once asked to record.
 const frameGaps = () => {
@@ -169,6 +169,4 @@ try {
   await browser.close();
   server.close();
 }
-const { passed, failed } = counts();
-console.log(`\n${passed} passed, ${failed} failed`);
-process.exit(failed === 0 ? 0 : 1);
+finish();

@@ -46,7 +46,7 @@ const recorders = () => {
 await mkdir(shots, { recursive: true });
 const returns = tensor(await readFile(pool), "snippet_returns");
 const { server, base } = await serve(dist, [["atari", dirname(pool)]]);
-const { check, counts } = checker();
+const { check, finish } = checker();
 const hooks = (page) => page.$eval("#label-view", (v) => ({ ...v.dataset }));
 
 const browser = await launch();
@@ -101,6 +101,4 @@ try {
   await browser.close();
   server.close();
 }
-const { passed, failed } = counts();
-console.log(`\n${passed} passed, ${failed} failed`);
-process.exit(failed === 0 ? 0 : 1);
+finish();

@@ -31,7 +31,7 @@ const fixtures = join(repo, "shared/tests/fixtures");
 const targetDir = process.env.CARGO_TARGET_DIR ?? join(repo, "target");
 const ddtTrain = process.env.DDT_TRAIN_BIN ?? join(targetDir, "debug/ddt-train");
 const { server, base } = await serve(dist, [["fixtures", fixtures]]);
-const { check, counts } = checker();
+const { check, finish } = checker();
 
 await mkdir(shots, { recursive: true });
 const browser = await launch();
@@ -238,6 +238,4 @@ try {
   await browser.close();
   server.close();
 }
-const { passed, failed } = counts();
-console.log(`\nbrowser: ${passed} passed, ${failed} failed`);
-process.exit(failed === 0 ? 0 : 1);
+finish("browser: ");
