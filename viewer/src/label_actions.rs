@@ -158,30 +158,17 @@ pub fn clear(ls: LabelState, app: AppState) {
         &pool.name,
         js_sys::Date::now() as u64,
     )));
-    if let Ok(t) = LiveTrainer::for_pool_with(&pool.dataset, ls.tree_choice.get_untracked()) {
-        ls.trainer.set_value(Some(t));
+    if let Err(e) = restart_tree(ls, &pool, ls.tree_choice.get_untracked()) {
+        ls.message.set(Some(e));
     }
-    #[cfg(target_arch = "wasm32")]
-    ls.worker.with_value(|w| {
-        if let Some(w) = w {
-            w.model(ls.tree_choice.get_untracked());
-        }
-    });
-    ls.status.set(None);
-    ls.tree.set(None);
     show_next(ls, app);
 }
 
-/// Starts the tree over as `choice` describes and trains it on the answers so far.
-pub fn set_tree_choice(ls: LabelState, app: AppState, choice: TreeChoice) {
-    ls.tree_choice.set(choice);
-    let Some(pool) = ls.pool.get_untracked() else {
-        return;
-    };
-    match LiveTrainer::for_pool_with(&pool.dataset, choice) {
-        Ok(t) => ls.trainer.set_value(Some(t)),
-        Err(e) => return ls.message.set(Some(e.to_string())),
-    }
+/// A new tree as `choice` describes, in the page's trainer and the worker's; nothing shown
+/// until it has trained.
+fn restart_tree(ls: LabelState, pool: &Pool, choice: TreeChoice) -> Result<(), String> {
+    let trainer = LiveTrainer::for_pool_with(&pool.dataset, choice).map_err(|e| e.to_string())?;
+    ls.trainer.set_value(Some(trainer));
     #[cfg(target_arch = "wasm32")]
     ls.worker.with_value(|w| {
         if let Some(w) = w {
@@ -190,6 +177,18 @@ pub fn set_tree_choice(ls: LabelState, app: AppState, choice: TreeChoice) {
     });
     ls.status.set(None);
     ls.tree.set(None);
+    Ok(())
+}
+
+/// Starts the tree over as `choice` describes and trains it on the answers so far.
+pub fn set_tree_choice(ls: LabelState, app: AppState, choice: TreeChoice) {
+    ls.tree_choice.set(choice);
+    let Some(pool) = ls.pool.get_untracked() else {
+        return;
+    };
+    if let Err(e) = restart_tree(ls, &pool, choice) {
+        return ls.message.set(Some(e));
+    }
     retrain(ls, app);
 }
 

@@ -8,7 +8,7 @@ use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::JsFuture;
 
 use crate::state::AppState;
-use crate::tree_worker::{text_of, TreeWorker, WORKER_FROM_BYTES};
+use crate::tree_worker::{check_tree_size, text_of, TreeWorker, WORKER_FROM_BYTES};
 use crate::url_state::ViewState;
 use crate::{DEFAULT_TREE_URL, SAMPLES_URL};
 
@@ -240,9 +240,10 @@ type Fetched = Result<(js_sys::Uint8Array, Option<TreeWorker>), String>;
 async fn fetch_tree(url: &str) -> Fetched {
     let response = fetch_ok(url).await?;
     let declared = response.headers().get("content-length").ok().flatten();
-    let large = declared
-        .and_then(|v| v.parse::<usize>().ok())
-        .is_none_or(|n| n >= WORKER_FROM_BYTES);
+    let declared = declared.and_then(|v| v.parse::<usize>().ok());
+    // Refused before the body is read (a file that does not say is bounded in the worker).
+    check_tree_size(declared.unwrap_or(0))?;
+    let large = declared.is_none_or(|n| n >= WORKER_FROM_BYTES);
     let worker = large.then(TreeWorker::start).flatten();
     let buffer = JsFuture::from(response.array_buffer().map_err(js_error)?)
         .await
@@ -269,6 +270,9 @@ pub fn load_url(state: AppState, url: String) {
 fn load_file(state: AppState, file: web_sys::File) {
     let name = file.name();
     spawn_local(async move {
+        if let Err(e) = check_tree_size(file.size() as usize) {
+            return state.error.set(Some(format!("{name}: {e}")));
+        }
         let worker = (file.size() >= WORKER_FROM_BYTES as f64)
             .then(TreeWorker::start)
             .flatten();

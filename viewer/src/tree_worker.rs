@@ -80,19 +80,22 @@ pub fn text_of(bytes: Vec<u8>) -> String {
     String::from_utf8(bytes).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned())
 }
 
+/// The format's bound on a tree file's size, checked before its bytes are read or copied.
+pub fn check_tree_size(len: usize) -> Result<(), String> {
+    let limit = ddt_core::format::MAX_FILE_BYTES;
+    if len > limit {
+        return Err(ddt_core::FormatError::TooLarge { found: len, limit }.to_string());
+    }
+    Ok(())
+}
+
 /// The worker's answer to a file's bytes: the tree taken apart, or the reader's message
 /// (a file over the format's size bound is refused before it is copied).
 pub fn read_bytes(
     len: usize,
     copy: impl FnOnce() -> Vec<u8>,
 ) -> Result<(String, Vec<f32>), String> {
-    if len > ddt_core::format::MAX_FILE_BYTES {
-        return Err(ddt_core::FormatError::TooLarge {
-            found: len,
-            limit: ddt_core::format::MAX_FILE_BYTES,
-        }
-        .to_string());
-    }
+    check_tree_size(len)?;
     RewardTree::from_json(&text_of(copy()))
         .map_err(|e| e.to_string())
         .and_then(|t| encode(&t))
