@@ -4,11 +4,12 @@
 //! iteration and the throughput). The baselines: the textbook implementation (an iterator dot
 //! product per node, path probabilities as products of p and 1 - p), and for batches the path
 //! ddt-core took before its matrix product (a vectorised dot product per node and state); for
-//! reading a tree file, the path-tracking parse (plus a header pass) every file took before.
+//! reading a tree file, serde's derived reading of the nodes (every valid file's before nodes
+//! were read by hand) and the path-tracking parse (plus a header pass) before that.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use ddt_core::format::{InputSpec, LeafSpec, NodeSpec, TreeFile};
+use ddt_core::format::{Conv2dSpec, InputSpec, LeafSpec, NodeSpec, TreeFile};
 use ddt_core::RewardTree;
 use ndarray::Array2;
 use std::hint::black_box;
@@ -184,19 +185,115 @@ fn read_tracking_paths(text: &str) -> RewardTree {
     RewardTree::from_file(spec).expect("valid")
 }
 
+/// The reading of valid files before ddt-core read nodes by hand: serde's derive for the
+/// internally tagged node enum (it buffers each node object, every weight as a generic number).
+fn read_derived_nodes(text: &str) -> RewardTree {
+    #[derive(serde::Deserialize)]
+    #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+    enum DerivedNode {
+        Simple {
+            weights: Vec<f32>,
+            bias: f32,
+        },
+        Sophisticated {
+            conv: Conv2dSpec,
+            leaky_relu_slope: f32,
+            weights: Vec<f32>,
+            bias: f32,
+        },
+    }
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct DerivedFile {
+        format: String,
+        version: u32,
+        input: InputSpec,
+        depth: usize,
+        beta: f32,
+        nodes: Vec<DerivedNode>,
+        leaves: LeafSpec,
+        #[serde(default)]
+        metadata: serde_json::Map<String, serde_json::Value>,
+    }
+    let f: DerivedFile = serde_json::from_str(text).expect("valid");
+    let nodes = f
+        .nodes
+        .into_iter()
+        .map(|n| match n {
+            DerivedNode::Simple { weights, bias } => NodeSpec::Simple { weights, bias },
+            DerivedNode::Sophisticated {
+                conv,
+                leaky_relu_slope,
+                weights,
+                bias,
+            } => NodeSpec::Sophisticated {
+                conv,
+                leaky_relu_slope,
+                weights,
+                bias,
+            },
+        })
+        .collect();
+    RewardTree::from_file(TreeFile {
+        format: f.format,
+        version: f.version,
+        input: f.input,
+        depth: f.depth,
+        beta: f.beta,
+        nodes,
+        leaves: f.leaves,
+        metadata: f.metadata,
+    })
+    .expect("valid")
+}
+
 fn read_json(c: &mut Criterion) {
-    // A depth-8 image tree: 255 nodes x 784 weights, about 1.4 MB of JSON.
-    let text = tree(8, 784).to_json();
-    let mut g = c.benchmark_group("read_json_depth8_784");
-    g.throughput(Throughput::Bytes(text.len() as u64));
-    g.sample_size(20);
-    g.bench_function("ddt_core_from_json", |b| {
-        b.iter(|| black_box(RewardTree::from_json(&text).expect("valid")))
-    });
-    g.bench_function("path_tracking_baseline", |b| {
-        b.iter(|| black_box(read_tracking_paths(&text)))
-    });
-    g.finish();
+    // A depth-8 image tree: 255 nodes x 784 weights written as trained ones are (shortest
+    // round-trip f32s, mostly 9 digits).
+    let mut spec = tree(8, 784).spec().clone();
+    let mut state: u64 = 7;
+    for node in &mut spec.nodes {
+        if let NodeSpec::Simple { weights, .. } = node {
+            for w in weights.iter_mut() {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                *w = ((state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.1;
+            }
+        }
+    }
+    let tree = RewardTree::from_file(spec.clone()).expect("valid");
+    // As ddt-train writes it (pretty: a number per line), compact, and compact with 6-digit
+    // weights (as the browser tests' deep-tree generator writes them).
+    let pretty = tree.to_json();
+    let compact = serde_json::to_string(tree.spec()).expect("serialisable");
+    for node in &mut spec.nodes {
+        if let NodeSpec::Simple { weights, .. } = node {
+            for w in weights.iter_mut() {
+                *w = format!("{w:.5e}").parse().expect("a number");
+            }
+        }
+    }
+    let short = serde_json::to_string(&spec).expect("serialisable");
+    for (name, text) in [
+        ("pretty", &pretty),
+        ("compact", &compact),
+        ("compact_6_digits", &short),
+    ] {
+        let mut g = c.benchmark_group(format!("read_json_depth8_784_{name}"));
+        g.throughput(Throughput::Bytes(text.len() as u64));
+        g.sample_size(20);
+        g.bench_function("ddt_core_from_json", |b| {
+            b.iter(|| black_box(RewardTree::from_json(text).expect("valid")))
+        });
+        g.bench_function("derived_nodes_baseline", |b| {
+            b.iter(|| black_box(read_derived_nodes(text)))
+        });
+        g.bench_function("path_tracking_baseline", |b| {
+            b.iter(|| black_box(read_tracking_paths(text)))
+        });
+        g.finish();
+    }
 }
 
 criterion_group!(benches, batch, single, heatmaps, read_json);

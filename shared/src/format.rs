@@ -99,9 +99,11 @@ pub struct Normalization {
     pub std: Vec<f32>,
 }
 
-/// One internal node.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// One internal node. Written as serde derives it (`"kind"`, then the variant's fields); read
+/// by hand (`crate::node_reader`: the same JSON and messages, without serde's buffering of
+/// internally tagged enums).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum NodeSpec {
     /// p = sigmoid(beta * (weights . x + bias)); one weight per input value.
     Simple {

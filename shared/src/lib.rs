@@ -43,9 +43,12 @@ pub mod inference;
 pub mod io;
 mod lane_routing;
 pub mod math;
+mod node_reader;
 pub mod samples;
+pub mod stream_reader;
 pub mod tree;
 
 pub use error::{FormatError, InputError};
 pub use inference::{BatchOutput, InferenceBuffers, StateOutput};
+pub use stream_reader::TreeStreamReader;
 pub use tree::{ConvGeometry, LeafKind, RewardTree};

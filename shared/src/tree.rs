@@ -218,6 +218,11 @@ impl RewardTree {
         &self.spec
     }
 
+    /// The stored file, taken out of the tree (no copy of its weights).
+    pub fn into_spec(self) -> TreeFile {
+        self.spec
+    }
+
     /// Free metadata of the file, mutable (the trainer records metrics here).
     pub fn metadata_mut(&mut self) -> &mut serde_json::Map<String, serde_json::Value> {
         &mut self.spec.metadata

@@ -135,11 +135,14 @@ fn depth_out_of_range_is_rejected_before_allocating() {
 
 #[test]
 fn non_finite_numbers_and_bad_rewards() {
-    // JSON has no NaN; an out-of-range literal overflows f32 to infinity and is caught.
+    // JSON has no NaN; a literal beyond f32's range is refused where it is read (it would be
+    // infinity in f32), in a node's field as anywhere else.
     let text = CARTPOLE.replacen("\"bias\": 1.0", "\"bias\": 1e39", 1);
-    assert_message(&text, &["nodes[2].bias", "finite", "inf"]);
+    assert_message(&text, &["nodes[2].bias", "number out of range", "line 14"]);
     let text = CARTPOLE.replacen("[0.0, 10.0]", "[0.0, 1e40]", 1);
-    assert_message(&text, &["nodes[0].weights[1]", "finite"]);
+    assert_message(&text, &["nodes[0].weights[1]", "number out of range"]);
+    let text = CARTPOLE.replacen("\"beta\": 1.0", "\"beta\": -1e39", 1);
+    assert_message(&text, &["beta", "number out of range"]);
     assert_message(
         &mutated(CARTPOLE, |v| v["beta"] = json!(0.0)),
         &["`beta`", "> 0"],
@@ -166,6 +169,53 @@ fn non_finite_numbers_and_bad_rewards() {
     assert_message(
         &mutated(CARTPOLE, |v| v["nodes"][0]["extra"] = json!(1)),
         &["nodes[0]", "unknown field"],
+    );
+}
+
+#[test]
+fn node_objects_are_read_in_any_order_with_serde_s_messages() {
+    // `kind` anywhere in the object (the reader picks the variant at the end).
+    let last = CARTPOLE.replacen(
+        r#"{"kind": "simple", "weights": [0.0, 10.0], "bias": 0.0}"#,
+        r#"{"bias": 0.0, "weights": [0.0, 10.0], "kind": "simple"}"#,
+        1,
+    );
+    assert_ne!(last, CARTPOLE);
+    let (a, b) = (
+        RewardTree::from_json(&last).unwrap(),
+        RewardTree::from_json(CARTPOLE).unwrap(),
+    );
+    assert_eq!(a.spec(), b.spec());
+    let node = |edit: fn(&mut Value)| mutated(CARTPOLE, |v| edit(&mut v["nodes"][1]));
+    assert_message(
+        &node(|n| n.as_object_mut().unwrap().remove("kind").map(drop).unwrap()),
+        &["nodes[1]", "missing field `kind`"],
+    );
+    assert_message(
+        &node(|n| n.as_object_mut().unwrap().remove("bias").map(drop).unwrap()),
+        &["nodes[1]", "missing field `bias`"],
+    );
+    assert_message(
+        &node(|n| n["leaky_relu_slope"] = json!(0.01)),
+        &[
+            "nodes[1]",
+            "unknown field `leaky_relu_slope`",
+            "`kind`, `weights`, `bias`",
+        ],
+    );
+    assert_message(
+        &node(|n| n["kind"] = json!("sophisticated")),
+        &["nodes[1]", "missing field `conv`"],
+    );
+    assert_message(
+        &node(|n| *n = json!([1, 2])),
+        &["nodes[1]", "invalid type: sequence", "a node object"],
+    );
+    let twice = CARTPOLE.replacen(r#""bias": 0.0}"#, r#""bias": 0.0, "bias": 1.0}"#, 1);
+    assert_message(&twice, &["nodes[0]", "duplicate field `bias`"]);
+    assert_message(
+        &node(|n| n["weights"][0] = json!(null)),
+        &["nodes[1].weights[0]", "invalid type: null", "expected f32"],
     );
 }
 
