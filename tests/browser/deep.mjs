@@ -4,9 +4,13 @@
 //
 // Generates random trees of depth 6, 8, 10 and 12 (tests/browser/deep_trees.mjs: 28x28 input,
 // simple nodes, IL leaves), serves them with DIST_DIR, and for each measures: the time from
-// navigation to the rewards shown and to the tree panel drawn, a trivial evaluate right after
+// navigation to the rewards shown (as the test sees it, and on the page's own clock from
+// navigation start) and to the tree panel drawn, a trivial evaluate right after
 // (how long the page stays busy), the longest main-thread task (PerformanceObserver
-// "longtask"), stroke -> updated display (median of 30) and the JS heap. Then, on the depth-8
+// "longtask"), stroke -> updated display (median of 30), the JS heap, and that the page's early
+// tree worker downloaded the file (the page never fetched it). Then: a hash the explorer ignores
+// drops the early read for the ?tree= file, a missing first tree is named with its HTTP
+// status; and on the depth-8
 // tree: the focus mode is the default, a collapsed subtree expands on a click, the wheel
 // zooms, the shared URL reloads into the same view, and a large corrupt file (read by the
 // page's tree worker) shows the reader's error and keeps the tree. Prints the table and
@@ -41,12 +45,16 @@ for (const d of DEPTHS) {
 const { server, base } = await serve(dist, [["deep", trees]]);
 const { check, finish } = checker();
 
-// Before any page script: record the longest main-thread task.
+// Before any page script: record the longest main-thread task and when the rewards show.
 const longTasks = () => {
   window.__longest = 0;
   new PerformanceObserver((list) => {
     for (const e of list.getEntries()) window.__longest = Math.max(window.__longest, e.duration);
   }).observe({ type: "longtask", buffered: true });
+  // The page's own clock (from navigation start) when the rewards first show.
+  new MutationObserver(() => {
+    if (window.__shown === undefined && document.querySelector("#soft-reward")) window.__shown = performance.now();
+  }).observe(document, { subtree: true, childList: true });
 };
 
 // Strokes on the draw pad: pointer event -> changed display, median of `n` (ms).
@@ -72,6 +80,7 @@ try {
     await strokeMedian(page, 10); // warm-up: the first strokes of a page run before wasm tiers up
     const stroke = await strokeMedian(page, 30);
     const longest = await page.evaluate(() => window.__longest);
+    const shownMs = await page.evaluate(() => Math.round(window.__shown));
     const cdp = await page.context().newCDPSession(page);
     await cdp.send("Performance.enable");
     const { metrics } = await cdp.send("Performance.getMetrics");
@@ -87,21 +96,41 @@ try {
     } else {
       check("native ddt-train available for the comparison", false, ddtTrain);
     }
-    rows.push({ depth: d, nodes: 2 ** d - 1, mb: sizes[d] / 1e6, rewardsMs, panelMs, busyMs, longest, stroke, heap, drawn });
+    rows.push({ depth: d, nodes: 2 ** d - 1, mb: sizes[d] / 1e6, rewardsMs, shownMs, panelMs, busyMs, longest, stroke, heap, drawn });
     check(`depth ${d}: no page errors`, errors.length === 0, errors.join(" | "));
     check(`depth ${d}: stroke -> display median within ${d <= 8 ? 16 : 50} ms`, stroke <= (d <= 8 ? 16 : 50), `${stroke.toFixed(1)} ms`);
-    // The target is 100 ms (measured 80-210 ms on a busy 2-core machine); the bound leaves
-    // room for that and catches a return of the main-thread parse (about 1.1 s at depth 12).
-    check(`depth ${d}: no main-thread task over 400 ms`, longest <= 400, `${longest.toFixed(0)} ms`);
+    // The target is 100 ms (measured 0-112 ms on a busy 2-core machine, the largest during the
+    // explorer's start); the bound leaves room for that and catches a return of the
+    // main-thread parse (about 1.1 s at depth 12) or of a put-back in one task (150 ms).
+    check(`depth ${d}: no main-thread task over 250 ms`, longest <= 250, `${longest.toFixed(0)} ms`);
+    // The page's own early worker downloaded it: the page never fetched the file itself.
+    const fetchedByPage = await page.evaluate((n) => performance.getEntriesByType("resource").some((e) => e.name.endsWith(n)), `depth-${d}.json`);
+    check(`depth ${d}: downloaded and read by the tree worker the page starts first`, !fetchedByPage);
     if (d === 12) await (await page.$(".tree-view")).screenshot({ path: join(shots, "deep-12-focus.png") });
     await page.close();
   }
-  console.log("| depth | nodes | JSON | rewards shown after | tree panel after | busy after load (a trivial evaluate) | longest main-thread task | stroke -> display (median of 30) | JS heap | slots drawn |");
-  console.log("|---|---|---|---|---|---|---|---|---|---|");
+  console.log("| depth | nodes | JSON | rewards shown after | (page clock) | tree panel after | busy after load (a trivial evaluate) | longest main-thread task | stroke -> display (median of 30) | JS heap | slots drawn |");
+  console.log("|---|---|---|---|---|---|---|---|---|---|---|");
   for (const r of rows) {
-    console.log(`| ${r.depth} | ${r.nodes} | ${r.mb.toFixed(1)} MB | ${r.rewardsMs} ms | ${r.panelMs} ms | ${r.busyMs} ms | ${r.longest.toFixed(0)} ms | ${r.stroke.toFixed(1)} ms | ${r.heap.toFixed(1)} MiB | ${r.drawn} |`);
+    console.log(`| ${r.depth} | ${r.nodes} | ${r.mb.toFixed(1)} MB | ${r.rewardsMs} ms | ${r.shownMs} ms | ${r.panelMs} ms | ${r.busyMs} ms | ${r.longest.toFixed(0)} ms | ${r.stroke.toFixed(1)} ms | ${r.heap.toFixed(1)} MiB | ${r.drawn} |`);
   }
   await writeFile(join(shots, "deep-trees.json"), JSON.stringify(rows, null, 2));
+
+  // The early read is dropped when the explorer settles on another file (a hash it ignores),
+  // and reports an HTTP error as the explorer would.
+  {
+    const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
+    await page.goto(`${base}/?tree=deep/depth-6.json#tree=%ZZ`);
+    await page.waitForSelector("#soft-reward", { timeout: 30000 });
+    const name = await page.textContent("#tree-name");
+    const fetched = await page.evaluate(() => performance.getEntriesByType("resource").some((e) => e.name.endsWith("depth-6.json")));
+    check("a hash the explorer ignores: its ?tree= file is shown, read by the page", name.includes("depth-6.json") && fetched, `${name}, fetched by the page: ${fetched}`);
+    await page.goto(`${base}/?tree=deep/missing.json`);
+    await page.waitForSelector("#load-error", { timeout: 30000 }).catch(() => {});
+    const err = (await page.textContent("#load-error").catch(() => "")) ?? "";
+    check("a missing first tree is named with its HTTP status", err.includes("deep/missing.json") && err.includes("HTTP 404"), err);
+    await page.close();
+  }
 
   // Navigation on the depth-8 tree.
   const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });

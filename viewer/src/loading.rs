@@ -4,19 +4,14 @@
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::JsFuture;
 
+use crate::early_tree::EarlyTree;
+use crate::fetching::{js_error, ok_response};
 use crate::state::AppState;
 use crate::tree_worker::{check_tree_size, text_of, TreeWorker, WORKER_FROM_BYTES};
 use crate::url_state::ViewState;
 use crate::{DEFAULT_TREE_URL, SAMPLES_URL};
-
-fn js_error(e: wasm_bindgen::JsValue) -> String {
-    e.as_string()
-        .or_else(|| js_sys::JSON::stringify(&e).ok().and_then(|s| s.as_string()))
-        .unwrap_or_else(|| "unknown JavaScript error".into())
-}
 
 /// Fetches a text file relative to the page.
 pub async fn fetch_text(url: &str) -> Result<String, String> {
@@ -30,18 +25,7 @@ pub async fn fetch_text(url: &str) -> Result<String, String> {
 /// status that is not OK included).
 async fn fetch_ok(url: &str) -> Result<web_sys::Response, String> {
     let window = web_sys::window().ok_or("no window")?;
-    let response = JsFuture::from(window.fetch_with_str(url))
-        .await
-        .map_err(js_error)?;
-    let response: web_sys::Response = response.dyn_into().map_err(js_error)?;
-    if !response.ok() {
-        return Err(format!(
-            "HTTP {} {}",
-            response.status(),
-            response.status_text()
-        ));
-    }
-    Ok(response)
+    ok_response(window.fetch_with_str(url)).await
 }
 
 /// Fetches a text file relative to the page as a JavaScript string (not copied into wasm).
@@ -109,6 +93,8 @@ async fn read_tree_bytes(
             Some(w) => w.read(&bytes).await,
             None => None,
         };
+        // Installed (and drawn) in a task of its own, after the put-back's.
+        crate::background::next_task().await;
         state.loading.set(None);
         match result {
             Some(Ok(tree)) => return state.install(&name, url.as_deref(), tree),
@@ -148,15 +134,28 @@ pub fn load_initial_tree(state: AppState) {
         tree: Some(url.clone()),
         ..view
     }));
+    let early = EarlyTree::take(&url);
     spawn_local(async move {
-        // The tree downloads while the samples load; it is read after them, so a hash that
-        // names a sample-drawn input finds them (a missing sample file only hides the sample
-        // buttons and traces).
-        let (fetched, ()) = futures::future::join(
-            fetch_tree(&url),
-            load_samples(state, SAMPLES_URL.to_string()),
-        )
-        .await;
+        // The tree downloads (and, started early by the page, is read) while the samples load;
+        // it is installed after them, so a hash that names a sample-drawn input finds them (a
+        // missing sample file only hides the sample buttons and traces).
+        let samples = load_samples(state, SAMPLES_URL.to_string());
+        if let Some(early) = early {
+            state
+                .loading
+                .set(Some(format!("reading {url} in a background thread…")));
+            let (read, ()) = futures::future::join(early.read(), samples).await;
+            // Installed (and drawn) in a task of its own, after the put-back's.
+            crate::background::next_task().await;
+            state.loading.set(None);
+            match read {
+                Some(Ok(tree)) => state.install(&url, Some(&url), tree),
+                Some(Err(e)) => state.error.set(Some(format!("{url}: {e}"))),
+                None => load_url(state, url),
+            }
+            return;
+        }
+        let (fetched, ()) = futures::future::join(fetch_tree(&url), samples).await;
         read_fetched(state, url, fetched).await;
     });
     keep_hash_in_step(state);

@@ -16,6 +16,9 @@ use serde::{Deserialize, Serialize};
 /// 60 ms; smaller ones parse here faster than a worker starts).
 pub const WORKER_FROM_BYTES: usize = 256 << 10;
 
+/// The tree worker's script (trunk's loader for the `tree-worker` binary), relative to the page.
+pub const WORKER_LOADER: &str = "./tree-worker_loader.js";
+
 /// A tree with its nodes' weight vectors taken out (empty), and how many each had.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Header {
@@ -26,8 +29,8 @@ pub struct Header {
 }
 
 /// `tree` as (header JSON, the nodes' weights one after another).
-pub fn encode(tree: &RewardTree) -> Result<(String, Vec<f32>), String> {
-    let mut spec = tree.spec().clone();
+pub fn encode(tree: RewardTree) -> Result<(String, Vec<f32>), String> {
+    let mut spec = tree.into_spec();
     let mut weights = Vec::new();
     let mut counts = Vec::with_capacity(spec.nodes.len());
     for node in &mut spec.nodes {
@@ -43,24 +46,25 @@ pub fn encode(tree: &RewardTree) -> Result<(String, Vec<f32>), String> {
 
 /// The tree [`encode`] took apart, validated again as any tree file.
 pub fn decode(header: &str, weights: &[f32]) -> Result<RewardTree, String> {
-    decode_with(header, weights.len(), |r| weights[r].to_vec())
+    assemble(read_header(header)?, weights)
 }
 
-/// [`decode`] with `len` weights that `take(range)` copies out (the browser copies each node's
-/// straight from the transferred `Float32Array`: one copy of the weights, not two).
-pub fn decode_with(
-    header: &str,
-    len: usize,
-    take: impl Fn(std::ops::Range<usize>) -> Vec<f32>,
-) -> Result<RewardTree, String> {
-    let Header { mut spec, counts } =
-        serde_json::from_str(header).map_err(|e| format!("tree worker header: {e}"))?;
-    if counts.len() != spec.nodes.len() || counts.iter().sum::<usize>() != len {
+/// [`decode`]'s first half: the header's JSON read.
+pub fn read_header(header: &str) -> Result<Header, String> {
+    serde_json::from_str(header).map_err(|e| format!("tree worker header: {e}"))
+}
+
+/// [`decode`]'s second half: the weights put back into the header's nodes, and the tree
+/// validated.
+pub fn assemble(header: Header, weights: &[f32]) -> Result<RewardTree, String> {
+    let Header { mut spec, counts } = header;
+    if counts.len() != spec.nodes.len() || counts.iter().sum::<usize>() != weights.len() {
         return Err(format!(
-            "tree worker: {} weight counts summing to {} for {} nodes and {len} weights",
+            "tree worker: {} weight counts summing to {} for {} nodes and {} weights",
             counts.len(),
             counts.iter().sum::<usize>(),
             spec.nodes.len(),
+            weights.len(),
         ));
     }
     let mut at = 0;
@@ -68,7 +72,7 @@ pub fn decode_with(
         let w = match node {
             NodeSpec::Simple { weights, .. } | NodeSpec::Sophisticated { weights, .. } => weights,
         };
-        *w = take(at..at + n);
+        *w = weights[at..at + n].to_vec();
         at += n;
     }
     RewardTree::from_file(spec).map_err(|e| e.to_string())
@@ -98,7 +102,7 @@ pub fn read_bytes(
     check_tree_size(len)?;
     RewardTree::from_json(&text_of(copy()))
         .map_err(|e| e.to_string())
-        .and_then(|t| encode(&t))
+        .and_then(encode)
 }
 
 // Browser only at run time (the calls need a page or a worker); compiled everywhere, like the
@@ -109,8 +113,9 @@ mod browser {
 
     use ddt_core::RewardTree;
 
-    /// The worker's side: each message is a tree file's bytes (a `Uint8Array`); the answer is
-    /// `{header, weights}` or `{error}`.
+    /// The worker's side: each message is a tree file's bytes (a `Uint8Array`) or its URL (a
+    /// string: the worker downloads it, so the body never passes through the page's busy main
+    /// thread); the answer is `{header, weights}` or `{error}`.
     pub fn serve() {
         let Ok(scope) = js_sys::global().dyn_into::<web_sys::DedicatedWorkerGlobalScope>() else {
             return;
@@ -118,28 +123,80 @@ mod browser {
         let reply = scope.clone();
         let on_message =
             Closure::<dyn Fn(web_sys::MessageEvent)>::new(move |ev: web_sys::MessageEvent| {
-                let bytes: js_sys::Uint8Array = ev.data().unchecked_into();
-                let answer = js_sys::Object::new();
-                let set =
-                    |k: &str, v: &JsValue| js_sys::Reflect::set(&answer, &JsValue::from_str(k), v);
-                match super::read_bytes(bytes.length() as usize, || bytes.to_vec()) {
-                    Ok((header, weights)) => {
-                        let array = js_sys::Float32Array::from(weights.as_slice());
-                        let _ = set("header", &JsValue::from_str(&header));
-                        let _ = set("weights", &array);
-                        let transfer = js_sys::Array::of1(&array.buffer());
-                        let _ = reply.post_message_with_transfer(&answer, &transfer);
-                    }
-                    Err(e) => {
-                        let _ = set("error", &JsValue::from_str(&e));
-                        let _ = reply.post_message(&answer);
-                    }
-                }
+                let data = ev.data();
+                let Some(url) = data.as_string() else {
+                    let bytes: js_sys::Uint8Array = data.unchecked_into();
+                    return answer(
+                        &reply,
+                        super::read_bytes(bytes.length() as usize, || bytes.to_vec()),
+                    );
+                };
+                let reply = reply.clone();
+                wasm_bindgen_futures::spawn_local(async move {
+                    answer(&reply, download(&reply, &url).await);
+                });
             });
         scope.set_onmessage(Some(on_message.as_ref().unchecked_ref()));
         on_message.forget();
         // Messages that arrive before a handler is set are dropped: the page waits for this.
         let _ = scope.post_message(&JsValue::from_str(READY));
+    }
+
+    /// Posts a read's outcome to the page (the weights transferred, not copied).
+    fn answer(
+        scope: &web_sys::DedicatedWorkerGlobalScope,
+        read: Result<(String, Vec<f32>), String>,
+    ) {
+        let answer = js_sys::Object::new();
+        let set = |k: &str, v: &JsValue| js_sys::Reflect::set(&answer, &JsValue::from_str(k), v);
+        match read {
+            Ok((header, weights)) => {
+                let array = js_sys::Float32Array::from(weights.as_slice());
+                let _ = set("header", &JsValue::from_str(&header));
+                let _ = set("weights", &array);
+                let transfer = js_sys::Array::of1(&array.buffer());
+                let _ = scope.post_message_with_transfer(&answer, &transfer);
+            }
+            Err(e) => {
+                let _ = set("error", &JsValue::from_str(&e));
+                let _ = scope.post_message(&answer);
+            }
+        }
+    }
+
+    /// Downloads and reads a tree file, parsing its nodes as the bytes arrive
+    /// ([`ddt_core::TreeStreamReader`]: about as long as the download again, otherwise): refused
+    /// over the format's bound by its Content-Length before the body is read, else as it
+    /// grows; an HTTP error is named as the page names it.
+    async fn download(
+        scope: &web_sys::DedicatedWorkerGlobalScope,
+        url: &str,
+    ) -> Result<(String, Vec<f32>), String> {
+        use crate::fetching::{js_error as error, ok_response};
+        use wasm_bindgen_futures::JsFuture;
+        let response = ok_response(scope.fetch_with_str(url)).await?;
+        let declared = response.headers().get("content-length").ok().flatten();
+        let declared = declared.and_then(|v| v.parse().ok()).unwrap_or(0);
+        super::check_tree_size(declared)?;
+        let body = response.body().ok_or("the response has no body")?;
+        let chunks: web_sys::ReadableStreamDefaultReader = body.get_reader().unchecked_into();
+        let mut reader = ddt_core::TreeStreamReader::new(declared);
+        let mut buffer = Vec::new();
+        loop {
+            let next = JsFuture::from(chunks.read()).await.map_err(error)?;
+            let get = |k: &str| js_sys::Reflect::get(&next, &JsValue::from_str(k));
+            if get("done").map_err(error)?.as_bool() != Some(false) {
+                break;
+            }
+            let chunk: js_sys::Uint8Array = get("value").map_err(error)?.unchecked_into();
+            buffer.resize(chunk.length() as usize, 0);
+            chunk.copy_to(&mut buffer);
+            reader.push(&buffer).map_err(|e| e.to_string())?;
+        }
+        reader
+            .finish()
+            .map_err(|e| e.to_string())
+            .and_then(super::encode)
     }
 
     /// What the worker says once it listens.
@@ -172,7 +229,7 @@ mod browser {
         /// Starts a worker; `None` where none can be started (the caller reads on the main
         /// thread).
         pub fn start() -> Option<Self> {
-            let worker = web_sys::Worker::new("./tree-worker_loader.js").ok()?;
+            let worker = web_sys::Worker::new(super::WORKER_LOADER).ok()?;
             let ready = next_message(&worker);
             Some(Self { worker, ready })
         }
@@ -191,19 +248,27 @@ mod browser {
                 _ => Err(JsValue::NULL),
             };
             // A worker that could not run (no loader, a script error) hands back to the page.
-            let data = data.ok()?;
-            let get = |k: &str| js_sys::Reflect::get(&data, &JsValue::from_str(k)).ok();
-            if let Some(e) = get("error").and_then(|e| e.as_string()) {
-                return Some(Err(e));
-            }
-            let header = get("header")?.as_string()?;
-            let weights: js_sys::Float32Array = get("weights")?.dyn_into().ok()?;
-            Some(super::decode_with(
-                &header,
-                weights.length() as usize,
-                |r| weights.subarray(r.start as u32, r.end as u32).to_vec(),
-            ))
+            answer_of(&data.ok()?).await
         }
+    }
+
+    /// The tree in a worker's answer (`{header, weights}`), or its `{error}`; `None` for an
+    /// answer of another shape. Put back in two tasks (a deep tree's header, then its weights
+    /// and validation: about 50 ms each at depth 12), so the page answers in between.
+    pub async fn answer_of(data: &JsValue) -> Option<Result<RewardTree, String>> {
+        let get = |k: &str| js_sys::Reflect::get(data, &JsValue::from_str(k)).ok();
+        if let Some(e) = get("error").and_then(|e| e.as_string()) {
+            return Some(Err(e));
+        }
+        let weights: js_sys::Float32Array = get("weights")?.dyn_into().ok()?;
+        let header = match super::read_header(&get("header")?.as_string()?) {
+            Ok(h) => h,
+            Err(e) => return Some(Err(e)),
+        };
+        crate::background::next_task().await;
+        // One copy into wasm memory (a copy per node costs two calls into JavaScript each:
+        // 4095 of them at depth 12).
+        Some(super::assemble(header, &weights.to_vec()))
     }
 
     impl Drop for TreeWorker {
@@ -213,7 +278,7 @@ mod browser {
     }
 }
 
-pub use browser::{serve, TreeWorker};
+pub use browser::{answer_of, serve, TreeWorker};
 
 #[cfg(test)]
 mod tests {
@@ -227,7 +292,7 @@ mod tests {
     fn a_tree_taken_apart_and_put_back_is_the_same_tree() {
         for text in [CARTPOLE, CONV] {
             let tree = RewardTree::from_json(text).unwrap();
-            let (header, weights) = encode(&tree).unwrap();
+            let (header, weights) = encode(tree.clone()).unwrap();
             let back = decode(&header, &weights).unwrap();
             assert_eq!(back.to_json(), tree.to_json());
         }
@@ -236,7 +301,7 @@ mod tests {
     #[test]
     fn a_header_that_does_not_fit_its_weights_is_refused() {
         let tree = RewardTree::from_json(CARTPOLE).unwrap();
-        let (header, weights) = encode(&tree).unwrap();
+        let (header, weights) = encode(tree.clone()).unwrap();
         let e = decode(&header, &weights[1..]).unwrap_err();
         assert!(e.contains("weight counts"), "{e}");
         // Weights the reader would refuse are refused again (the page re-validates).
