@@ -1,9 +1,10 @@
 //! [`NodeSpec`]'s reading, by hand: serde's derive reads an internally tagged enum (`"kind":
 //! "simple"`) by buffering the whole object first, every weight as a generic number, and only
-//! then building the variant: half the time a depth-12 file (3.2 million weights) takes to
-//! read. Here the object's fields are read once, straight into their types, and the variant is
-//! chosen at the end; the numbers and the errors are serde's (unknown variant; unknown,
-//! duplicate or missing field; a weight's path down to its index).
+//! then building the variant (40% of the time a depth-12 file of 6-digit weights takes to read:
+//! 172 -> 103 ms natively; with ddt-train's 9-digit weights parsing the numbers dominates, and
+//! the bench `read_json` shows both). Here the object's fields are read once, straight into
+//! their types, and the variant is chosen at the end; the numbers and the errors are serde's
+//! (unknown variant; unknown, duplicate or missing field; a weight's path down to its index).
 
 use std::fmt;
 

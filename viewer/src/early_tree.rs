@@ -1,16 +1,16 @@
 //! The first tree's early start. Left to the explorer, a shared view's or `?tree=`'s file would
 //! start downloading only once the explorer's wasm has loaded and mounted (about 120 ms in),
-//! its body would be drained by the page's main thread while that thread compiles and mounts
-//! the explorer (34 MB at depth 12 took 300-600 ms so, against 30-50 ms for curl from the same
-//! server), and it would be read only once the tree worker had loaded after it.
-//! `www/index.html`'s inline script therefore starts the tree worker as the page is parsed and
-//! sends it the URL: the worker downloads the file on its own thread and reads it with
-//! ddt-core ([`crate::tree_worker`]'s protocol: "ready", then the URL, then `{header,
-//! weights}` or `{error}`), and the script leaves `window.ddtEarlyTree = {url, answer,
-//! cancel}`. The explorer decides which tree to show as before (the hash, `?tree=`, the
-//! default) and takes the answer only for that same URL, else cancels it; `answer` is `null`
-//! when the worker could not run, and the explorer then reads the file itself. Errors (an HTTP
-//! status, a file over the format's bound, the reader's message) are the same either way.
+//! be read only once the tree worker had loaded after it, and be parsed only once all its bytes
+//! were in; at depth 12 (34 MB), Chromium on this machine takes 250-660 ms to deliver them and
+//! the parse about as long again. `www/index.html`'s inline script therefore starts the tree
+//! worker as the page is parsed and sends it the URL: the worker downloads the file on its own
+//! thread and parses its nodes as the bytes arrive ([`crate::tree_worker`]'s protocol: "ready",
+//! then the URL, then `{header, weights}` or `{error}`), and the script leaves
+//! `window.ddtEarlyTree = {url, answer, cancel}`. The explorer decides which tree to show as
+//! before (the hash, `?tree=`, the default) and takes the answer only for that same URL, else
+//! cancels it; `answer` is `null` when the worker could not run, and the explorer then reads
+//! the file itself. Errors (an HTTP status, a file over the format's bound, the reader's
+//! message) are the same either way.
 
 use ddt_core::RewardTree;
 use js_sys::Reflect;

@@ -1,10 +1,11 @@
 //! Large tree files are read off the main thread: a Web Worker (the `tree-worker` binary of this
-//! crate, loaded by trunk; started while the file downloads) runs ddt-core's reader on the
-//! file's bytes (not a JavaScript string: no UTF-16 copy on either side), with every check the
-//! command line makes, and sends the tree back as a small JSON header plus one `Float32Array` of the nodes'
-//! weights (transferred, not copied); the page only puts the weights back and re-validates
-//! ([`RewardTree::from_file`], linear in the tree). Parsing 34 MB of JSON is what the page no
-//! longer waits on; a worker that fails to start leaves the main-thread reader in charge.
+//! crate, loaded by trunk) runs ddt-core's reader, with every check the command line makes, on
+//! a file's bytes (not a JavaScript string: no UTF-16 copy on either side) or on a URL it
+//! downloads itself, parsing nodes as they arrive (the page's first tree: see
+//! [`crate::early_tree`]). It sends the tree back as a small JSON header plus one
+//! `Float32Array` of the nodes' weights (transferred, not copied); the page only puts the
+//! weights back and re-validates ([`RewardTree::from_file`], linear in the tree), in two tasks.
+//! A worker that fails to start leaves the main-thread reader in charge.
 //!
 //! [`encode`], [`decode`] and [`read_bytes`] are the pure halves, tested natively.
 
@@ -114,8 +115,8 @@ mod browser {
     use ddt_core::RewardTree;
 
     /// The worker's side: each message is a tree file's bytes (a `Uint8Array`) or its URL (a
-    /// string: the worker downloads it, so the body never passes through the page's busy main
-    /// thread); the answer is `{header, weights}` or `{error}`.
+    /// string: the worker downloads it and parses while the bytes arrive); the answer is
+    /// `{header, weights}` or `{error}`.
     pub fn serve() {
         let Ok(scope) = js_sys::global().dyn_into::<web_sys::DedicatedWorkerGlobalScope>() else {
             return;
@@ -165,9 +166,9 @@ mod browser {
     }
 
     /// Downloads and reads a tree file, parsing its nodes as the bytes arrive
-    /// ([`ddt_core::TreeStreamReader`]: about as long as the download again, otherwise): refused
-    /// over the format's bound by its Content-Length before the body is read, else as it
-    /// grows; an HTTP error is named as the page names it.
+    /// ([`ddt_core::TreeStreamReader`]: the parse, about as long as the download, ends with
+    /// the last byte): refused over the format's bound by its Content-Length before the body is
+    /// read, else as it grows; an HTTP error is named as the page names it.
     async fn download(
         scope: &web_sys::DedicatedWorkerGlobalScope,
         url: &str,
