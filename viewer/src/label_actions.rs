@@ -115,7 +115,11 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
         Reply::Ready => {}
         Reply::Error { message } => ls.message.set(Some(message)),
         Reply::Status { status } => ls.status.set(Some(status.status())),
-        Reply::Tree { json, status } => {
+        Reply::Tree {
+            header,
+            weights,
+            status,
+        } => {
             ls.status.set(Some(status.status()));
             let t0 = now_ms();
             // A tree of the previous pool, posted before the worker read the new one, is dropped.
@@ -125,7 +129,7 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
                         .is_some_and(|p| p.features.len() == t.input_len())
                 })
             };
-            match RewardTree::from_json(&json) {
+            match crate::tree_worker::decode(&header, &weights) {
                 Ok(t) if fits(&t) => show_tree(ls, app, Arc::new(t)),
                 Ok(_) => {}
                 Err(e) => ls.message.set(Some(format!("label worker's tree: {e}"))),
