@@ -115,11 +115,7 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
         Reply::Ready => {}
         Reply::Error { message } => ls.message.set(Some(message)),
         Reply::Status { status } => ls.status.set(Some(status.status())),
-        Reply::Tree {
-            header,
-            weights,
-            status,
-        } => {
+        Reply::Tree { json, status } => {
             ls.status.set(Some(status.status()));
             let t0 = now_ms();
             // A tree of the previous pool, posted before the worker read the new one, is dropped.
@@ -129,7 +125,7 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
                         .is_some_and(|p| p.features.len() == t.input_len())
                 })
             };
-            match crate::tree_worker::decode(&header, &weights) {
+            match RewardTree::from_json(&json) {
                 Ok(t) if fits(&t) => show_tree(ls, app, Arc::new(t)),
                 Ok(_) => {}
                 Err(e) => ls.message.set(Some(format!("label worker's tree: {e}"))),

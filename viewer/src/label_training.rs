@@ -12,7 +12,7 @@ use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::pairs::evaluate_pairs;
 use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind, Preset};
 use ddt_learn::snapshot::Snapshot;
-use ddt_learn::training::{model_features, Learner, NativeLearner, Silent, TrainConfig};
+use ddt_learn::training::{model_features, NativeLearner, Silent, TrainConfig};
 use ddt_learn::{LearnError, TrainSession};
 use serde::{Deserialize, Serialize};
 
@@ -106,9 +106,6 @@ pub struct TrainerStatus {
     pub running: bool,
     /// The best tree's accuracy on the held-out answers, in [0, 1].
     pub agreement: Option<f64>,
-    /// The tree shown is the one in training as it stood mid-epoch (posted while epochs run
-    /// longer than a second: an Atari pool's), not the best epoch's.
-    pub live: bool,
 }
 
 /// Training across answers.
@@ -239,7 +236,6 @@ impl LiveTrainer {
                     epochs: run.history().len(),
                     running: !finished,
                     agreement,
-                    live: false,
                 });
             }
         }
@@ -255,27 +251,6 @@ impl LiveTrainer {
     /// Training has work left.
     pub fn is_running(&self) -> bool {
         self.run.is_some()
-    }
-
-    /// The tree in training as it stands now, mid-epoch, and its numbers (the best epoch's
-    /// agreement, if any); `None` between runs.
-    pub fn live_tree(&self) -> Result<Option<(RewardTree, TrainerStatus)>, LearnError> {
-        let Some(run) = &self.run else {
-            return Ok(None);
-        };
-        let metadata = tree_metadata(&self.environment, self.run_labels);
-        let status = TrainerStatus {
-            labels: self.run_labels,
-            epochs: run.history().len(),
-            running: true,
-            agreement: self.status.as_ref().and_then(|s| s.agreement),
-            live: true,
-        };
-        Ok(run
-            .learner()
-            .snapshot()
-            .tree(metadata)?
-            .map(|t| (t, status)))
     }
 
     /// The best tree so far.

@@ -213,11 +213,7 @@ fn LabelProgress() -> impl IntoView {
         let agreement = s
             .agreement
             .map_or("-".into(), |a| format!("{:.1}%", 100.0 * a));
-        let state = match (s.running, s.live) {
-            (true, true) => "training (shown mid-epoch)",
-            (true, false) => "training",
-            (false, _) => "trained",
-        };
+        let state = if s.running { "training" } else { "trained" };
         format!("tree {state} on {} labels ({} epochs): agrees with {agreement} of your held-out labels", s.labels, s.epochs)
     };
     let answers = move || {

@@ -1,8 +1,7 @@
 //! The label tab's training off the page's thread: a Web Worker (the `label-worker` binary, built
 //! by trunk beside the explorer) holds the pool and a [`LiveTrainer`], trains on every batch of
 //! answers the page sends, and posts the best tree back (at most every [`POST_EVERY_MS`], and
-//! when training stops), or, while no better tree has come for [`LIVE_EVERY_MS`], the tree in
-//! training as it stands. Messages both ways are [`Request`] / [`Reply`] values through
+//! when training stops). Messages both ways are [`Request`] / [`Reply`] values through
 //! serde-wasm-bindgen; the pool's bytes go over once, transferred. The page falls back to
 //! training in its own time slices where no worker starts.
 
@@ -14,10 +13,6 @@ use crate::label_training::{TrainerStatus, TreeChoice};
 
 /// The worker posts a changed tree at most this often (ms).
 pub const POST_EVERY_MS: f64 = 250.0;
-/// While no better tree has come for this long, the worker posts the tree in training as it
-/// stands, so the tree panel changes at least once a second while training runs (an epoch on
-/// an Atari pool takes about 2.5 s in wasm, and answers that come faster restart it).
-pub const LIVE_EVERY_MS: f64 = 900.0;
 /// Milliseconds of training between looks at the worker's message queue.
 pub const WORKER_SLICE_MS: f64 = 30.0;
 /// Milliseconds the worker rests after each slice: at most 60% of a core, so on a 2-core
@@ -61,16 +56,10 @@ pub enum Reply {
         /// The message (the reader's or the trainer's).
         message: String,
     },
-    /// A tree (the best so far, or the one in training), and the numbers. It crosses as the
-    /// tree worker's pieces ([`crate::tree_worker::encode`]): the page puts the weights back
-    /// and validates instead of parsing the JSON of every node on its own thread.
+    /// The best tree so far, and the numbers.
     Tree {
-        /// The tree with its nodes' weights taken out, as JSON.
-        header: String,
-        /// The nodes' weights one after another (a transferred `Float32Array` field
-        /// `weights` of the message, outside serde).
-        #[serde(skip)]
-        weights: Vec<f32>,
+        /// The tree file's JSON.
+        json: String,
         /// The trainer's status.
         status: WireStatus,
     },
@@ -79,41 +68,6 @@ pub enum Reply {
         /// The trainer's status.
         status: WireStatus,
     },
-}
-
-/// What the worker posts after a slice of training.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Post {
-    /// The best tree (a new one, or again after a mid-epoch one once training stops).
-    Best,
-    /// The tree in training, mid-epoch.
-    Live,
-    /// Only the numbers.
-    Status,
-    /// Nothing yet (the last post was under [`POST_EVERY_MS`] ago).
-    Nothing,
-}
-
-/// What to post: `since_post` and `since_tree` are the milliseconds since the last post and
-/// the last tree posted, `best_is_new` whether the best tree is one the page has not had,
-/// `showing_live` whether the page shows a mid-epoch tree.
-pub fn what_to_post(
-    since_post: f64,
-    since_tree: f64,
-    best_is_new: bool,
-    running: bool,
-    showing_live: bool,
-) -> Post {
-    if running && since_post < POST_EVERY_MS {
-        return Post::Nothing;
-    }
-    if best_is_new || !running && showing_live {
-        return Post::Best;
-    }
-    if running && since_tree >= LIVE_EVERY_MS {
-        return Post::Live;
-    }
-    Post::Status
 }
 
 /// [`TrainerStatus`] as it crosses to the page.
@@ -127,8 +81,6 @@ pub struct WireStatus {
     pub running: bool,
     /// See [`TrainerStatus::agreement`].
     pub agreement: Option<f64>,
-    /// See [`TrainerStatus::live`].
-    pub live: bool,
     /// The longest training step so far (ms), in the worker.
     pub longest_step_ms: f64,
 }
@@ -141,36 +93,12 @@ impl WireStatus {
             epochs: self.epochs,
             running: self.running,
             agreement: self.agreement,
-            live: self.live,
         }
     }
 }
 
 #[cfg(target_arch = "wasm32")]
 mod browser;
-
-#[cfg(test)]
-mod tests {
-    use super::{what_to_post, Post, LIVE_EVERY_MS, POST_EVERY_MS};
-
-    #[test]
-    fn a_slow_epoch_shows_its_tree_mid_epoch_and_the_best_one_at_the_end() {
-        let soon = POST_EVERY_MS / 2.0;
-        let late = LIVE_EVERY_MS + 1.0;
-        // Within the post interval nothing goes while training runs.
-        assert_eq!(what_to_post(soon, late, true, true, false), Post::Nothing);
-        // A new best tree goes first; without one, the tree in training once a second.
-        assert_eq!(what_to_post(late, late, true, true, false), Post::Best);
-        assert_eq!(what_to_post(late, late, false, true, false), Post::Live);
-        assert_eq!(
-            what_to_post(late, LIVE_EVERY_MS / 2.0, false, true, true),
-            Post::Status
-        );
-        // When training stops, a page showing a mid-epoch tree gets the best one back.
-        assert_eq!(what_to_post(soon, soon, false, false, true), Post::Best);
-        assert_eq!(what_to_post(soon, soon, false, false, false), Post::Status);
-    }
-}
 
 #[cfg(target_arch = "wasm32")]
 pub use browser::{serve, LabelWorker};
