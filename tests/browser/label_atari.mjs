@@ -7,9 +7,10 @@
 // presses that follow the true returns (the file's `snippet_returns`), and measures, from the
 // first answer until a tree of all the answers has trained 5 s more: the gaps between animation frames (longest and 99th
 // percentile) and the longest main-thread task (PerformanceObserver "longtask"). Checks the
-// clip plays, a tree arrives from the 10th answer with its snippet rewards, and the page
-// answers: no frame gap over 250 ms and 99% within 50 ms (3 frames at 60 Hz, half a frame
-// of tolerance). Prints the numbers and "N passed, M failed"; exits non-zero on any failure.
+// clip plays, a tree arrives from the 10th answer with its snippet rewards, the tree view
+// changes at least once a second from the first tree to the last answer (training runs all
+// that while: every answer restarts it), and the page answers: no frame gap over 250 ms and
+// 99% within 50 ms (3 frames at 60 Hz, half a frame of tolerance). Prints the numbers and "N passed, M failed"; exits non-zero on any failure.
 import { readFile, mkdir, writeFile } from "node:fs/promises";
 import { basename, dirname, join, resolve } from "node:path";
 
@@ -30,10 +31,16 @@ const recorders = () => {
   window.__gaps = [];
   window.__recording = false;
   window.__longest = 0;
+  window.__treesAt = [];
   let last = performance.now();
+  let shown;
   const tick = (t) => {
     if (window.__recording) window.__gaps.push(t - last);
     last = t;
+    // A frame that shows a new tree (the view's count of trees shown changed).
+    const n = document.querySelector("#label-view")?.dataset.treesShown;
+    if (window.__recording && n !== shown && Number(n) > 0) window.__treesAt.push(t);
+    shown = n;
     requestAnimationFrame(tick);
   };
   requestAnimationFrame(tick);
@@ -78,6 +85,13 @@ try {
     // A person takes a second or more per pair; the tree trains meanwhile.
     await page.waitForTimeout(700);
   }
+  // The longest wait for a new tree from the first one to the last answer.
+  result.longestTreeWaitMs = await page.evaluate(() => {
+    const end = performance.now();
+    const at = window.__treesAt.filter((t) => t <= end);
+    return at.length ? Math.max(...at.slice(1).map((t, i) => t - at[i]), end - at[at.length - 1]) : Infinity;
+  });
+  check("the tree view changes at least once a second while training runs", result.longestTreeWaitMs <= 1000 + 17, `longest wait ${result.longestTreeWaitMs.toFixed(0)} ms between trees`);
   // An Atari epoch takes seconds in the browser: the window ends once a tree of every answer
   // is on screen and has trained 5 s more (the rest of the training works the same way).
   await page.waitForFunction((n) => document.querySelector("#label-tree-status")?.textContent.includes(` on ${n} labels`), LABELS, { timeout: 300000 });
@@ -94,7 +108,7 @@ try {
   check("a tree trained on the answers shows the snippets' summed rewards", Number.isFinite(Number(await page.textContent("#left-sum"))));
   check("no page errors", errors.length === 0, errors.join(" | "));
   await page.screenshot({ path: join(shots, "label-atari.png"), fullPage: true });
-  console.log(`label tab, Atari: opened in ${result.openMs} ms; ${LABELS} answers; frame gaps from the first answer to 5 s after a tree of all of them: longest ${result.maxFrameGapMs.toFixed(1)} ms, 99th percentile ${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames}; longest main-thread task ${result.longestTaskMs.toFixed(0)} ms; last answer -> tree view ${result.updateMs} ms; held-out agreement ${result.agreement}%`);
+  console.log(`label tab, Atari: opened in ${result.openMs} ms; ${LABELS} answers; frame gaps from the first answer to 5 s after a tree of all of them: longest ${result.maxFrameGapMs.toFixed(1)} ms, 99th percentile ${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames}; longest main-thread task ${result.longestTaskMs.toFixed(0)} ms; last answer -> tree view ${result.updateMs} ms; longest wait between trees ${result.longestTreeWaitMs.toFixed(0)} ms; held-out agreement ${result.agreement}%`);
   await writeFile(join(shots, "label-atari.json"), JSON.stringify(result, null, 2));
   checkFrameGaps(check, result);
 } finally {

@@ -1,10 +1,13 @@
 //! Work that would block the page, done in pieces between frames: a value per key (a node's
 //! thumbnail, a snippet state's reward) for one generation (one tree), computed in later tasks
-//! of the page, about [`PIECE_MS`] at a time, so a frame can be drawn between pieces. Until a
-//! key's value exists, the value it had under an earlier generation stays readable (a tree that
-//! learns keeps showing its previous pictures instead of blanks).
+//! of the page right after a frame is drawn, at most [`PIECE_MS`] per frame for all stores
+//! together ([`FrameBudget`]): several stores whose pieces ran back to back, each in its own
+//! task, once held a frame for 50-80 ms (Chromium draws between tasks only when it chooses).
+//! Until a key's value exists, the value it had under an earlier generation stays readable (a
+//! tree that learns keeps showing its previous pictures instead of blanks).
 //!
-//! [`LazyStore`] is the bookkeeping (plain data, tested natively); [`Lazy`] runs it on the page.
+//! [`LazyStore`] and [`FrameBudget`] are the bookkeeping (plain data, tested natively); [`Lazy`]
+//! runs it on the page.
 
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::hash::Hash;
@@ -13,8 +16,96 @@ use std::sync::Arc;
 use leptos::prelude::*;
 use wasm_bindgen::{closure::Closure, JsCast, JsValue};
 
-/// How long one piece of background work runs before the page gets its turn, ms.
+/// Milliseconds of background work per frame, all stores together (a job that has started
+/// finishes, so a frame's pieces can run a job's length over it).
 pub const PIECE_MS: f64 = 10.0;
+
+/// The background work done since a frame was drawn, so that all stores together stay within
+/// [`PIECE_MS`] per frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameBudget {
+    /// The frame's timestamp (`requestAnimationFrame`'s, the same for every callback of one
+    /// frame).
+    frame: f64,
+    used: f64,
+}
+
+impl Default for FrameBudget {
+    fn default() -> Self {
+        Self {
+            frame: f64::NEG_INFINITY,
+            used: 0.0,
+        }
+    }
+}
+
+impl FrameBudget {
+    /// Milliseconds left for work after the frame stamped `frame` (a new frame starts with
+    /// [`PIECE_MS`]).
+    pub fn left(&mut self, frame: f64) -> f64 {
+        if frame != self.frame {
+            *self = Self { frame, used: 0.0 };
+        }
+        (PIECE_MS - self.used).max(0.0)
+    }
+
+    /// Counts `ms` of work against the current frame.
+    pub fn spend(&mut self, ms: f64) {
+        self.used += ms;
+    }
+}
+
+thread_local! {
+    static BUDGET: std::cell::Cell<FrameBudget> = std::cell::Cell::new(FrameBudget::default());
+}
+
+/// Resolves with the timestamp of the next frame, in its `requestAnimationFrame` callback
+/// (at once, with `now_ms()`, where there is no window).
+pub async fn next_frame() -> f64 {
+    let promise = js_sys::Promise::new(&mut |resolve, _| {
+        let on_time = resolve.clone();
+        let on_frame = Closure::once_into_js(move |t: f64| {
+            let _ = on_time.call1(&JsValue::NULL, &JsValue::from_f64(t));
+        });
+        let asked = web_sys::window()
+            .and_then(|w| w.request_animation_frame(on_frame.unchecked_ref()).ok());
+        if asked.is_none() {
+            let _ = resolve.call1(&JsValue::NULL, &JsValue::from_f64(now_ms()));
+        }
+    });
+    wasm_bindgen_futures::JsFuture::from(promise)
+        .await
+        .ok()
+        .and_then(|t| t.as_f64())
+        .unwrap_or_else(now_ms)
+}
+
+/// Waits until a frame has been drawn and some of its [`PIECE_MS`] is left; returns the
+/// milliseconds left. The work runs in a task after the frame's drawing, not in its callback.
+async fn piece_slot() -> f64 {
+    loop {
+        let frame = next_frame().await;
+        next_task().await;
+        let left = BUDGET.with(|b| {
+            let mut budget = b.get();
+            let left = budget.left(frame);
+            b.set(budget);
+            left
+        });
+        if left > 0.0 {
+            return left;
+        }
+    }
+}
+
+/// Counts `ms` of background work against the current frame.
+fn spend(ms: f64) {
+    BUDGET.with(|b| {
+        let mut budget = b.get();
+        budget.spend(ms);
+        b.set(budget);
+    });
+}
 
 /// `performance.now()`, ms.
 pub fn now_ms() -> f64 {
@@ -153,7 +244,7 @@ impl<G: PartialEq + Clone, K: Hash + Eq + Clone, V: Clone> LazyStore<G, K, V> {
 }
 
 /// A [`LazyStore`] on the page: reading a missing value queues its job, and the jobs run in
-/// pieces of about [`PIECE_MS`] in later tasks; every finished piece bumps a signal that the
+/// pieces after drawn frames (at most [`PIECE_MS`] per frame, all stores together); every finished piece bumps a signal that the
 /// readers track, so they draw again.
 pub struct Lazy<G: 'static, K: 'static, V: 'static> {
     store: StoredValue<LazyStore<G, K, V>, LocalStorage>,
@@ -204,10 +295,11 @@ where
         self.store.with_value(|s| s.previous(key))
     }
 
-    /// Runs the queued jobs, a piece per task, until none is left.
+    /// Runs the queued jobs, a piece after each drawn frame within what is left of its
+    /// [`PIECE_MS`], until none is left.
     async fn run(self) {
         loop {
-            next_task().await;
+            let budget = piece_slot().await;
             let start = now_ms();
             let mut done = 0;
             while let Some((g, key, job)) = self.store.try_update_value(|s| s.next_job()).flatten()
@@ -215,10 +307,11 @@ where
                 let value = job();
                 self.store.update_value(|s| s.finish(&g, key, value));
                 done += 1;
-                if now_ms() - start >= PIECE_MS {
+                if now_ms() - start >= budget {
                     break;
                 }
             }
+            spend(now_ms() - start);
             if done > 0 {
                 self.filled.update(|n| *n += 1);
             }
@@ -236,6 +329,21 @@ mod tests {
 
     fn same_parity(a: &u32, b: &u32) -> bool {
         a % 2 == b % 2
+    }
+
+    #[test]
+    fn the_frame_budget_is_shared_and_starts_again_with_each_frame() {
+        let mut b = FrameBudget::default();
+        assert_eq!(b.left(16.0), PIECE_MS);
+        b.spend(6.0);
+        assert_eq!(
+            b.left(16.0),
+            PIECE_MS - 6.0,
+            "a second store sees the first's work"
+        );
+        b.spend(7.0);
+        assert_eq!(b.left(16.0), 0.0, "over budget: wait for the next frame");
+        assert_eq!(b.left(32.7), PIECE_MS, "the next frame starts afresh");
     }
 
     #[test]

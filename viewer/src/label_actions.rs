@@ -115,7 +115,11 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
         Reply::Ready => {}
         Reply::Error { message } => ls.message.set(Some(message)),
         Reply::Status { status } => ls.status.set(Some(status.status())),
-        Reply::Tree { json, status } => {
+        Reply::Tree {
+            header,
+            weights,
+            status,
+        } => {
             ls.status.set(Some(status.status()));
             let t0 = now_ms();
             // A tree of the previous pool, posted before the worker read the new one, is dropped.
@@ -125,7 +129,7 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
                         .is_some_and(|p| p.features.len() == t.input_len())
                 })
             };
-            match RewardTree::from_json(&json) {
+            match crate::tree_worker::decode(&header, &weights) {
                 Ok(t) if fits(&t) => show_tree(ls, app, Arc::new(t)),
                 Ok(_) => {}
                 Err(e) => ls.message.set(Some(format!("label worker's tree: {e}"))),
@@ -353,6 +357,7 @@ fn publish_tree(ls: LabelState, app: AppState) {
 /// Shows `tree` (trained here or in the worker) under the snippets and in the explorer.
 fn show_tree(ls: LabelState, app: AppState, tree: Arc<RewardTree>) {
     ls.tree.set(Some(tree.clone()));
+    ls.trees_shown.update(|n| *n += 1);
     app.show_trained("tree learnt from your labels", tree);
     if ls.show_answers.get_untracked() {
         update_file_agreement(ls);

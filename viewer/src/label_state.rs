@@ -88,6 +88,8 @@ pub struct LabelState {
     pub answered_at: StoredValue<Option<f64>>,
     /// Milliseconds from the last answer to the tree view updated.
     pub update_ms: RwSignal<Option<f64>>,
+    /// Trees shown so far (each one the worker or the page's own training sent).
+    pub trees_shown: RwSignal<u64>,
     /// The longest training slice and the longest tree update so far (ms): what a frame gap
     /// while training is made of.
     pub longest: RwSignal<(f64, f64)>,
@@ -121,6 +123,7 @@ impl LabelState {
             training_scheduled: StoredValue::new(false),
             answered_at: StoredValue::new(None),
             update_ms: RwSignal::new(None),
+            trees_shown: RwSignal::new(0),
             longest: RwSignal::new((0.0, 0.0)),
             publish_pending: StoredValue::new(false),
             published_at: StoredValue::new(f64::NEG_INFINITY),

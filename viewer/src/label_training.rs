@@ -1,18 +1,19 @@
 //! The tree that learns while a person labels: the environment's default tree and training
-//! settings (`ddt_learn::presets`, as `ddt-train train` takes them) trained with ddt-learn's
-//! [`TrainSession`] on the answers so far, a little at a time so the page stays responsive.
+//! settings (`ddt_learn::presets`, as `ddt-train train` takes them; convolution trees in
+//! steps of [`CONV_BATCH_PAIRS`] pairs) trained with ddt-learn's [`TrainSession`] on the
+//! answers so far, a little at a time so the page stays responsive.
 //! Each new answer restarts training on all answers, warm-started from the best tree so far;
 //! the held-out answers are the validation pairs, so the best epoch's validation accuracy is
 //! the tree's agreement with the person.
 
 use ddt_core::RewardTree;
-use ddt_learn::config::{LeafConfig, ModelConfig};
+use ddt_learn::config::{LeafConfig, ModelConfig, NodeConfig, RewardDdtConfig};
 use ddt_learn::dataset::human::{human_dataset, HumanLabel, LabellingInfo};
 use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::pairs::evaluate_pairs;
 use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind, Preset};
 use ddt_learn::snapshot::Snapshot;
-use ddt_learn::training::{model_features, NativeLearner, Silent, TrainConfig};
+use ddt_learn::training::{model_features, Learner, NativeLearner, Silent, TrainConfig};
 use ddt_learn::{LearnError, TrainSession};
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +27,12 @@ pub const MAX_DEPTH: usize = 6;
 
 /// The routing penalty's weight when it is on: the paper's Atari value (its lambda).
 pub const PENALTY_LAMBDA: f32 = 0.05;
+
+/// Pairs per training step for trees of convolution (sophisticated) nodes: an Atari step of
+/// the preset's 10 pairs (500 frame stacks forward and back) takes 1-2 s in wasm, and the tree
+/// panel can change only between steps; 2 pairs take 0.2-0.4 s. Simple-node trees keep the
+/// preset's batch (their steps take milliseconds).
+pub const CONV_BATCH_PAIRS: usize = 2;
 
 /// The leaves a person may choose instead of the environment's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -106,6 +113,9 @@ pub struct TrainerStatus {
     pub running: bool,
     /// The best tree's accuracy on the held-out answers, in [0, 1].
     pub agreement: Option<f64>,
+    /// The tree shown is the one in training as it stood mid-epoch (posted while epochs run
+    /// longer than a second: an Atari pool's), not the best epoch's.
+    pub live: bool,
 }
 
 /// Training across answers.
@@ -150,6 +160,13 @@ impl LiveTrainer {
             }
         }
         let mut config = default_train(&preset);
+        if let ModelConfig::Ddt(RewardDdtConfig {
+            node: NodeConfig::Sophisticated { .. },
+            ..
+        }) = &model
+        {
+            config.batch_pairs = config.batch_pairs.min(CONV_BATCH_PAIRS);
+        }
         if choice.penalty {
             config.penalty_lambda = PENALTY_LAMBDA;
         }
@@ -236,6 +253,7 @@ impl LiveTrainer {
                     epochs: run.history().len(),
                     running: !finished,
                     agreement,
+                    live: false,
                 });
             }
         }
@@ -251,6 +269,27 @@ impl LiveTrainer {
     /// Training has work left.
     pub fn is_running(&self) -> bool {
         self.run.is_some()
+    }
+
+    /// The tree in training as it stands now, mid-epoch, and its numbers (the best epoch's
+    /// agreement, if any); `None` between runs.
+    pub fn live_tree(&self) -> Result<Option<(RewardTree, TrainerStatus)>, LearnError> {
+        let Some(run) = &self.run else {
+            return Ok(None);
+        };
+        let metadata = tree_metadata(&self.environment, self.run_labels);
+        let status = TrainerStatus {
+            labels: self.run_labels,
+            epochs: run.history().len(),
+            running: true,
+            agreement: self.status.as_ref().and_then(|s| s.agreement),
+            live: true,
+        };
+        Ok(run
+            .learner()
+            .snapshot()
+            .tree(metadata)?
+            .map(|t| (t, status)))
     }
 
     /// The best tree so far.

@@ -3,8 +3,9 @@
 //! the tree learning from the answers, and the files in and out. Hooks for tests on the root:
 //! `data-pair-index`, `data-left-snippet`, `data-right-snippet`, `data-labelled`,
 //! `data-agreement` (percent, once a tree exists), `data-update-ms` (last answer to updated
-//! tree view), `data-longest-slice-ms` and `data-longest-publish-ms` (the longest training
-//! slice on the page's thread, 0 while the label worker trains, and the longest tree update).
+//! tree view), `data-trees-shown` (trees shown so far), `data-longest-slice-ms` and
+//! `data-longest-publish-ms` (the longest training slice on the page's thread, 0 while the
+//! label worker trains, and the longest tree update).
 
 use ddt_learn::query::QueryStrategy;
 use leptos::prelude::*;
@@ -213,7 +214,11 @@ fn LabelProgress() -> impl IntoView {
         let agreement = s
             .agreement
             .map_or("-".into(), |a| format!("{:.1}%", 100.0 * a));
-        let state = if s.running { "training" } else { "trained" };
+        let state = match (s.running, s.live) {
+            (true, true) => "training (shown mid-epoch)",
+            (true, false) => "training",
+            (false, _) => "trained",
+        };
         format!("tree {state} on {} labels ({} epochs): agrees with {agreement} of your held-out labels", s.labels, s.epochs)
     };
     let answers = move || {
@@ -278,6 +283,7 @@ pub fn LabelView() -> impl IntoView {
             data-labelled=move || labelled().to_string()
             data-agreement=agreement
             data-update-ms=move || ls.update_ms.get().map(|m| format!("{m:.1}"))
+            data-trees-shown=move || ls.trees_shown.get().to_string()
             data-longest-slice-ms=move || format!("{:.1}", ls.longest.get().0)
             data-longest-publish-ms=move || format!("{:.1}", ls.longest.get().1)
             on:dragover=move |ev: web_sys::DragEvent| { ev.prevent_default(); ev.stop_propagation(); }

@@ -1,7 +1,8 @@
 //! The label tab's training off the page's thread: a Web Worker (the `label-worker` binary, built
 //! by trunk beside the explorer) holds the pool and a [`LiveTrainer`], trains on every batch of
 //! answers the page sends, and posts the best tree back (at most every [`POST_EVERY_MS`], and
-//! when training stops). Messages both ways are [`Request`] / [`Reply`] values through
+//! when training stops), or, while no better tree has come for [`LIVE_EVERY_MS`], the tree in
+//! training as it stands. Messages both ways are [`Request`] / [`Reply`] values through
 //! serde-wasm-bindgen; the pool's bytes go over once, transferred. The page falls back to
 //! training in its own time slices where no worker starts.
 
@@ -13,6 +14,11 @@ use crate::label_training::{TrainerStatus, TreeChoice};
 
 /// The worker posts a changed tree at most this often (ms).
 pub const POST_EVERY_MS: f64 = 250.0;
+/// The worker posts the tree in training as it stands when no better tree would otherwise have
+/// come for this long by the end of its next training step, so the tree panel changes at
+/// least once a second while training runs (an epoch on an Atari pool takes about 2.5 s in
+/// wasm, one step of 10 pairs 0.5-0.9 s, and answers that come faster restart the epoch).
+pub const LIVE_EVERY_MS: f64 = 850.0;
 /// Milliseconds of training between looks at the worker's message queue.
 pub const WORKER_SLICE_MS: f64 = 30.0;
 /// Milliseconds the worker rests after each slice: at most 60% of a core, so on a 2-core
@@ -56,10 +62,16 @@ pub enum Reply {
         /// The message (the reader's or the trainer's).
         message: String,
     },
-    /// The best tree so far, and the numbers.
+    /// A tree (the best so far, or the one in training), and the numbers. It crosses as the
+    /// tree worker's pieces ([`crate::tree_worker::encode`]): the page puts the weights back
+    /// and validates instead of parsing the JSON of every node on its own thread.
     Tree {
-        /// The tree file's JSON.
-        json: String,
+        /// The tree with its nodes' weights taken out, as JSON.
+        header: String,
+        /// The nodes' weights one after another (a transferred `Float32Array` field
+        /// `weights` of the message, outside serde).
+        #[serde(skip)]
+        weights: Vec<f32>,
         /// The trainer's status.
         status: WireStatus,
     },
@@ -68,6 +80,51 @@ pub enum Reply {
         /// The trainer's status.
         status: WireStatus,
     },
+}
+
+/// What the worker posts after a slice of training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Post {
+    /// The best tree (a new one, or again after a mid-epoch one once training stops).
+    Best,
+    /// The tree in training, mid-epoch.
+    Live,
+    /// Only the numbers.
+    Status,
+    /// Nothing yet (the last post was under [`POST_EVERY_MS`] ago).
+    Nothing,
+}
+
+/// The moment after a slice of training, as [`what_to_post`] weighs it (times in ms).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostClock {
+    /// Since the last post.
+    pub since_post: f64,
+    /// Since the last tree posted.
+    pub since_tree: f64,
+    /// Until the worker's next look (after its rest and the next training step), estimated.
+    pub next_look: f64,
+}
+
+/// What to post: `best_is_new` whether the best tree is one the page has not had,
+/// `showing_live` whether the page shows a mid-epoch tree.
+pub fn what_to_post(
+    clock: PostClock,
+    best_is_new: bool,
+    running: bool,
+    showing_live: bool,
+) -> Post {
+    if running && clock.since_post < POST_EVERY_MS {
+        return Post::Nothing;
+    }
+    if best_is_new || !running && showing_live {
+        return Post::Best;
+    }
+    // Waiting for the next step would leave the panel unchanged past LIVE_EVERY_MS.
+    if running && clock.since_tree + clock.next_look >= LIVE_EVERY_MS {
+        return Post::Live;
+    }
+    Post::Status
 }
 
 /// [`TrainerStatus`] as it crosses to the page.
@@ -81,6 +138,8 @@ pub struct WireStatus {
     pub running: bool,
     /// See [`TrainerStatus::agreement`].
     pub agreement: Option<f64>,
+    /// See [`TrainerStatus::live`].
+    pub live: bool,
     /// The longest training step so far (ms), in the worker.
     pub longest_step_ms: f64,
 }
@@ -93,12 +152,63 @@ impl WireStatus {
             epochs: self.epochs,
             running: self.running,
             agreement: self.agreement,
+            live: self.live,
         }
     }
 }
 
 #[cfg(target_arch = "wasm32")]
 mod browser;
+
+#[cfg(test)]
+mod tests {
+    use super::{what_to_post, Post, PostClock, LIVE_EVERY_MS, POST_EVERY_MS};
+
+    #[test]
+    fn a_slow_epoch_shows_its_tree_mid_epoch_and_the_best_one_at_the_end() {
+        let clock = |since_post, since_tree, next_look| PostClock {
+            since_post,
+            since_tree,
+            next_look,
+        };
+        let soon = POST_EVERY_MS / 2.0;
+        let late = LIVE_EVERY_MS + 1.0;
+        // Within the post interval nothing goes while training runs.
+        assert_eq!(
+            what_to_post(clock(soon, late, 0.0), true, true, false),
+            Post::Nothing
+        );
+        // A new best tree goes first; without one, the tree in training once a second.
+        assert_eq!(
+            what_to_post(clock(late, late, 0.0), true, true, false),
+            Post::Best
+        );
+        assert_eq!(
+            what_to_post(clock(late, late, 0.0), false, true, false),
+            Post::Live
+        );
+        let half = LIVE_EVERY_MS / 2.0;
+        assert_eq!(
+            what_to_post(clock(late, half, 10.0), false, true, true),
+            Post::Status,
+            "the next look comes in time"
+        );
+        assert_eq!(
+            what_to_post(clock(late, half, 700.0), false, true, true),
+            Post::Live,
+            "the next look would be too late (a long Atari step, a busy machine): post now"
+        );
+        // When training stops, a page showing a mid-epoch tree gets the best one back.
+        assert_eq!(
+            what_to_post(clock(soon, soon, 0.0), false, false, true),
+            Post::Best
+        );
+        assert_eq!(
+            what_to_post(clock(soon, soon, 0.0), false, false, false),
+            Post::Status
+        );
+    }
+}
 
 #[cfg(target_arch = "wasm32")]
 pub use browser::{serve, LabelWorker};

@@ -12,8 +12,11 @@ use wasm_bindgen::prelude::*;
 use wasm_bindgen::JsCast;
 use web_sys::{DedicatedWorkerGlobalScope, MessageEvent};
 
-use super::{Reply, Request, WireStatus, POST_EVERY_MS, WORKER_REST_MS, WORKER_SLICE_MS};
-use crate::label_training::{LiveTrainer, TreeChoice};
+use super::{
+    what_to_post, Post, PostClock, Reply, Request, WireStatus, LIVE_EVERY_MS, WORKER_REST_MS,
+    WORKER_SLICE_MS,
+};
+use crate::label_training::{LiveTrainer, TrainerStatus, TreeChoice};
 
 /// The worker's pool and trainer.
 struct Training {
@@ -21,6 +24,11 @@ struct Training {
     trainer: LiveTrainer,
     scheduled: bool,
     posted_at: f64,
+    /// When a tree was last posted, and whether it was a mid-epoch one.
+    tree_posted_at: f64,
+    showing_live: bool,
+    /// When the last slice of the current run ended (`-inf` between runs).
+    looked_at: f64,
     posted_version: u64,
     longest_step_ms: f64,
 }
@@ -28,9 +36,16 @@ struct Training {
 type Shared = Rc<RefCell<Option<Training>>>;
 
 fn post(scope: &DedicatedWorkerGlobalScope, reply: &Reply) {
-    if let Ok(v) = serde_wasm_bindgen::to_value(reply) {
-        let _ = scope.post_message(&v);
+    let Ok(v) = serde_wasm_bindgen::to_value(reply) else {
+        return;
+    };
+    if let Reply::Tree { weights, .. } = reply {
+        let array = js_sys::Float32Array::from(weights.as_slice());
+        let _ = js_sys::Reflect::set(&v, &JsValue::from_str("weights"), &array);
+        let _ = scope.post_message_with_transfer(&v, &js_sys::Array::of1(&array.buffer()));
+        return;
     }
+    let _ = scope.post_message(&v);
 }
 
 fn error(scope: &DedicatedWorkerGlobalScope, message: String) {
@@ -73,6 +88,9 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
                         trainer,
                         scheduled: false,
                         posted_at: f64::NEG_INFINITY,
+                        tree_posted_at: f64::NEG_INFINITY,
+                        showing_live: false,
+                        looked_at: f64::NEG_INFINITY,
                         posted_version: 0,
                         longest_step_ms: 0.0,
                     });
@@ -89,6 +107,7 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
                 Ok(trainer) => {
                     t.trainer = trainer;
                     t.posted_version = 0;
+                    t.showing_live = false;
                 }
                 Err(e) => error(scope, e.to_string()),
             }
@@ -127,20 +146,25 @@ fn training_slice(scope: &DedicatedWorkerGlobalScope, state: &Shared) {
         let Some(t) = guard.as_mut() else { return };
         t.scheduled = false;
         let deadline = js_sys::Date::now() + WORKER_SLICE_MS;
-        let (mut last, mut longest) = (js_sys::Date::now(), t.longest_step_ms);
+        let (mut last, mut step) = (js_sys::Date::now(), 0.0f64);
         let changed = t.trainer.work(|| {
             let now = js_sys::Date::now();
-            longest = longest.max(now - last);
+            step = step.max(now - last);
             last = now;
             now < deadline
         });
-        t.longest_step_ms = longest;
+        t.longest_step_ms = t.longest_step_ms.max(step);
         let running = t.trainer.is_running();
+        // The next look comes about as long after this one as this one after the last (rest,
+        // a busy machine's delay and a step), and at least a step from now.
+        let now = js_sys::Date::now();
+        let next_look = step.max(now - t.looked_at).min(LIVE_EVERY_MS);
+        t.looked_at = if running { now } else { f64::NEG_INFINITY };
         let reply = match changed {
             Err(e) => Some(Reply::Error {
                 message: format!("training: {e}"),
             }),
-            Ok(_) => next_reply(t, running),
+            Ok(_) => next_reply(t, running, next_look),
         };
         (reply, running)
     };
@@ -152,31 +176,75 @@ fn training_slice(scope: &DedicatedWorkerGlobalScope, state: &Shared) {
     }
 }
 
-/// A new tree when one is due (every [`POST_EVERY_MS`], or training stopped), else the numbers
-/// when they are due.
-fn next_reply(t: &mut Training, running: bool) -> Option<Reply> {
-    let status = t.trainer.status().map(|s| WireStatus {
+/// A tree or the numbers when due ([`what_to_post`]): the best tree when it is new, the tree in
+/// training once a second while no better one comes, the best again when training stops.
+fn next_reply(t: &mut Training, running: bool, next_look: f64) -> Option<Reply> {
+    let wire = |s: &TrainerStatus, longest_step_ms| WireStatus {
         labels: s.labels,
         epochs: s.epochs,
         running: s.running,
         agreement: s.agreement,
-        longest_step_ms: t.longest_step_ms,
-    })?;
+        live: s.live,
+        longest_step_ms,
+    };
     let now = js_sys::Date::now();
-    if now - t.posted_at < POST_EVERY_MS && running {
-        return None;
-    }
-    t.posted_at = now;
     let version = t.trainer.version();
-    match t.trainer.tree() {
-        Some(tree) if version != t.posted_version => {
-            t.posted_version = version;
-            Some(Reply::Tree {
-                json: tree.to_json(),
-                status,
-            })
-        }
-        _ => Some(Reply::Status { status }),
+    let best_is_new = t.trainer.tree().is_some() && version != t.posted_version;
+    let clock = PostClock {
+        since_post: now - t.posted_at,
+        since_tree: now - t.tree_posted_at,
+        next_look,
+    };
+    let post = what_to_post(clock, best_is_new, running, t.showing_live);
+    let (tree, status) = match post {
+        Post::Nothing => return None,
+        Post::Best => (t.trainer.tree().cloned(), t.trainer.status()?.clone()),
+        Post::Live => match t.trainer.live_tree().ok().flatten() {
+            Some((tree, status)) => (Some(tree), status),
+            None => (None, t.trainer.status()?.clone()),
+        },
+        Post::Status => (None, t.trainer.status()?.clone()),
+    };
+    t.posted_at = now;
+    let status = wire(&status, t.longest_step_ms);
+    let Some((header, weights)) = tree.and_then(|t| crate::tree_worker::encode(t).ok()) else {
+        return Some(Reply::Status { status });
+    };
+    t.tree_posted_at = now;
+    t.showing_live = post == Post::Live;
+    if post == Post::Best {
+        t.posted_version = version;
+    }
+    Some(Reply::Tree {
+        header,
+        weights,
+        status,
+    })
+}
+
+/// The message's transferred `weights` field, taken out of it.
+fn take_weights(data: &JsValue) -> Vec<f32> {
+    let key = JsValue::from_str("weights");
+    let weights = js_sys::Reflect::get(data, &key)
+        .ok()
+        .and_then(|w| w.dyn_into::<js_sys::Float32Array>().ok())
+        .map(|w| w.to_vec())
+        .unwrap_or_default();
+    if let Some(object) = data.dyn_ref::<js_sys::Object>() {
+        let _ = js_sys::Reflect::delete_property(object, &key);
+    }
+    weights
+}
+
+/// A tree reply with its weights put back.
+fn with_weights(reply: Reply, weights: Vec<f32>) -> Reply {
+    match reply {
+        Reply::Tree { header, status, .. } => Reply::Tree {
+            header,
+            weights,
+            status,
+        },
+        other => other,
     }
 }
 
@@ -200,7 +268,10 @@ impl LabelWorker {
         let on_reply = Rc::new(on_reply);
         let reply = on_reply.clone();
         let on_message = Closure::<dyn Fn(MessageEvent)>::new(move |ev: MessageEvent| {
-            match serde_wasm_bindgen::from_value::<Reply>(ev.data()) {
+            // The weights leave the message before serde reads it (it cannot skip typed arrays).
+            let data = ev.data();
+            let weights = take_weights(&data);
+            match serde_wasm_bindgen::from_value::<Reply>(data).map(|r| with_weights(r, weights)) {
                 Ok(Reply::Ready) => {
                     r.set(true);
                     for (m, transfer) in q.borrow_mut().drain(..) {
