@@ -59,8 +59,9 @@ pub const DEFAULT_TREE_URL: &str = "trees/default.json";
 pub const SAMPLES_URL: &str = "samples/mnist-digits.json";
 
 /// The example trees bundled under `www/trees/` (trained by `scripts/bundle-trees.sh`, the Atari
-/// ones on real emulator recordings by `scripts/bundle-atari.sh`).
-pub const BUNDLED_TREES: [(&str, &str); 9] = [
+/// ones on real emulator recordings by `scripts/bundle-atari.sh`, the T-REX CNN's distilled
+/// tree by `scripts/distill-atari.sh`).
+pub const BUNDLED_TREES: [(&str, &str); 10] = [
     ("MNIST 0-3 (depth 2, IL)", "trees/mnist-0-3.json"),
     ("MNIST 0-9 (depth 4, IL)", "trees/mnist-0-9.json"),
     ("MNIST 0/1 (depth 1, IL)", "trees/mnist-0-1.json"),
@@ -79,6 +80,10 @@ pub const BUNDLED_TREES: [(&str, &str); 9] = [
     (
         "Breakout (no penalty)",
         "trees/atari-breakout-nopenalty.json",
+    ),
+    (
+        "Breakout (distilled from the T-REX CNN)",
+        "trees/atari-breakout-trex.json",
     ),
     (
         "BeamRider (depth 2, conv nodes, penalty)",
