@@ -244,8 +244,8 @@ impl<G: PartialEq + Clone, K: Hash + Eq + Clone, V: Clone> LazyStore<G, K, V> {
 }
 
 /// A [`LazyStore`] on the page: reading a missing value queues its job, and the jobs run in
-/// pieces after drawn frames (at most [`PIECE_MS`] per frame, all stores together); every finished piece bumps a signal that the
-/// readers track, so they draw again.
+/// pieces after drawn frames (at most [`PIECE_MS`] per frame, all stores together); every
+/// finished piece bumps a signal that the readers track, so they draw again.
 pub struct Lazy<G: 'static, K: 'static, V: 'static> {
     store: StoredValue<LazyStore<G, K, V>, LocalStorage>,
     running: StoredValue<bool>,

@@ -30,7 +30,7 @@ pub const PENALTY_LAMBDA: f32 = 0.05;
 
 /// Pairs per training step for trees of convolution (sophisticated) nodes: an Atari step of
 /// the preset's 10 pairs (500 frame stacks forward and back) takes 1-2 s in wasm, and the tree
-/// panel can change only between steps; 2 pairs take 0.2-0.4 s. Simple-node trees keep the
+/// panel can change only between steps; 2 pairs take 0.2-0.6 s. Simple-node trees keep the
 /// preset's batch (their steps take milliseconds).
 pub const CONV_BATCH_PAIRS: usize = 2;
 
