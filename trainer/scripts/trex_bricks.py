@@ -53,7 +53,7 @@ def ranks(x):
     order = np.argsort(x, kind="stable")
     r = np.empty(len(x))
     r[order] = np.arange(len(x))
-    values, inverse = np.unique(x, return_inverse=True)
+    _, inverse = np.unique(x, return_inverse=True)
     sums = np.bincount(inverse, r)
     counts = np.bincount(inverse)
     return (sums / counts)[inverse]
@@ -98,9 +98,12 @@ def main():
         model = ddt.load(path)
         reward = np.concatenate([model.reward(np.ascontiguousarray(obs[i:i + 256]))
                                  for i in range(0, len(obs), 256)]).astype(np.float64)
+        spread = float(reward.std())
+        if not np.isfinite(spread) or spread == 0.0:
+            sys.exit(f"{path}: its reward is the same ({reward[0]}) for every stack, or not finite: "
+                     "nothing to correlate")
         rho = spearman(reward, missing)
         effect, tenths = hit_effect(reward, missing, hit)
-        spread = float(reward.std())
         print(f"{path}: Spearman with missing bricks {rho:+.3f}; hit minus no hit at equal damage "
               f"{effect:+.4f} ({effect / spread:+.2f} reward std, over {tenths} tenths)")
         out["models"][path] = {"spearman_missing_bricks": rho, "hit_effect": effect,

@@ -1,8 +1,8 @@
 //! The label tab's training off the page's thread: a Web Worker (the `label-worker` binary, built
 //! by trunk beside the explorer) holds the pool and a [`LiveTrainer`], trains on every batch of
 //! answers the page sends, and posts the best tree back (at most every [`POST_EVERY_MS`], and
-//! when training stops), or, while no better tree has come for [`LIVE_EVERY_MS`], the tree in
-//! training as it stands. Messages both ways are [`Request`] / [`Reply`] values through
+//! when training stops), or, when no better tree would come within about [`LIVE_EVERY_MS`], the
+//! tree in training as it stands. Messages both ways are [`Request`] / [`Reply`] values through
 //! serde-wasm-bindgen; the pool's bytes go over once, transferred. The page falls back to
 //! training in its own time slices where no worker starts.
 
@@ -16,8 +16,9 @@ use crate::label_training::{TrainerStatus, TreeChoice};
 pub const POST_EVERY_MS: f64 = 250.0;
 /// The worker posts the tree in training as it stands when no better tree would otherwise have
 /// come for this long by the end of its next training step, so the tree panel changes at
-/// least once a second while training runs (an epoch on an Atari pool takes about 2.5 s in
-/// wasm, one step of 10 pairs 0.5-0.9 s, and answers that come faster restart the epoch).
+/// least once a second while training runs (an epoch on an Atari pool takes seconds in wasm,
+/// one step of [`crate::label_training::CONV_BATCH_PAIRS`] pairs 0.2-0.6 s, and answers that
+/// come faster restart the epoch).
 pub const LIVE_EVERY_MS: f64 = 850.0;
 /// Milliseconds of training between looks at the worker's message queue.
 pub const WORKER_SLICE_MS: f64 = 30.0;
