@@ -7,7 +7,7 @@ game's own reward, at rl-baselines3-zoo's Atari settings; policies evaluated on 
     $PY trainer/scripts/atari_rl.py run --reward true --seed 0 --steps 1000000 --out docs/reproduction/atari-rl
     $PY trainer/scripts/atari_rl.py run --reward soft --model www/trees/atari-breakout.json --seed 0 ...
     $PY trainer/scripts/atari_rl.py run --reward argmax --model www/trees/atari-breakout.json ...
-    $PY trainer/scripts/atari_rl.py run --reward soft --model runs/<trex run>/model.json ...
+    $PY trainer/scripts/atari_rl.py run --reward soft --model docs/reproduction/atari-trex/trex-cnn.json ...
     $PY trainer/scripts/atari_rl.py report --out docs/reproduction/atari-rl   # report.md + curves
 
 Training (the zoo's A2C for Atari): SB3's AtariWrapper (no-op starts, frame skip 4 with max
@@ -57,6 +57,7 @@ except ImportError as e:
              "bash scripts/setup-sb3.sh")
 
 N_ENVS = 16
+REPO = Path(__file__).resolve().parents[2]
 
 
 class RecorderStack(gymnasium.Wrapper):
@@ -235,7 +236,8 @@ def run(args):
         save(model, int(model.num_timesteps))
     venv.close()
     returns = evaluate(model, args)
-    cell = {"game": args.game, "reward": args.reward, "model": args.model, "seed": args.seed,
+    cell = {"game": args.game, "reward": args.reward, "model": args.model,
+            "reward_label": reward_label(args.reward, args.model), "seed": args.seed,
             "steps": state["steps"], "n_envs": N_ENVS, "threads": args.threads,
             "eval": {"returns": returns, "mean": float(np.mean(returns)), "std": float(np.std(returns)),
                      "iqm": iqm(returns), "episodes": len(returns), "actions": "sampled from the policy"},
@@ -256,16 +258,37 @@ PAPER_BREAKOUT = {
 }
 
 
-def cell_label(cell):
-    """The paper's name for a cell's reward: the ground truth, a (penalised) tree's soft or argmax
-    output (the bundled trees: ``atari-<game>.json`` is penalised, ``...-nopenalty`` not), or the CNN."""
-    if cell["reward"] == "true":
+def reward_label(reward, model):
+    """The paper's name for a reward: the ground truth, a (penalised) tree's soft or argmax output,
+    or the T-REX CNN; read from the model file (a tree's ``metadata.training.penalty_lambda``, a
+    baseline's ``model.config.model``), so any file name gets its row."""
+    if reward == "true":
         return "ground truth (clipped)"
-    model = Path(cell["model"] or "").name
-    if model == "model.json":
-        return "T-REX CNN"
-    kind = "tree" if "nopenalty" in model else "penalised tree"
-    return f"{kind} {cell['reward']}"
+    path = Path(model)
+    if not path.is_absolute() and not path.exists():
+        path = REPO / path  # cells name their models relative to the repository
+    try:
+        head = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        sys.exit(f"atari_rl: cannot read the reward model {model} to name its row: {e}")
+    if head.get("format") == "ddt-train-model":
+        kind = head.get("model", {}).get("config", {}).get("model")
+        return "T-REX CNN" if kind == "cnn" else f"{kind} baseline"
+    penalty = (head.get("metadata") or {}).get("training", {}).get("penalty_lambda") or 0.0
+    return f"{'penalised tree' if penalty > 0 else 'tree'} {reward}"
+
+
+def cell_label(cell):
+    """A cell's row name: written by ``run`` (``reward_label``), else read from its model file."""
+    return cell.get("reward_label") or reward_label(cell["reward"], cell["model"])
+
+
+def scores_per_interval(cell, every=100_000):
+    """The mean true score of the training games that ended in each ``every`` steps."""
+    pts = np.asarray(cell["curve"], float).reshape(-1, 2)
+    bins = (np.maximum(pts[:, 0] - 1, 0) // every).astype(int)
+    return [float(pts[bins == b, 1].mean()) if (bins == b).any() else float("nan")
+            for b in range(int(np.ceil(cell["steps"] / every)))]
 
 
 def curve_png(cells, path, width=900, height=420, window=100):
@@ -321,6 +344,12 @@ def report(args):
                     f"{c['steps']:,} | {e['mean']:.1f} ({e['std']:.1f}), {e['iqm']:.1f} over {e['episodes']} | "
                     f"{c['steps_per_second']:.0f} | {100 * c['reward_share']:.0f}% |")
     missing = [k for k in PAPER_BREAKOUT if k not in {cell_label(c) for c in cells}]
+    intervals = max(len(scores_per_interval(c)) for c in cells)
+    per_interval = [f"| cell | {' | '.join(f'{k + 1}00k' for k in range(intervals))} |",
+                    f"|---|{'---|' * intervals}"]
+    for c in sorted(cells, key=lambda c: (cell_label(c), c["seed"])):
+        scores = [f"{x:.2f}" if x == x else "-" for x in scores_per_interval(c)]
+        per_interval.append(f"| {cell_label(c)}, seed {c['seed']} | {' | '.join(scores + ['-'] * (intervals - len(scores)))} |")
     curve_png(cells, out / "learning-curves.png")
     text = "\n".join([
         "# Atari RL at CPU scale: A2C on Breakout (`trainer/scripts/atari_rl.py report`)", "",
@@ -328,6 +357,8 @@ def report(args):
         "steps shown on 2 CPU cores and evaluated 30 full games of the final policy (actions sampled).", "",
         *rows, "",
         f"Not run yet: {', '.join(missing)}." if missing else "Every reward of the paper's row has a cell.", "",
+        "The training games' mean true score in each 100k steps (games that ended in them):", "",
+        *per_interval, "",
         "![training curves](learning-curves.png)", ""])
     tmp = out / "report.md.tmp"
     tmp.write_text(text)

@@ -79,6 +79,7 @@ def test_a_tiny_run_checkpoints_resumes_and_writes_its_cell(tmp_path, monkeypatc
     cell_path = tmp_path / "cells" / "breakout__atari-breakout__argmax__seed0.json"
     first = json.loads(cell_path.read_text())
     assert first["steps"] == 80 and first["eval"]["episodes"] == 1
+    assert first["reward_label"] == "penalised tree argmax"
     assert 0.0 < first["reward_share"] < 1.0
     # Asked for more steps, a finished cell continues from its checkpoint (and is replaced).
     monkeypatch.setattr("sys.argv", base + ["--steps", "160"])
@@ -97,27 +98,54 @@ def test_a_tiny_run_checkpoints_resumes_and_writes_its_cell(tmp_path, monkeypatc
     assert "delete the cell to start again" in str(refused.value)
 
 
+def test_rows_are_named_from_the_model_files_not_their_names(tmp_path):
+    rl = load_script()
+    cnn = tmp_path / "trex-cnn.json"  # no "model.json", no "nopenalty": only the content says what it is
+    cnn.write_text(json.dumps({"format": "ddt-train-model", "version": 1,
+                               "model": {"kind": "burn", "config": {"model": "cnn"}, "params": []}}))
+    unpenalised = tmp_path / "breakout-tree.json"
+    tree = json.loads(TREE.read_text())
+    tree["metadata"]["training"]["penalty_lambda"] = 0.0
+    unpenalised.write_text(json.dumps(tree))
+    assert rl.reward_label("soft", str(cnn)) == "T-REX CNN"
+    assert rl.reward_label("argmax", str(TREE)) == "penalised tree argmax"
+    assert rl.reward_label("soft", str(unpenalised)) == "tree soft"
+    assert rl.reward_label("true", None) == "ground truth (clipped)"
+    with pytest.raises(SystemExit, match="cannot read the reward model"):
+        rl.reward_label("soft", str(tmp_path / "gone.json"))
+
+
 def test_the_report_puts_the_papers_row_beside_the_cells_and_draws_their_curves(tmp_path):
     rl = load_script()
     cells = tmp_path / "cells"
     cells.mkdir()
-    for name, reward, model, returns in (
-        ("breakout__true__seed0", "true", None, [0.0, 2.0, 4.0, 6.0]),
-        ("breakout__atari-breakout__soft__seed1", "soft", "www/trees/atari-breakout.json", [1.0, 1.0, 3.0, 3.0]),
+    # Training games ending at steps 100, 200, ..., 2000 with scores 1, 2, 0, 1, 2, 0, ...
+    curve = [[k * 100, float(k % 3)] for k in range(1, 21)]
+    for name, reward, model, label, returns in (
+        ("breakout__true__seed0", "true", None, None, [0.0, 2.0, 4.0, 6.0]),
+        ("breakout__atari-breakout__soft__seed1", "soft", "www/trees/atari-breakout.json", None, [1.0, 1.0, 3.0, 3.0]),
+        ("breakout__trex-cnn__soft__seed0", "soft", "gone/trex-cnn.json", "T-REX CNN", [5.0, 5.0, 5.0, 5.0]),
     ):
         cell = {"game": "breakout", "reward": reward, "model": model, "seed": int(name[-1]), "steps": 2000,
                 "eval": {"returns": returns, "mean": float(np.mean(returns)), "std": float(np.std(returns)),
                          "iqm": rl.iqm(returns), "episodes": 4},
-                "curve": [[k * 100, float(k % 3)] for k in range(1, 21)], "seconds": 10.0,
+                "curve": curve, "seconds": 10.0,
                 "reward_seconds": 2.5 if model else 0.0, "reward_share": 0.25 if model else 0.0,
                 "steps_per_second": 200.0}
+        if label:
+            cell["reward_label"] = label  # written by run: the model file is not read again
         (cells / f"{name}.json").write_text(json.dumps(cell))
+    assert rl.scores_per_interval(json.loads((cells / "breakout__true__seed0.json").read_text()), every=500) == \
+        pytest.approx([(1 + 2 + 0 + 1 + 2) / 5, (0 + 1 + 2 + 0 + 1) / 5, (2 + 0 + 1 + 2 + 0) / 5, (1 + 2 + 0 + 1 + 2) / 5])
     rl.report(type("Args", (), {"out": str(tmp_path)})())
     text = (tmp_path / "report.md").read_text()
     # The penalised tree's soft reward: the paper's 83.5 (29.3) beside ours, 2.0 (1.0), IQM 2.0.
     assert "| penalised tree soft, seed 1 | 83.5 (29.3) | 2,000 | 2.0 (1.0), 2.0 over 4 | 200 | 25% |" in text
     assert "| ground truth (clipped), seed 0 | - | 2,000 | 3.0 (2.2), 3.0 over 4 | 200 | 0% |" in text
-    assert "Not run yet: tree soft, tree argmax, penalised tree argmax, T-REX CNN." in text
+    assert "| T-REX CNN, seed 0 | 58.3 (48.9) | 2,000 | 5.0 (0.0), 5.0 over 4 | 200 | 25% |" in text
+    assert "Not run yet: tree soft, tree argmax, penalised tree argmax." in text
+    # In 100k-step intervals all 20 games (steps 100-2000) fall in the first.
+    assert "| cell | 100k |" in text and f"| ground truth (clipped), seed 0 | {np.mean([k % 3 for k in range(1, 21)]):.2f} |" in text
     import cv2
     png = cv2.imread(str(tmp_path / "learning-curves.png"))
     assert png.shape == (420, 900, 3) and (png != 255).any()
