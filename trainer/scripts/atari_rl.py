@@ -52,6 +52,7 @@ try:
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecFrameStack
+    from threadpoolctl import threadpool_limits
 except ImportError as e:
     sys.exit(f"atari_rl: {e}; install the optional parts with bash scripts/setup-atari.sh and "
              "bash scripts/setup-sb3.sh")
@@ -168,6 +169,16 @@ def evaluate(model, args):
     return returns
 
 
+def limit_threads(n):
+    """At most ``n`` threads for torch, OpenCV and every BLAS / OpenMP pool loaded (numpy's OpenBLAS
+    resizes the frames): a pool of more threads than its share of the cores spins against the jobs
+    beside it (a T-REX CNN cell beside a training run fell from about 140 to under 57 steps/s)."""
+    import cv2
+    torch.set_num_threads(n)
+    cv2.setNumThreads(n)
+    threadpool_limits(n)
+
+
 def cell_name(args):
     if args.reward == "true":
         return f"{args.game}__true__seed{args.seed}"
@@ -185,7 +196,7 @@ def atomic_json(path, value):
 def run(args):
     if args.reward != "true" and not args.model:
         sys.exit("atari_rl: --reward soft/argmax needs --model (a tree or a model.json)")
-    torch.set_num_threads(args.threads)
+    limit_threads(args.threads)
     out = Path(args.out)
     name = cell_name(args)
     cell_path = out / "cells" / f"{name}.json"
@@ -383,7 +394,8 @@ def main():
     r.add_argument("--steps", type=int, default=1_000_000, help="environment steps (agent steps x 16 envs)")
     r.add_argument("--eval-episodes", type=int, default=30)
     r.add_argument("--checkpoint-every", type=int, default=100_000)
-    r.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="torch threads")
+    r.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                   help="threads for torch, OpenCV and numpy's BLAS")
     r.add_argument("--out", required=True)
     rep = sub.add_parser("report", help="OUT/report.md and OUT/learning-curves.png from the finished cells")
     rep.add_argument("--out", required=True)

@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-for module, script in (("ale_py", "setup-atari.sh"), ("stable_baselines3", "setup-sb3.sh"), ("cv2", "setup-sb3.sh")):
+for module, script in (("ale_py", "setup-atari.sh"), ("stable_baselines3", "setup-sb3.sh"), ("cv2", "setup-sb3.sh"),
+                       ("threadpoolctl", "setup-sb3.sh")):
     pytest.importorskip(module, reason=f"{module} is not installed (optional: bash scripts/{script})")
 
 import ddt
@@ -50,6 +51,27 @@ def test_stacks_are_the_recorders_frames_and_continue_across_lost_lives():
             assert (info["ddt_stack"][:-1] == stack[1:]).all(), "a lost life continues the stack"
             stack = info["ddt_stack"]
     assert lost_lives >= 1 and games == 1, (lost_lives, games)
+
+
+def test_threads_caps_torch_opencv_and_every_blas_pool():
+    rl = load_script()
+    import cv2
+    import threadpoolctl
+    import torch
+    before = (torch.get_num_threads(), cv2.getNumThreads(), threadpoolctl.threadpool_info())
+    try:
+        threadpoolctl.threadpool_limits(2)  # so the test fails on a 1-core machine too if nothing is capped
+        torch.set_num_threads(2)
+        cv2.setNumThreads(2)
+        rl.limit_threads(1)
+        pools = threadpoolctl.threadpool_info()
+        assert any(p["internal_api"] == "openblas" for p in pools), "numpy's OpenBLAS is among the pools"
+        assert [p["num_threads"] for p in pools] == [1] * len(pools), pools
+        assert torch.get_num_threads() == 1 and cv2.getNumThreads() == 1
+    finally:
+        torch.set_num_threads(before[0])
+        cv2.setNumThreads(before[1])
+        threadpoolctl.threadpool_limits(max(p["num_threads"] for p in before[2]))
 
 
 def test_learned_rewards_are_the_trees_of_the_reached_stacks():
