@@ -294,6 +294,13 @@ def cell_label(cell):
     return cell.get("reward_label") or reward_label(cell["reward"], cell["model"])
 
 
+def row_order(cell):
+    """The paper's order of its row (the ground truth first), then the seed."""
+    order = ["ground truth (clipped)", *PAPER_BREAKOUT]
+    label = cell_label(cell)
+    return (order.index(label) if label in order else len(order), label, cell["seed"])
+
+
 def scores_per_interval(cell, every=100_000):
     """The mean true score of the training games that ended in each ``every`` steps."""
     pts = np.asarray(cell["curve"], float).reshape(-1, 2)
@@ -302,12 +309,13 @@ def scores_per_interval(cell, every=100_000):
             for b in range(int(np.ceil(cell["steps"] / every)))]
 
 
-def curve_png(cells, path, width=900, height=420, window=100):
+def curve_png(cells, path, width=1140, height=420, window=100, legend=240):
     """Each cell's training curve (the true score of finished games, a running mean over
-    ``window`` games, against environment steps) as a PNG drawn with OpenCV."""
+    ``window`` games, against environment steps) as a PNG drawn with OpenCV; the legend in a
+    column ``legend`` pixels wide right of the plot, off the curves."""
     import cv2
     img = np.full((height, width, 3), 255, np.uint8)
-    left, right, top, bottom = 60, width - 20, 20, height - 50
+    left, right, top, bottom = 60, width - 20 - legend, 20, height - 50
     curves = []
     for c in cells:
         pts = np.asarray(c["curve"], float).reshape(-1, 2)
@@ -329,7 +337,7 @@ def curve_png(cells, path, width=900, height=420, window=100):
         colour = colours[i % len(colours)]
         pts = np.array([to_px(a, b) for a, b in zip(x, y)], np.int32)
         cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
-        cv2.putText(img, f"{cell_label(c)}, seed {c['seed']}", (left + 10, top + 18 + 18 * i),
+        cv2.putText(img, f"{cell_label(c)}, seed {c['seed']}", (right + 15, top + 12 + 20 * i),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
     cv2.putText(img, f"true score per training game (running mean of {window}) against environment steps",
                 (left, height - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
@@ -348,7 +356,7 @@ def report(args):
         sys.exit(f"atari_rl report: no Breakout cells in {out / 'cells'}")
     rows = ["| reward | paper (10M steps): mean (IQM) | ours: steps | mean (std), IQM over games | steps/s | reward's share of wall time |",
             "|---|---|---|---|---|---|"]
-    for c in sorted(cells, key=lambda c: (cell_label(c), c["seed"])):
+    for c in sorted(cells, key=row_order):
         paper = PAPER_BREAKOUT.get(cell_label(c))
         e = c["eval"]
         rows.append(f"| {cell_label(c)}, seed {c['seed']} | {f'{paper[0]} ({paper[1]})' if paper else '-'} | "
@@ -358,10 +366,10 @@ def report(args):
     intervals = max(len(scores_per_interval(c)) for c in cells)
     per_interval = [f"| cell | {' | '.join(f'{k + 1}00k' for k in range(intervals))} |",
                     f"|---|{'---|' * intervals}"]
-    for c in sorted(cells, key=lambda c: (cell_label(c), c["seed"])):
+    for c in sorted(cells, key=row_order):
         scores = [f"{x:.2f}" if x == x else "-" for x in scores_per_interval(c)]
         per_interval.append(f"| {cell_label(c)}, seed {c['seed']} | {' | '.join(scores + ['-'] * (intervals - len(scores)))} |")
-    curve_png(cells, out / "learning-curves.png")
+    curve_png(sorted(cells, key=row_order), out / "learning-curves.png")
     text = "\n".join([
         "# Atari RL at CPU scale: A2C on Breakout (`trainer/scripts/atari_rl.py report`)", "",
         "The paper ran A2C for 10M steps and evaluated 10 seeds x 100 episodes; these cells ran the",

@@ -170,4 +170,4 @@ def test_the_report_puts_the_papers_row_beside_the_cells_and_draws_their_curves(
     assert "| cell | 100k |" in text and f"| ground truth (clipped), seed 0 | {np.mean([k % 3 for k in range(1, 21)]):.2f} |" in text
     import cv2
     png = cv2.imread(str(tmp_path / "learning-curves.png"))
-    assert png.shape == (420, 900, 3) and (png != 255).any()
+    assert png.shape == (420, 1140, 3) and (png != 255).any()
