@@ -172,7 +172,8 @@ def evaluate(model, args):
 def limit_threads(n):
     """At most ``n`` threads for torch, OpenCV and every BLAS / OpenMP pool loaded (numpy's OpenBLAS
     resizes the frames): a pool of more threads than its share of the cores spins against the jobs
-    beside it (a T-REX CNN cell beside a training run fell from about 140 to under 57 steps/s)."""
+    beside it (a T-REX CNN cell beside a 1-thread training run: under 57 steps/s uncapped, 303
+    capped)."""
     import cv2
     torch.set_num_threads(n)
     cv2.setNumThreads(n)
@@ -197,6 +198,7 @@ def run(args):
     if args.reward != "true" and not args.model:
         sys.exit("atari_rl: --reward soft/argmax needs --model (a tree or a model.json)")
     limit_threads(args.threads)
+    label = reward_label(args.reward, args.model)  # read now: the file may be gone hours later
     out = Path(args.out)
     name = cell_name(args)
     cell_path = out / "cells" / f"{name}.json"
@@ -248,7 +250,7 @@ def run(args):
     venv.close()
     returns = evaluate(model, args)
     cell = {"game": args.game, "reward": args.reward, "model": args.model,
-            "reward_label": reward_label(args.reward, args.model), "seed": args.seed,
+            "reward_label": label, "seed": args.seed,
             "steps": state["steps"], "n_envs": N_ENVS, "threads": args.threads,
             "eval": {"returns": returns, "mean": float(np.mean(returns)), "std": float(np.std(returns)),
                      "iqm": iqm(returns), "episodes": len(returns), "actions": "sampled from the policy"},
@@ -285,8 +287,9 @@ def reward_label(reward, model):
     if head.get("format") == "ddt-train-model":
         kind = head.get("model", {}).get("config", {}).get("model")
         return "T-REX CNN" if kind == "cnn" else f"{kind} baseline"
-    penalty = (head.get("metadata") or {}).get("training", {}).get("penalty_lambda") or 0.0
-    return f"{'penalised tree' if penalty > 0 else 'tree'} {reward}"
+    training = (head.get("metadata") or {}).get("training") or {}
+    penalty = training.get("penalty_lambda") or 0.0
+    return f"{'penalised tree' if float(penalty) > 0 else 'tree'} {reward}"
 
 
 def cell_label(cell):

@@ -133,6 +133,9 @@ def test_rows_are_named_from_the_model_files_not_their_names(tmp_path):
     assert rl.reward_label("argmax", str(TREE)) == "penalised tree argmax"
     assert rl.reward_label("soft", str(unpenalised)) == "tree soft"
     assert rl.reward_label("true", None) == "ground truth (clipped)"
+    bare = tmp_path / "bare-tree.json"  # a tree file without training metadata: no penalty known
+    bare.write_text(json.dumps({**tree, "metadata": {"training": None}}))
+    assert rl.reward_label("soft", str(bare)) == "tree soft"
     with pytest.raises(SystemExit, match="cannot read the reward model"):
         rl.reward_label("soft", str(tmp_path / "gone.json"))
 
@@ -166,6 +169,8 @@ def test_the_report_puts_the_papers_row_beside_the_cells_and_draws_their_curves(
     assert "| ground truth (clipped), seed 0 | - | 2,000 | 3.0 (2.2), 3.0 over 4 | 200 | 0% |" in text
     assert "| T-REX CNN, seed 0 | 58.3 (48.9) | 2,000 | 5.0 (0.0), 5.0 over 4 | 200 | 25% |" in text
     assert "Not run yet: tree soft, tree argmax, penalised tree argmax." in text
+    # Rows in the paper's order, the ground truth first.
+    assert text.index("| ground truth") < text.index("| penalised tree soft") < text.index("| T-REX CNN")
     # In 100k-step intervals all 20 games (steps 100-2000) fall in the first.
     assert "| cell | 100k |" in text and f"| ground truth (clipped), seed 0 | {np.mean([k % 3 for k in range(1, 21)]):.2f} |" in text
     import cv2
