@@ -312,6 +312,27 @@ def scores_per_interval(cell, every=100_000):
             for b in range(int(np.ceil(cell["steps"] / every)))]
 
 
+def pooled_rows(cells):
+    """One row per reward run with two or more seeds at the same steps: the true score over
+    every evaluation game of those seeds (the paper's statistic pools seeds and episodes)."""
+    groups = {}
+    for c in sorted(cells, key=row_order):
+        groups.setdefault((cell_label(c), c["steps"]), []).append(c)
+    rows = []
+    for (label, steps), group in groups.items():
+        if len(group) < 2:
+            continue
+        games = np.concatenate([np.asarray(c["eval"]["returns"], float) for c in group])
+        seeds = ", ".join(f"{c['eval']['mean']:.1f} (seed {c['seed']})" for c in group)
+        rows.append(f"| {label} | {steps:,} | {len(group)} | {games.mean():.1f} ({games.std():.1f}), "
+                    f"{iqm(games):.1f} over {len(games)} | {seeds} |")
+    if not rows:
+        return []
+    return ["Over seeds (every evaluation game of a reward's seeds pooled):", "",
+            "| reward | steps | seeds | mean (std), IQM over games | each seed's mean |",
+            "|---|---|---|---|---|", *rows, ""]
+
+
 def curve_png(cells, path, width=1140, height=420, window=100, legend=240):
     """Each cell's training curve (the true score of finished games, a running mean over
     ``window`` games, against environment steps) as a PNG drawn with OpenCV; the legend in a
@@ -377,7 +398,7 @@ def report(args):
         "# Atari RL at CPU scale: A2C on Breakout (`trainer/scripts/atari_rl.py report`)", "",
         "The paper ran A2C for 10M steps and evaluated 10 seeds x 100 episodes; these cells ran the",
         "steps shown on 2 CPU cores and evaluated 30 full games of the final policy (actions sampled).", "",
-        *rows, "",
+        *rows, "", *pooled_rows(cells),
         f"Not run yet: {', '.join(missing)}." if missing else "Every reward of the paper's row has a cell.", "",
         "The training games' mean true score in each 100k steps (games that ended in them):", "",
         *per_interval, "",

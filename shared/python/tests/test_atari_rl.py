@@ -149,6 +149,7 @@ def test_the_report_puts_the_papers_row_beside_the_cells_and_draws_their_curves(
     for name, reward, model, label, returns in (
         ("breakout__true__seed0", "true", None, None, [0.0, 2.0, 4.0, 6.0]),
         ("breakout__atari-breakout__soft__seed1", "soft", "www/trees/atari-breakout.json", None, [1.0, 1.0, 3.0, 3.0]),
+        ("breakout__atari-breakout__soft__seed0", "soft", "www/trees/atari-breakout.json", None, [0.0, 2.0, 2.0, 4.0]),
         ("breakout__trex-cnn__soft__seed0", "soft", "gone/trex-cnn.json", "T-REX CNN", [5.0, 5.0, 5.0, 5.0]),
     ):
         cell = {"game": "breakout", "reward": reward, "model": model, "seed": int(name[-1]), "steps": 2000,
@@ -168,6 +169,10 @@ def test_the_report_puts_the_papers_row_beside_the_cells_and_draws_their_curves(
     assert "| penalised tree soft, seed 1 | 83.5 (29.3) | 2,000 | 2.0 (1.0), 2.0 over 4 | 200 | 25% |" in text
     assert "| ground truth (clipped), seed 0 | - | 2,000 | 3.0 (2.2), 3.0 over 4 | 200 | 0% |" in text
     assert "| T-REX CNN, seed 0 | 58.3 (48.9) | 2,000 | 5.0 (0.0), 5.0 over 4 | 200 | 25% |" in text
+    # Its two seeds pooled: games 0,1,1,2,2,3,3,4: mean 2.0, std sqrt(12/8) = 1.22, IQM of 1,2,2,3 = 2.0;
+    # a reward with one seed has no pooled row.
+    assert "| penalised tree soft | 2,000 | 2 | 2.0 (1.2), 2.0 over 8 | 2.0 (seed 0), 2.0 (seed 1) |" in text
+    assert "| T-REX CNN | 2,000 |" not in text
     assert "Not run yet: tree soft, tree argmax, penalised tree argmax." in text
     # Rows in the paper's order, the ground truth first.
     assert text.index("| ground truth") < text.index("| penalised tree soft") < text.index("| T-REX CNN")

@@ -161,7 +161,12 @@ class RewardModelWrapper(gymnasium.Wrapper):
 class AtariPreprocessing(gymnasium.Wrapper):
     """ALE grayscale frames (210, 160) -> the (4, 84, 84) uint8 stacks of the project's Atari
     datasets (``ddt.atari``: area-average resize, score area masked, the last 4 frames).
-    Build the ALE environment as the recorder does, or use ``make_atari``."""
+    Build the ALE environment as the recorder does, or use ``make_atari``.
+
+    The resize is two float32 matrix products in numpy's BLAS. With many environments on few
+    cores, cap that pool (``threadpoolctl.threadpool_limits(1)`` or ``OPENBLAS_NUM_THREADS=1``):
+    an uncapped OpenBLAS spins against the other work (``trainer/scripts/atari_rl.py``'s A2C ran
+    at under 57 steps/s beside one busy core, 303 capped)."""
 
     def __init__(self, env, game):
         super().__init__(env)
