@@ -684,6 +684,15 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
     moved[4] = "moved";
     let log = ddt_train(&moved, &dir);
     assert!(!log.contains(": running"), "{log}");
+    // Another preset into the same directory is refused before anything runs: its cells would
+    // otherwise stand in for the fast preset's.
+    moved[2] = "fast";
+    let err = common::refused(&moved, &dir);
+    assert!(
+        err.contains("scale.json") && err.contains("expected fast") && err.contains("found smoke"),
+        "{err}"
+    );
+    assert!(!err.contains(": running"), "{err}");
 }
 
 /// A toy Atari-shaped dataset (no emulator): 4x84x84 u8 stacks where the "better" snippets show

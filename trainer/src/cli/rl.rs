@@ -174,13 +174,15 @@ pub(crate) fn reproduce(
     cache: Option<std::path::PathBuf>,
     only: OnlyArg,
 ) -> Result<()> {
-    use ddt_train::reproduce::{reproduce, Experiments, Scale};
-    let images = load_mnist(mnist_dir.as_deref(), cache)?;
+    use ddt_train::reproduce::{ensure_scale, reproduce, Experiments, Scale};
     let scale = match preset {
         ReproduceArg::Smoke => Scale::Smoke,
         ReproduceArg::Fast => Scale::Fast,
         ReproduceArg::Paper => Scale::Paper,
     };
+    // Before MNIST is fetched: a directory of another scale is refused at once.
+    ensure_scale(&out, scale)?;
+    let images = load_mnist(mnist_dir.as_deref(), cache)?;
     let t0 = Instant::now();
     let experiments = match only {
         OnlyArg::All => Experiments::All,

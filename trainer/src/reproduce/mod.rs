@@ -5,7 +5,8 @@
 //! Every cell (a dataset, a trained model, an RL evaluation) stores its result under `cells/`
 //! when it finishes; a rerun loads finished cells instead of recomputing them, and training
 //! resumes from its per-epoch checkpoint, so an interrupted reproduction continues where it
-//! stopped.
+//! stopped. `scale.json` records the directory's scale, and a run at another one is refused
+//! (`scale_marker.rs`).
 //!
 //! Beyond the paper's tables: CartPole out of distribution across datasets
 //! (`datasets_study.rs`), the preferred pole angle at the track's edge across initialisation
@@ -19,6 +20,7 @@ mod datasets_study;
 mod distill_study;
 mod edge_study;
 mod paper;
+mod scale_marker;
 mod tree_look;
 
 use std::path::{Path, PathBuf};
@@ -51,6 +53,7 @@ use ddt_learn::parallel::threads;
 use ddt_learn::training::Checkpoint;
 use distill_study::{cartpole_distill_study, mnist_distill_study};
 use edge_study::edge_study;
+pub use scale_marker::ensure_scale;
 
 /// The scale of a reproduction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -676,7 +679,7 @@ pub fn reproduce(
     images: &DigitImages,
     log: &mut dyn FnMut(&str),
 ) -> Result<PathBuf, DataError> {
-    std::fs::create_dir_all(out).map_err(io(out))?;
+    ensure_scale(out, scale)?;
     let t0 = Instant::now();
     let mut run = Run {
         out: out.to_path_buf(),
