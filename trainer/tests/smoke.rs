@@ -693,6 +693,33 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "{err}"
     );
     assert!(!err.contains(": running"), "{err}");
+    // A training cell finished from its checkpoint counts the epochs it ran before: remove the
+    // CNN's cell, keep its run's checkpoint (every epoch done), and the rebuilt cell's seconds
+    // are at least the epochs' own (this invocation only reads the checkpoint back).
+    let cell_file = dir.join("moved/cells/train__mnist-0-1__cnn.json");
+    let epochs_seconds = |cell: &serde_json::Value| -> f64 {
+        let history = cell["history"].as_array().unwrap();
+        history.iter().map(|m| m["seconds"].as_f64().unwrap()).sum()
+    };
+    let before: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cell_file).unwrap()).unwrap();
+    std::fs::remove_file(&cell_file).unwrap();
+    let log = ddt_train(
+        &args[..4]
+            .iter()
+            .copied()
+            .chain(["moved", "--cache", &cache])
+            .collect::<Vec<_>>(),
+        &dir,
+    );
+    assert!(log.contains("train__mnist-0-1__cnn: running"), "{log}");
+    let after: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cell_file).unwrap()).unwrap();
+    assert_eq!(after["history"], before["history"]);
+    assert!(
+        after["seconds"].as_f64().unwrap() >= epochs_seconds(&before),
+        "{after}"
+    );
 }
 
 /// A toy Atari-shaped dataset (no emulator): 4x84x84 u8 stacks where the "better" snippets show

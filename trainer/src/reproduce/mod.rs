@@ -329,11 +329,21 @@ impl Run<'_> {
         (self.log)(&format!("{name}: running"));
         let v = compute(self)?;
         std::fs::create_dir_all(self.out.join("cells")).map_err(io(&self.out))?;
-        let text = serde_json::to_vec_pretty(&v)
+        let json = serde_json::to_value(&v)
+            .map_err(|e| DataError::invalid(&path, "report cell", "serialisable values", e))?;
+        let text = serde_json::to_vec_pretty(&json)
             .map_err(|e| DataError::invalid(&path, "report cell", "serialisable values", e))?;
         ddt_core::io::write_atomic(&path, &text).map_err(io(&path))?;
-        let seconds = t0.elapsed().as_secs_f64();
-        (self.log)(&format!("{name}: finished in {seconds:.1} s"));
+        // A cell's own `seconds` (a resumed training's includes its earlier invocations) is
+        // what the timing table shows, as when the cell is loaded later.
+        let seconds = json
+            .get("seconds")
+            .and_then(|s| s.as_f64())
+            .unwrap_or_else(|| t0.elapsed().as_secs_f64());
+        (self.log)(&format!(
+            "{name}: finished in {:.1} s",
+            t0.elapsed().as_secs_f64()
+        ));
         self.timings.push((name.to_string(), seconds));
         Ok(v)
     }
@@ -487,6 +497,11 @@ impl Run<'_> {
         metadata.insert("environment".into(), env.name().into());
         metadata.insert("reproduce".into(), name.into());
         request.metadata = metadata.clone();
+        // A resumed run's cell counts the epochs of earlier invocations too.
+        let earlier: f64 = request
+            .resume
+            .as_ref()
+            .map_or(0.0, |c| c.history.iter().map(|m| m.seconds).sum());
         let t0 = Instant::now();
         let out = train(request, &mut Silent as &mut dyn Progress)?;
         write_metrics(&dir, &out.history)?;
@@ -505,7 +520,7 @@ impl Run<'_> {
             model_file: model_file
                 .strip_prefix(&self.out)
                 .map_or(model_file.clone(), Path::to_path_buf),
-            seconds: t0.elapsed().as_secs_f64(),
+            seconds: earlier + t0.elapsed().as_secs_f64(),
         })
     }
 
@@ -965,7 +980,7 @@ fn figures_section(
 
 /// The compute time of every cell.
 fn timings_section(run: &Run<'_>, md: &mut String) {
-    md.push_str("\n## Compute time per cell\n\nAs measured when each cell ran (a cell loaded from an earlier run keeps the time it took then), on the machine that ran it. Cells under 1 s are left out.\n\n| cell | seconds |\n|---|---|\n");
+    md.push_str("\n## Compute time per cell\n\nAs measured when each cell ran (a cell loaded from an earlier run keeps the time it took then; a training resumed from its checkpoint counts the epochs of every invocation), on the machine that ran it. Cells under 1 s are left out.\n\n| cell | seconds |\n|---|---|\n");
     let mut total = 0.0;
     for (name, seconds) in &run.timings {
         total += seconds;
