@@ -333,21 +333,35 @@ def pooled_rows(cells):
             "|---|---|---|---|---|", *rows, ""]
 
 
-def curve_png(cells, path, width=1140, height=420, window=100, legend=240):
-    """Each cell's training curve (the true score of finished games, a running mean over
-    ``window`` games, against environment steps) as a PNG drawn with OpenCV; the legend in a
-    column ``legend`` pixels wide right of the plot, off the curves."""
-    import cv2
-    img = np.full((height, width, 3), 255, np.uint8)
-    left, right, top, bottom = 60, width - 20 - legend, 20, height - 50
-    curves = []
+def mean_curves(cells, window=100):
+    """Per reward, in the order of ``cells``: (label, seeds, steps, score), the running mean
+    over ``window`` finished training games of each seed, averaged over the reward's seeds on
+    the steps all of them cover (500 points)."""
+    groups = {}
     for c in cells:
         pts = np.asarray(c["curve"], float).reshape(-1, 2)
         if len(pts):
             k = min(window, len(pts))
-            curves.append((c, pts[k - 1:, 0], np.convolve(pts[:, 1], np.ones(k) / k, "valid")))
-    x_max = max([x.max() for _, x, _ in curves] + [1.0])
-    y_max = max([y.max() for _, _, y in curves] + [1.0]) * 1.1
+            groups.setdefault(cell_label(c), []).append((pts[k - 1:, 0], np.convolve(pts[:, 1], np.ones(k) / k, "valid")))
+    curves = []
+    for label, runs in groups.items():
+        lo, hi = max(x[0] for x, _ in runs), min(x[-1] for x, _ in runs)
+        steps = np.linspace(lo, hi, 500) if hi > lo else np.array([lo])
+        score = np.mean([np.interp(steps, x, y) for x, y in runs], axis=0)
+        curves.append((label, len(runs), steps, score))
+    return curves
+
+
+def curve_png(cells, path, width=1140, height=420, window=100, legend=290):
+    """Each reward's training curve (the true score of finished games, a running mean over
+    ``window`` games, against environment steps, averaged over its seeds) as a PNG drawn with
+    OpenCV; the legend in a column ``legend`` pixels wide right of the plot, off the curves."""
+    import cv2
+    img = np.full((height, width, 3), 255, np.uint8)
+    left, right, top, bottom = 60, width - 20 - legend, 20, height - 50
+    curves = mean_curves(cells, window)
+    x_max = max([x.max() for _, _, x, _ in curves] + [1.0])
+    y_max = max([y.max() for _, _, _, y in curves] + [1.0]) * 1.1
     to_px = lambda x, y: (int(left + (right - left) * x / x_max), int(bottom - (bottom - top) * y / y_max))
     cv2.rectangle(img, (left, top), (right, bottom), (180, 180, 180), 1)
     for i in range(6):
@@ -355,15 +369,16 @@ def curve_png(cells, path, width=1140, height=420, window=100, legend=240):
         cv2.putText(img, f"{y:.1f}", (5, to_px(0, y)[1] + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
         x = x_max * i / 5
         cv2.putText(img, f"{x / 1e6:.1f}M", (to_px(x, 0)[0] - 12, bottom + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
-    # BGR (OpenCV): blue, orange, green, red, purple, brown.
-    colours = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148), (75, 86, 140)]
-    for i, (c, x, y) in enumerate(curves):
+    # BGR (OpenCV), matplotlib's tab10: one colour per reward, never repeated below 10 rewards.
+    colours = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148),
+               (75, 86, 140), (194, 119, 227), (127, 127, 127), (34, 189, 188), (207, 190, 23)]
+    for i, (label, seeds, x, y) in enumerate(curves):
         colour = colours[i % len(colours)]
         pts = np.array([to_px(a, b) for a, b in zip(x, y)], np.int32)
         cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
-        cv2.putText(img, f"{cell_label(c)}, seed {c['seed']}", (right + 15, top + 12 + 20 * i),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
-    cv2.putText(img, f"true score per training game (running mean of {window}) against environment steps",
+        name = f"{label}, {seeds} seeds" if seeds > 1 else f"{label}, 1 seed"
+        cv2.putText(img, name, (right + 15, top + 12 + 20 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
+    cv2.putText(img, f"true score per training game (running mean of {window}, mean over seeds) against environment steps",
                 (left, height - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
     tmp = path.with_suffix(".tmp.png")
     cv2.imwrite(str(tmp), img)

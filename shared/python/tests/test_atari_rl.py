@@ -178,6 +178,23 @@ def test_the_report_puts_the_papers_row_beside_the_cells_and_draws_their_curves(
     assert text.index("| ground truth") < text.index("| penalised tree soft") < text.index("| T-REX CNN")
     # In 100k-step intervals all 20 games (steps 100-2000) fall in the first.
     assert "| cell | 100k |" in text and f"| ground truth (clipped), seed 0 | {np.mean([k % 3 for k in range(1, 21)]):.2f} |" in text
+    # One curve per reward: the two penalised-soft seeds as one.
+    curves = rl.mean_curves([json.loads(p.read_text()) for p in sorted(cells.glob("*.json"))], window=4)
+    assert sorted((label, seeds) for label, seeds, _, _ in curves) == \
+        [("T-REX CNN", 1), ("ground truth (clipped)", 1), ("penalised tree soft", 2)]
     import cv2
     png = cv2.imread(str(tmp_path / "learning-curves.png"))
     assert png.shape == (420, 1140, 3) and (png != 255).any()
+
+
+def test_a_rewards_curve_is_the_mean_of_its_seeds_running_means():
+    rl = load_script()
+    # Seed 0 scores 1 in every game, seed 1 scores 3 (games every 100 steps, to 1000 and 800):
+    # running means over 2 games stay 1 and 3, so the mean curve is 2 from step 200 to 800.
+    cells = [{"reward": "true", "model": None, "seed": seed, "steps": 1000,
+              "curve": [[100 * (k + 1), score] for k in range(last)]}
+             for seed, score, last in ((0, 1.0, 10), (1, 3.0, 8))]
+    [(label, seeds, steps, score)] = rl.mean_curves(cells, window=2)
+    assert (label, seeds) == ("ground truth (clipped)", 2)
+    assert steps[0] == 200 and steps[-1] == 800 and len(steps) == 500
+    assert np.allclose(score, 2.0)
