@@ -313,10 +313,11 @@ def scores_per_interval(cell, every=100_000):
 
 
 def pooled_rows(cells):
-    """One row per reward run with two or more seeds at the same steps: the true score over
-    every evaluation game of those seeds (the paper's statistic pools seeds and episodes)."""
+    """One row per reward run with two or more seeds at the same steps, in the order of
+    ``cells``: the true score over every evaluation game of those seeds (the paper's statistic
+    pools seeds and episodes)."""
     groups = {}
-    for c in sorted(cells, key=row_order):
+    for c in cells:
         groups.setdefault((cell_label(c), c["steps"]), []).append(c)
     rows = []
     for (label, steps), group in groups.items():
@@ -393,9 +394,12 @@ def report(args):
     cells = [c for c in cells if c.get("game") == "breakout"]
     if not cells:
         sys.exit(f"atari_rl report: no Breakout cells in {out / 'cells'}")
+    for c in cells:  # an older cell's name is read from its model file once, here
+        c["reward_label"] = cell_label(c)
+    cells.sort(key=row_order)
     rows = ["| reward | paper (10M steps): mean (IQM) | ours: steps | mean (std), IQM over games | steps/s | reward's share of wall time |",
             "|---|---|---|---|---|---|"]
-    for c in sorted(cells, key=row_order):
+    for c in cells:
         paper = PAPER_BREAKOUT.get(cell_label(c))
         e = c["eval"]
         rows.append(f"| {cell_label(c)}, seed {c['seed']} | {f'{paper[0]} ({paper[1]})' if paper else '-'} | "
@@ -405,10 +409,10 @@ def report(args):
     intervals = max(len(scores_per_interval(c)) for c in cells)
     per_interval = [f"| cell | {' | '.join(f'{k + 1}00k' for k in range(intervals))} |",
                     f"|---|{'---|' * intervals}"]
-    for c in sorted(cells, key=row_order):
+    for c in cells:
         scores = [f"{x:.2f}" if x == x else "-" for x in scores_per_interval(c)]
         per_interval.append(f"| {cell_label(c)}, seed {c['seed']} | {' | '.join(scores + ['-'] * (intervals - len(scores)))} |")
-    curve_png(sorted(cells, key=row_order), out / "learning-curves.png")
+    curve_png(cells, out / "learning-curves.png")
     text = "\n".join([
         "# Atari RL at CPU scale: A2C on Breakout (`trainer/scripts/atari_rl.py report`)", "",
         "The paper ran A2C for 10M steps and evaluated 10 seeds x 100 episodes; these cells ran the",
