@@ -19,11 +19,15 @@ use crate::tree::ConvGeometry;
 
 /// Output columns per vector (of the AVX2 kernel).
 #[cfg(target_arch = "x86_64")]
-const LANES: usize = 8;
+const LANES: usize = TAIL_LANES;
 
 /// Output columns per accumulator of the portable kernel: four 128-bit vectors in wasm32, so
 /// each tap's bookkeeping (its offset, weight and bounds check) is paid once per 16 columns.
 const PORTABLE_LANES: usize = 16;
+
+/// Columns of the portable kernel's last accumulator where a row's remainder fits in it (the
+/// Atari geometry's 39 columns are 16 + 16 + 8: 40 computed where whole 16s computed 48).
+const TAIL_LANES: usize = 8;
 
 /// Where each phase row lies in the phase buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,8 +36,8 @@ pub(crate) struct Phases {
     rows: usize,
     /// Stride S (phases per row).
     stride: usize,
-    /// Output columns rounded up to whole accumulators of the portable kernel (the AVX2
-    /// kernel reads fewer).
+    /// Output columns rounded up to a multiple of 8 (the AVX2 kernel's vectors, the portable
+    /// kernel's last accumulator).
     width: usize,
     /// Values per phase row: `width` plus the largest tap offset (K - 1) / S.
     len: usize,
@@ -42,9 +46,9 @@ pub(crate) struct Phases {
 impl Phases {
     /// The layout for `g`.
     pub(crate) fn of(g: &ConvGeometry) -> Self {
-        // Whole accumulators of either kernel (PORTABLE_LANES is a multiple of the AVX2 kernel's
-        // LANES).
-        let width = g.out_width.div_ceil(PORTABLE_LANES) * PORTABLE_LANES;
+        // Whole vectors of the AVX2 kernel (LANES = TAIL_LANES); the portable kernel's
+        // accumulators end at or before this (`conv_all_portable`).
+        let width = g.out_width.div_ceil(TAIL_LANES) * TAIL_LANES;
         Self {
             rows: g.in_height + 2 * g.padding,
             stride: g.stride,
@@ -138,8 +142,9 @@ fn tap_offsets(g: &ConvGeometry, layout: &Phases) -> Vec<usize> {
 
 /// The same sums in the same order as the AVX2 kernel, with separate multiplies and adds: 16
 /// output columns at a time in a local accumulator (registers; SIMD where the target has it, as
-/// wasm32 with simd128), every tap's 16 inputs loaded once. (Two kernels per pass, as the AVX2
-/// kernel does, ran slower in wasm; 8 columns per pass took about 20% longer.)
+/// wasm32 with simd128), every tap's 16 inputs loaded once, and a remainder of at most 8 columns
+/// in an 8-column accumulator. (Two kernels per pass, as the AVX2 kernel does, ran slower in
+/// wasm; 8 columns per pass throughout took about 20% longer.)
 fn conv_all_portable(
     g: &ConvGeometry,
     layout: &Phases,
@@ -155,22 +160,44 @@ fn conv_all_portable(
         for (r, &b) in bias.iter().enumerate() {
             let kernel = &kernels[r * taps.len()..][..taps.len()];
             let row = &mut out[r * plane + oy * wo..][..wo];
-            for (v, chunk) in row.chunks_mut(PORTABLE_LANES).enumerate() {
-                let mut acc = [0.0f32; PORTABLE_LANES];
-                for (&t, &wt) in taps.iter().zip(kernel) {
-                    let start = base + t + v * PORTABLE_LANES;
-                    let run: &[f32; PORTABLE_LANES] = phases[start..][..PORTABLE_LANES]
-                        .try_into()
-                        .unwrap_or_else(|_| unreachable!("a run of PORTABLE_LANES values"));
-                    for (a, x) in acc.iter_mut().zip(run) {
-                        *a += wt * x;
-                    }
-                }
-                for (o, a) in chunk.iter_mut().zip(acc) {
-                    *o = a + b;
+            let mut col = 0;
+            // Every accumulator reads columns below `layout.width` (wo rounded up to 8).
+            while col < wo {
+                let chunk = &mut row[col..];
+                if wo - col > TAIL_LANES {
+                    portable_run::<PORTABLE_LANES>(&taps, kernel, phases, base + col, b, chunk);
+                    col += PORTABLE_LANES;
+                } else {
+                    portable_run::<TAIL_LANES>(&taps, kernel, phases, base + col, b, chunk);
+                    col += TAIL_LANES;
                 }
             }
         }
+    }
+}
+
+/// Up to `N` output columns of one kernel from the runs starting at `start + tap`, plus `bias`,
+/// into the front of `chunk`.
+#[inline(always)]
+fn portable_run<const N: usize>(
+    taps: &[usize],
+    kernel: &[f32],
+    phases: &[f32],
+    start: usize,
+    bias: f32,
+    chunk: &mut [f32],
+) {
+    let mut acc = [0.0f32; N];
+    for (&t, &wt) in taps.iter().zip(kernel) {
+        let run: &[f32; N] = phases[start + t..][..N]
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("a run of N values"));
+        for (a, x) in acc.iter_mut().zip(run) {
+            *a += wt * x;
+        }
+    }
+    for (o, a) in chunk.iter_mut().zip(acc) {
+        *o = a + bias;
     }
 }
 
@@ -330,12 +357,14 @@ mod tests {
     #[test]
     fn equals_the_definition_for_strides_paddings_and_widths() {
         // (C, H, W, K, S, P, kernels): the paper's Atari geometry, stride 1 and 3, padding,
-        // an odd kernel count and widths that leave partial vectors.
+        // an odd kernel count and widths that leave partial vectors (39 = 16 + 16 + 8 of the
+        // portable kernel, 25 = 16 + a 16 cut to 9, 49 = 3 x 16 + an 8 cut to 1).
         for &(c, h, w, k, s, p, rows) in &[
             (4, 84, 84, 7, 2, 0, 12),
             (1, 9, 13, 3, 1, 1, 3),
             (2, 20, 17, 5, 3, 2, 5),
             (3, 12, 100, 4, 2, 0, 1),
+            (1, 5, 51, 3, 2, 0, 2),
         ] {
             let g = geometry(c, h, w, k, s, p);
             let layout = Phases::of(&g);

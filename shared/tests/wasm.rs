@@ -64,8 +64,11 @@ fn single_state_depth4_mnist_timing() {
 }
 
 /// Single-stack inference time of the paper's Atari tree (depth 2, 3 sophisticated nodes:
-/// conv 4 -> 4, kernel 7, stride 2 on 4x84x84, linear 6084 -> 1), performance.now() over 200
-/// calls (printed; the target is under 5 ms; the assertion only guards a gross regression).
+/// conv 4 -> 4, kernel 7, stride 2 on 4x84x84, linear 6084 -> 1), performance.now() over 20
+/// batches of 10 calls after 20 warm-up calls: the median batch per call (the steady state; a
+/// batch that ran while V8 was still compiling the optimised code, or beside another process,
+/// is an outlier, not the median), the fastest and slowest batch and the mean over all 200
+/// (printed; the target is under 1 ms; the assertion only guards a gross regression).
 #[wasm_bindgen_test]
 fn single_stack_depth2_atari_timing() {
     let tree = ddt_core::RewardTree::from_json(&atari_tree_json()).unwrap();
@@ -78,14 +81,25 @@ fn single_stack_depth2_atari_timing() {
     for _ in 0..20 {
         sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
     }
-    let calls = 200;
-    let t0 = perf.now();
-    for _ in 0..calls {
-        sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
-    }
-    let ms = (perf.now() - t0) / calls as f64;
-    console_log!("wasm single-stack depth-2 Atari forward: {ms:.3} ms/call (sink {sink:.1})");
-    assert!(ms < 100.0, "{ms} ms per call");
+    let (batches, calls) = (20, 10);
+    let mut per_call: Vec<f64> = (0..batches)
+        .map(|_| {
+            let t0 = perf.now();
+            for _ in 0..calls {
+                sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
+            }
+            (perf.now() - t0) / calls as f64
+        })
+        .collect();
+    let mean = per_call.iter().sum::<f64>() / batches as f64;
+    per_call.sort_by(f64::total_cmp);
+    let median = (per_call[batches / 2 - 1] + per_call[batches / 2]) / 2.0;
+    console_log!(
+        "wasm single-stack depth-2 Atari forward: {median:.3} ms/call (median of {batches} batches of {calls}; fastest {:.3}, slowest {:.3}, mean {mean:.3}; sink {sink:.1})",
+        per_call[0],
+        per_call[batches - 1]
+    );
+    assert!(median < 100.0, "{median} ms per call");
 }
 
 fn atari_tree_json() -> String {
