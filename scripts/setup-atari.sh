@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs what the Atari recorder (trainer/scripts/record_atari.py) needs into the project's
 # venv ($DDT_TOOLS/venv, made by scripts/setup.sh): PyPI's ale-py, which bundles the ROMs, and
-# gymnasium. Idempotent: does nothing when the pinned versions are there. Not part of the test
-# command (it downloads ~10 MB from PyPI once).
+# gymnasium. Idempotent: does nothing when the pinned versions are there. `./ddt test` runs it
+# (the test command records a small Breakout pool for the label tab's browser test; it downloads
+# ~10 MB from PyPI once); `./ddt demo` does not.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$repo/scripts/env.sh"
