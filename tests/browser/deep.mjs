@@ -62,9 +62,9 @@ const longTasks = () => {
 const strokeMedian = async (page, n) => (await strokeTimes(page, n))[Math.floor(n / 2)];
 
 // The median of 30 strokes, measured again (up to three rounds in all) while it is over
-// `bound`: on a 2-core machine one round's median has read 18-23 ms at depth 6 (15 ms at depth 8
-// in the same run) when another process or the page's own wasm tier-up took the core. A page
-// that is slow every time still fails; each round's median is printed.
+// `bound`: on a 2-core machine a single round's median read 18.1 ms at depth 6 with nothing else
+// running (10-11 ms in most runs) and 23.1 ms beside an RL run (depth 8: 15.0 ms in that run,
+// 4-5 ms in most). A page that is slow every time still fails; each round's median is printed.
 const strokeMedianWithin = async (page, bound) => {
   const rounds = [await strokeMedian(page, 30)];
   while (rounds.length < 3 && rounds.at(-1) > bound) rounds.push(await strokeMedian(page, 30));
