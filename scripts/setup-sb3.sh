@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# Optional: installs Stable-Baselines3 into the project's venv ($DDT_TOOLS/venv, made by
-# scripts/setup.sh) for ddt.sb3, its tests and the outside check of the CartPole RL results
-# (shared/python/examples/sb3_cartpole.py). SB3 pulls in torch; PyPI's Linux wheel is the CUDA
-# build (about 5 GB installed), so this is not part of the README's two commands. Idempotent:
-# does nothing when the pinned version is there.
+# Installs Stable-Baselines3 into the project's venv ($DDT_TOOLS/venv, made by scripts/setup.sh)
+# for ddt.sb3, the Atari A2C runner (trainer/scripts/atari_rl.py), their tests and the outside
+# check of the CartPole RL results (shared/python/examples/sb3_cartpole.py). `./ddt test` runs
+# it, so those tests run in the test command; `./ddt demo` does not. SB3 pulls in torch; PyPI's
+# Linux wheel is the CUDA build (about 5 GB installed: 2.8 GB downloaded). Idempotent: does
+# nothing when the pinned versions are there.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$repo/scripts/env.sh"

@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Every check, in order; stops at the first failing step and exits non-zero.
-# Ends with one summary line over all test runners: "ddt test: N passed, M failed".
+# Ends with one summary line over all test runners: "ddt test: N passed, M failed, K skipped".
+# A skipped test fails its step (a test that never runs proves nothing), unless
+# DDT_ALLOW_SKIPS=1 is set: for a machine that lacks an optional part on purpose. Tests that
+# cargo lists as ignored are the benchmarks (run by scripts/bench-*.sh), counted apart.
 set -uo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
@@ -10,40 +13,55 @@ logs="$target/test-logs"
 mkdir -p "$logs"
 passed=0
 failed=0
+skipped=0
+ignored=0
 start=$SECONDS
 
-count() { # add the passed/failed counts of a runner's log
-  local p f
-  p=$(grep -Eo '[0-9]+ passed' "$1" | awk '{s += $1} END {print s + 0}')
-  f=$(grep -Eo '[0-9]+ failed' "$1" | awk '{s += $1} END {print s + 0}')
-  passed=$((passed + p))
-  failed=$((failed + f))
+sum_of() { # the sum of the counts "<n> $1" in log $2
+  grep -Eo "[0-9]+ $1" "$2" | awk '{s += $1} END {print s + 0}'
+}
+summary() { # the closing line; $1 the failures to report
+  printf '\nddt test: %s passed, %s failed, %s skipped (%s ignored: benchmarks) (%ss)\n' \
+    "$passed" "$1" "$skipped" "$ignored" $((SECONDS - start))
 }
 step() { # name, then the command
-  local name="$1" log
+  local name="$1" log p f s i ok=1
   shift
   log="$logs/$(echo "$name" | tr ' /' '__').log"
   printf '\n=== %s\n' "$name"
   local t0=$SECONDS
-  if "$@" 2>&1 | tee "$log"; then
-    count "$log"
+  "$@" 2>&1 | tee "$log" || ok=0
+  p=$(sum_of passed "$log")
+  f=$(sum_of failed "$log")
+  s=$(sum_of skipped "$log")
+  i=$(sum_of ignored "$log")
+  passed=$((passed + p))
+  failed=$((failed + f))
+  skipped=$((skipped + s))
+  ignored=$((ignored + i))
+  if [ "$ok" -eq 1 ] && [ "$s" -gt 0 ] && [ "${DDT_ALLOW_SKIPS:-0}" != 1 ]; then
+    printf '=== %s: %s skipped; a skip fails the test command (DDT_ALLOW_SKIPS=1 allows it)\n' "$name" "$s"
+    ok=0
+  fi
+  if [ "$ok" -eq 1 ]; then
     printf '=== %s: ok (%ss)\n' "$name" $((SECONDS - t0))
   else
-    count "$log"
     printf '=== %s: FAILED (%ss); log: %s\n' "$name" $((SECONDS - t0)) "$log"
-    printf '\nddt test: %s passed, %s failed\n' "$passed" "$((failed > 0 ? failed : 1))"
+    summary "$((failed > 0 ? failed : 1))"
     exit 1
   fi
 }
 
 step "fmt" cargo fmt --all -- --check
+step "docs: every relative link and cited source path exists" python3 scripts/check_docs.py
 step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
 step "native tests" cargo test --workspace --locked
 step "python package (pytest; the ddt-train of the native tests is the reference)" \
   env DDT_TRAIN="$target/debug/ddt-train" "$DDT_TOOLS/venv/bin/python" -m pytest -q -rs -p no:cacheprovider shared/python/tests
 step "ddt-train without burn (the demo's build)" cargo check -p ddt-train --no-default-features --locked
+step "ddt-train with burn's wgpu backend (type check; no GPU needed)" cargo check -p ddt-train --features wgpu --locked
 step "wasm32 check of ddt-core and ddt-learn" cargo check -p ddt-core -p ddt-learn --target wasm32-unknown-unknown --locked
-step "wasm tests ddt-core (headless Chromium, release: it prints single-state timings)" cargo test --release -p ddt-core --target wasm32-unknown-unknown --locked -- --nocapture
+step "wasm tests ddt-core (headless Chromium, release: the Atari shared-convolution guard)" cargo test --release -p ddt-core --target wasm32-unknown-unknown --locked -- --nocapture
 step "wasm tests ddt-learn (headless Chromium: training follows the native trajectory)" cargo test -p ddt-learn --target wasm32-unknown-unknown --locked -- --nocapture
 step "wasm tests ddt-viewer (headless Chromium)" cargo test -p ddt-viewer --target wasm32-unknown-unknown --locked
 step "trunk build --release" bash -c 'cd www && trunk build --release'
@@ -67,5 +85,5 @@ step "Atari label pool (record_atari.py, once per target dir)" atari_pool_made
 step "browser test: the label tab on an Atari pool (20 labels; frame gaps while its tree trains)" node tests/browser/label_atari.mjs "$atari_pool" www/dist "$target/screenshots"
 
 echo "screenshots: $target/screenshots"
-printf '\nddt test: %s passed, %s failed (%ss)\n' "$passed" "$failed" $((SECONDS - start))
+summary "$failed"
 [ "$failed" -eq 0 ]

@@ -1,6 +1,6 @@
 //! Exact inference: routing probabilities, path probabilities, soft and argmax rewards.
 //!
-//! The maths (`../shared/notes/method-and-reference-facts.md`):
+//! The maths (the paper's, as `shared/FORMAT.md` states them for readers):
 //! - node i routes LEFT with p_i(x) = sigmoid(beta * (w_i . h_i(x) + b_i)), where h_i(x) = x for
 //!   a simple node and flatten(LeakyReLU(conv_i(x))) for a sophisticated one;
 //! - a leaf's path probability is the product of p (left turns) and 1 - p (right turns) along

@@ -400,6 +400,15 @@ fn check_len(
     }
 }
 
+impl InputSpec {
+    /// Checks the input description as a tree file's `input` is checked (lengths, names,
+    /// display ranges, image shape); returns the number of input values. For writers, so that
+    /// training refuses at the start what export would refuse at the end.
+    pub fn check(&self) -> Result<usize, FormatError> {
+        check_input(self)
+    }
+}
+
 fn check_input(input: &InputSpec) -> Result<usize, FormatError> {
     let len = input.len_checked().filter(|&n| n <= MAX_INPUT_LEN);
     match input {

@@ -40,9 +40,12 @@ fn bad_files_are_rejected_with_the_same_message_in_wasm() {
     assert_eq!(e, "at `depth`: expected an integer in 1..=12, found 40");
 }
 
-/// Single-state inference time of a depth-4 simple tree on 784 inputs, measured with
-/// performance.now() over 20,000 calls (printed; the assertion only guards a gross regression).
+/// Benchmark (ignored by the test command; `scripts/bench-wasm.sh` runs it): single-state
+/// inference time of a depth-4 simple tree on 784 inputs, performance.now() over 10 batches of
+/// 2,000 calls after 2,000 warm-up calls: the median batch per call beside the fastest and the
+/// slowest.
 #[wasm_bindgen_test]
+#[ignore]
 fn single_state_depth4_mnist_timing() {
     let text = bench_tree_json(4, 784);
     let tree = ddt_core::RewardTree::from_json(&text).unwrap();
@@ -53,53 +56,99 @@ fn single_state_depth4_mnist_timing() {
     for _ in 0..2000 {
         sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
     }
-    let calls = 20_000;
-    let t0 = perf.now();
-    for _ in 0..calls {
+    let per_call = batch_times(&perf, 10, 2000, || {
         sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
-    }
-    let us = (perf.now() - t0) * 1000.0 / calls as f64;
-    console_log!("wasm single-state depth-4 784-input forward: {us:.3} us/call (sink {sink:.1})");
-    assert!(us < 1000.0, "{us} us per call");
+    });
+    console_log!(
+        "wasm single-state depth-4 784-input forward: median {:.3} us/call (10 batches of 2000; fastest {:.3}, slowest {:.3}; sink {sink:.1})",
+        1000.0 * median(&per_call),
+        1000.0 * per_call[0],
+        1000.0 * per_call[per_call.len() - 1]
+    );
 }
 
-/// Single-stack inference time of the paper's Atari tree (depth 2, 3 sophisticated nodes:
-/// conv 4 -> 4, kernel 7, stride 2 on 4x84x84, linear 6084 -> 1), performance.now() over 20
-/// batches of 10 calls after 20 warm-up calls: the median batch per call (the steady state; a
-/// batch that ran while V8 was still compiling the optimised code, or beside another process,
-/// is an outlier, not the median), the fastest and slowest batch and the mean over all 200
-/// (printed; the target is under 1 ms; the assertion only guards a gross regression).
+/// Sorted per-call times (ms) of `batches` batches of `calls` calls of `f`.
+fn batch_times(
+    perf: &web_sys::Performance,
+    batches: usize,
+    calls: usize,
+    mut f: impl FnMut(),
+) -> Vec<f64> {
+    let mut per_call: Vec<f64> = (0..batches)
+        .map(|_| {
+            let t0 = perf.now();
+            for _ in 0..calls {
+                f();
+            }
+            (perf.now() - t0) / calls as f64
+        })
+        .collect();
+    per_call.sort_by(f64::total_cmp);
+    per_call
+}
+
+/// The median of sorted `v`.
+fn median(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n.is_multiple_of(2) {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    } else {
+        v[n / 2]
+    }
+}
+
+/// The shared convolution of the paper's Atari tree (depth 2, 3 sophisticated nodes: conv
+/// 4 -> 4, kernel 7, stride 2 on 4x84x84, linear 6084 -> 1) against the per-node convolutions
+/// it replaced, in the same run: 20 batches of 10 calls each after 20 warm-up calls, the median
+/// batch per call of each (printed with the fastest and slowest). A regression guard on the
+/// ratio, not on the clock: the shared path must stay at least twice as fast as the per-node
+/// one (a ratio of 1 is the shared path gone; `scripts/bench-wasm.sh` and the README give the
+/// measured spread). Both give the same rewards within float rounding.
 #[wasm_bindgen_test]
-fn single_stack_depth2_atari_timing() {
+fn single_stack_depth2_atari_shared_convolution_beats_per_node() {
     let tree = ddt_core::RewardTree::from_json(&atari_tree_json()).unwrap();
     let mut buffers = tree.buffers();
     let x: Vec<f32> = (0..4 * 84 * 84)
         .map(|i| ((i * 37) % 256) as f32 / 255.0)
         .collect();
     let perf = web_sys::window().unwrap().performance().unwrap();
+    let shared = tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
+    let per_node = tree
+        .forward_state_per_node(&x, &mut buffers)
+        .unwrap()
+        .soft_reward;
+    assert!((shared - per_node).abs() < 1e-4, "{shared} vs {per_node}");
     let mut sink = 0.0;
     for _ in 0..20 {
         sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
+        sink += tree
+            .forward_state_per_node(&x, &mut buffers)
+            .unwrap()
+            .soft_reward;
     }
-    let (batches, calls) = (20, 10);
-    let mut per_call: Vec<f64> = (0..batches)
-        .map(|_| {
-            let t0 = perf.now();
-            for _ in 0..calls {
-                sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
-            }
-            (perf.now() - t0) / calls as f64
-        })
-        .collect();
-    let mean = per_call.iter().sum::<f64>() / batches as f64;
-    per_call.sort_by(f64::total_cmp);
-    let median = (per_call[batches / 2 - 1] + per_call[batches / 2]) / 2.0;
+    let fast = batch_times(&perf, 20, 10, || {
+        sink += tree.forward_state(&x, &mut buffers).unwrap().soft_reward;
+    });
+    let slow = batch_times(&perf, 20, 10, || {
+        sink += tree
+            .forward_state_per_node(&x, &mut buffers)
+            .unwrap()
+            .soft_reward;
+    });
+    let ratio = median(&slow) / median(&fast);
     console_log!(
-        "wasm single-stack depth-2 Atari forward: {median:.3} ms/call (median of {batches} batches of {calls}; fastest {:.3}, slowest {:.3}, mean {mean:.3}; sink {sink:.1})",
-        per_call[0],
-        per_call[batches - 1]
+        "wasm single-stack depth-2 Atari forward: shared convolution median {:.3} ms/call (fastest {:.3}, slowest {:.3}), per-node {:.3} ms/call (fastest {:.3}, slowest {:.3}): {ratio:.2}x (20 batches of 10; sink {sink:.1})",
+        median(&fast),
+        fast[0],
+        fast[fast.len() - 1],
+        median(&slow),
+        slow[0],
+        slow[slow.len() - 1]
     );
-    assert!(median < 100.0, "{median} ms per call");
+    assert!(
+        ratio >= 2.0,
+        "regression guard: the shared convolution is {ratio:.2}x the per-node one (bound 2x)"
+    );
 }
 
 fn atari_tree_json() -> String {

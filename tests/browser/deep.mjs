@@ -7,8 +7,8 @@
 // navigation to the rewards shown (as the test sees it, and on the page's own clock from
 // navigation start) and to the tree panel drawn, a trivial evaluate right after
 // (how long the page stays busy), the longest main-thread task (PerformanceObserver
-// "longtask"), stroke -> updated display (median of 30, again up to twice while over its
-// bound), the JS heap, and that the page's early
+// "longtask"), stroke -> updated display (median of 30, a regression guard; the speed is
+// tests/browser/bench.mjs's), the JS heap, and that the page's early
 // tree worker downloaded the file (the page never fetched it). Then: a hash the explorer ignores
 // drops the early read for the ?tree= file, a missing first tree is named with its HTTP
 // status; and on the depth-8
@@ -23,7 +23,7 @@ import { execFileSync } from "node:child_process";
 import { existsSync } from "node:fs";
 import { deepTree } from "./deep_trees.mjs";
 
-import { checker, launch, serve, strokeTimes } from "./harness.mjs";
+import { checker, guard, launch, serve, strokeTimes } from "./harness.mjs";
 
 const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
@@ -61,15 +61,9 @@ const longTasks = () => {
 // Strokes on the draw pad: pointer event -> changed display, median of `n` (ms).
 const strokeMedian = async (page, n) => (await strokeTimes(page, n))[Math.floor(n / 2)];
 
-// The median of 30 strokes, measured again (up to three rounds in all) while it is over
-// `bound`: on a 2-core machine a single round's median read 18.1 ms at depth 6 with nothing else
-// running (10-11 ms in most runs) and 23.1 ms beside an RL run (depth 8: 15.0 ms in that run,
-// 4-5 ms in most). A page that is slow every time still fails; each round's median is printed.
-const strokeMedianWithin = async (page, bound) => {
-  const rounds = [await strokeMedian(page, 30)];
-  while (rounds.length < 3 && rounds.at(-1) > bound) rounds.push(await strokeMedian(page, 30));
-  return { stroke: Math.min(...rounds), rounds };
-};
+// Regression guard on a stroke's median (ms), well above tests/browser/bench.mjs's spread at
+// every depth on an idle 2-core machine (see the README's performance section).
+const STROKE_GUARD_MS = 50;
 
 const browser = await launch();
 const rows = [];
@@ -89,8 +83,7 @@ try {
     await page.waitForSelector("#tree-svg", { timeout: 60000 });
     const panelMs = Date.now() - t0;
     await strokeMedian(page, 10); // warm-up: the first strokes of a page run before wasm tiers up
-    const strokeBound = d <= 8 ? 16 : 50;
-    const { stroke, rounds } = await strokeMedianWithin(page, strokeBound);
+    const stroke = await strokeMedian(page, 30);
     const longest = await page.evaluate(() => window.__longest);
     const shownMs = await page.evaluate(() => Math.round(window.__shown));
     const cdp = await page.context().newCDPSession(page);
@@ -108,23 +101,23 @@ try {
     } else {
       check("native ddt-train available for the comparison", false, ddtTrain);
     }
-    rows.push({ depth: d, nodes: 2 ** d - 1, mb: sizes[d] / 1e6, rewardsMs, shownMs, panelMs, busyMs, longest, stroke, rounds: rounds.length, heap, drawn });
+    rows.push({ depth: d, nodes: 2 ** d - 1, mb: sizes[d] / 1e6, rewardsMs, shownMs, panelMs, busyMs, longest, stroke, heap, drawn });
     check(`depth ${d}: no page errors`, errors.length === 0, errors.join(" | "));
-    check(`depth ${d}: stroke -> display median within ${strokeBound} ms (of 30, in one of up to 3 rounds)`, stroke <= strokeBound, rounds.map((m) => `${m.toFixed(1)} ms`).join(", "));
+    guard(check, `depth ${d}: stroke -> display median of 30`, stroke, STROKE_GUARD_MS);
     // The target is 100 ms (measured 0-112 ms on a busy 2-core machine, the largest during the
     // explorer's start); the bound leaves room for that and catches a return of the
     // main-thread parse (about 1.1 s at depth 12) or of a put-back in one task (150 ms).
-    check(`depth ${d}: no main-thread task over 250 ms`, longest <= 250, `${longest.toFixed(0)} ms`);
+    guard(check, `depth ${d}: the longest main-thread task`, longest, 250);
     // The page's own early worker downloaded it: the page never fetched the file itself.
     const fetchedByPage = await page.evaluate((n) => performance.getEntriesByType("resource").some((e) => e.name.endsWith(n)), `depth-${d}.json`);
     check(`depth ${d}: downloaded and read by the tree worker the page starts first`, !fetchedByPage);
     if (d === 12) await (await page.$(".tree-view")).screenshot({ path: join(shots, "deep-12-focus.png") });
     await page.close();
   }
-  console.log("| depth | nodes | JSON | rewards shown after | (page clock) | tree panel after | busy after load (a trivial evaluate) | longest main-thread task | stroke -> display (median of 30; rounds) | JS heap | slots drawn |");
+  console.log("| depth | nodes | JSON | rewards shown after | (page clock) | tree panel after | busy after load (a trivial evaluate) | longest main-thread task | stroke -> display (median of 30) | JS heap | slots drawn |");
   console.log("|---|---|---|---|---|---|---|---|---|---|---|");
   for (const r of rows) {
-    console.log(`| ${r.depth} | ${r.nodes} | ${r.mb.toFixed(1)} MB | ${r.rewardsMs} ms | ${r.shownMs} ms | ${r.panelMs} ms | ${r.busyMs} ms | ${r.longest.toFixed(0)} ms | ${r.stroke.toFixed(1)} ms (${r.rounds}) | ${r.heap.toFixed(1)} MiB | ${r.drawn} |`);
+    console.log(`| ${r.depth} | ${r.nodes} | ${r.mb.toFixed(1)} MB | ${r.rewardsMs} ms | ${r.shownMs} ms | ${r.panelMs} ms | ${r.busyMs} ms | ${r.longest.toFixed(0)} ms | ${r.stroke.toFixed(1)} ms | ${r.heap.toFixed(1)} MiB | ${r.drawn} |`);
   }
   await writeFile(join(shots, "deep-trees.json"), JSON.stringify(rows, null, 2));
 

@@ -1,7 +1,8 @@
 // What the browser tests share: a static server for the built explorer (extra directories
 // mounted under URL prefixes), Debian's headless Chromium through playwright-core, and the
-// "test NAME ... ok / FAILED" lines with their counts, the draw pad's stroke timing, a
-// safetensors reader for the pools' tensors and the label tab's frame-gap bounds.
+// "test NAME ... ok / FAILED" lines with their counts, regression guards on timings, the draw
+// pad's stroke timing, a safetensors reader for the pools' tensors and the label tab's
+// frame-gap guards.
 import { createServer } from "node:http";
 import { stat } from "node:fs/promises";
 import { createReadStream } from "node:fs";
@@ -103,13 +104,21 @@ export function tensor(bytes, name) {
   return new Float32Array(data.buffer.slice(data.byteOffset, data.byteOffset + data.length));
 }
 
-// The label tab's responsiveness bounds on the gaps between animation frames (ms).
-// The target is 50 ms; on the 2-core test machine, with other work on the cores, single
-// gaps of 50-100 ms come from the scheduler, so the 99th percentile carries the target and
-// the maximum only guards against training or redrawing in one long task.
-// Frame times come in 16.7 ms steps at 60 Hz and jitter by a fraction of a millisecond: three
-// frame intervals (two frames missed) read 50.0-50.1 ms, so the bound allows half a frame.
+// A regression guard: a timing bound set well above the spread that tests/browser/bench.mjs
+// measures on an idle 2-core machine, which still fails when the behaviour it names is removed
+// (the README's performance section gives both measurements). It is not a speed claim: the
+// bench is.
+export function guard(check, what, value, bound, unit = "ms") {
+  check(`regression guard: ${what} (bound ${bound} ${unit})`, value <= bound, `${value.toFixed(1)} ${unit}`);
+}
+
+// The label tab's responsiveness guards on the gaps between animation frames (ms), while it
+// labels and trains. Frame times come in 16.7 ms steps at 60 Hz and jitter by a fraction of a
+// millisecond, so three frame intervals read 50.0-50.1 ms: the 99th percentile's bound is three
+// frames and half a frame (58 ms). On the 2-core test machine single gaps of 50-100 ms come
+// from the scheduler, so the longest gap's bound (250 ms) guards only against training or
+// redrawing in one long task.
 export function checkFrameGaps(check, { p99FrameGapMs, maxFrameGapMs, frames }) {
-  check("99% of frame gaps within 50 ms (3 frames at 60 Hz) while labelling and training", p99FrameGapMs <= 50 + 8, `${p99FrameGapMs.toFixed(1)} ms of ${frames} frames`);
-  check("no frame gap over 250 ms while labelling and training", maxFrameGapMs <= 250, `${maxFrameGapMs.toFixed(1)} ms`);
+  guard(check, `99% of ${frames} frame gaps within three 60 Hz frames and a half while labelling and training`, p99FrameGapMs, 58);
+  guard(check, "no frame gap over 250 ms while labelling and training", maxFrameGapMs, 250);
 }

@@ -102,6 +102,10 @@ try {
   updates.sort((a, b) => a - b);
   result.answerToTreeMs = updates[Math.floor(updates.length / 2)];
   check(`the in-browser tree agrees with >= 90% of the held-out labels`, result.agreement >= 90, `${done.agreement}%`);
+  // The foresight: the trees on screen predicted the answers before training on them (the
+  // first trees, on 10-20 answers, are the weak ones), a number no answer chose.
+  result.foresight = Number(done.foresight);
+  check("the trees on screen predicted >= 75% of the answers before training on them", result.foresight >= 75, `${done.foresight}%`);
   check("no page errors", errors.length === 0, errors.join(" | "));
   await page.screenshot({ path: join(shots, "label-trained.png"), fullPage: true });
 
@@ -162,7 +166,7 @@ try {
   await page.screenshot({ path: join(shots, "label-mnist.png"), fullPage: true });
 
   // Speed: the measured numbers, for the note and docs/label-mode.
-  console.log(`label tab: median answer -> updated tree view ${result.answerToTreeMs?.toFixed(1)} ms; frame gaps while labelling and training: longest ${result.maxFrameGapMs.toFixed(1)} ms, 99th percentile ${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames} (longest training slice ${result.longestSliceMs} ms, longest tree update ${result.longestPublishMs} ms); agreement ${result.agreement}%; native accuracy of the downloaded labels ${result.nativeAccuracy}%`);
+  console.log(`label tab: median answer -> updated tree view ${result.answerToTreeMs?.toFixed(1)} ms; frame gaps while labelling and training: longest ${result.maxFrameGapMs.toFixed(1)} ms, 99th percentile ${result.p99FrameGapMs.toFixed(1)} ms of ${result.frames} (longest training slice ${result.longestSliceMs} ms, longest tree update ${result.longestPublishMs} ms); agreement ${result.agreement}% (foresight ${result.foresight}%); native accuracy of the downloaded labels ${result.nativeAccuracy}%`);
   await writeFile(join(shots, "label.json"), JSON.stringify(result, null, 2));
   checkFrameGaps(check, result);
 } finally {

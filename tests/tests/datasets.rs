@@ -267,13 +267,13 @@ fn the_documented_python_example_writes_a_readable_file() {
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| "/opt/ddt-tools".into());
     let python = tools.join("venv/bin/python");
-    if !python.exists() {
-        println!(
-            "skipped: no {} (scripts/setup.sh creates it)",
-            python.display()
-        );
-        return;
-    }
+    // The test command always has the venv (scripts/setup.sh makes it): a missing one is a
+    // failure here, not a pass that tested nothing.
+    assert!(
+        python.exists(),
+        "no {} to run the documented example with: run scripts/setup.sh (or set DDT_TOOLS)",
+        python.display()
+    );
     let dir = temp_dir("python");
     let out = dir.join("mine.safetensors");
     let script = repo_root().join("trainer/examples/write_dataset.py");

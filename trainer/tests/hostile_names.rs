@@ -193,3 +193,50 @@ fn a_dataset_with_hostile_names_trains_and_explains_into_valid_svg() {
         "{err}"
     );
 }
+
+#[test]
+fn a_dataset_of_huge_constant_values_validates_trains_and_exports() {
+    // Every value 1e30 (and f32::MAX): finite, so the dataset is valid, and the display range
+    // of a constant feature must still be a range in f32 (1e30 +- 1 is 1e30: the export failed
+    // after training, leaving a run directory behind).
+    use ddt_train::prefs::store::ObservationData;
+    for (name, value) in [("e30", 1e30_f32), ("max", f32::MAX)] {
+        let dir = fresh(&format!("huge-{name}"));
+        common::cartpole_data(&dir, "cp.safetensors");
+        let mut data = read_dataset(&dir.join("cp.safetensors")).unwrap();
+        match &mut data.observations.data {
+            ObservationData::F32(v) => v.iter_mut().for_each(|x| *x = value),
+            ObservationData::U8 { .. } => panic!("CartPole observations are f32"),
+        }
+        // Names other than CartPole's (whose display ranges are the track's and the angle's).
+        data.meta.feature_names = ["p", "q", "r", "s"].map(String::from).to_vec();
+        write_dataset(&dir.join("huge.safetensors"), &data).unwrap();
+        let text = ok(&["data", "validate", "huge.safetensors"], &dir);
+        assert!(text.contains("huge.safetensors: valid"), "{text}");
+        ok(
+            &[
+                "train",
+                "--data",
+                "huge.safetensors",
+                "--preset",
+                "fast",
+                "--progress",
+                "none",
+                "--out",
+                "tree.json",
+            ],
+            &dir,
+        );
+        let tree: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("tree.json")).unwrap()).unwrap();
+        for r in tree["input"]["display_ranges"].as_array().unwrap() {
+            let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+            assert!(
+                lo < hi && lo <= f64::from(value) && f64::from(value) <= hi,
+                "{r}"
+            );
+        }
+        let text = ok(&["inspect", "tree.json"], &dir);
+        assert!(text.contains("features [p, r]"), "{text}");
+    }
+}

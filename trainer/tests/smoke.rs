@@ -34,6 +34,8 @@ fn cartpole_data_train_export_explain() {
             "cp.safetensors",
             "--preset",
             "fast",
+            "--epochs",
+            "20",
             "--progress",
             "json",
         ],
@@ -45,10 +47,16 @@ fn cartpole_data_train_export_explain() {
         .filter(|l| l.starts_with('{'))
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert!(
-        !epochs.is_empty() && epochs[0]["accuracy_soft"].as_f64().unwrap() > 0.0,
-        "{out}"
-    );
+    let accuracy: Vec<f64> = epochs
+        .iter()
+        .filter_map(|e| e["accuracy_soft"].as_f64())
+        .collect();
+    assert_eq!(accuracy.len(), 20, "{out}");
+    // The labels order snippets by their true return, so the true reward scores 100% and a
+    // constant reward 50% (every pair a tie). Five seeds of this run reached 94-96% (best
+    // epoch); a tree that stops learning stays at its first epochs' 26-86%.
+    let best = accuracy.iter().copied().fold(0.0, f64::max);
+    assert!(best >= 0.9, "best validation accuracy {best}: {accuracy:?}");
     let run = run_dir(&dir.join("runs"));
     assert!(run
         .file_name()
@@ -101,6 +109,11 @@ fn cartpole_data_train_export_explain() {
     assert!((path_sum - 1.0).abs() < 1e-5, "{one}");
     let eval = ddt_train(&["eval", "exported.json", "--data", "cp.safetensors"], &dir);
     assert!(eval.contains("100 pairs: soft reward accuracy"), "{eval}");
+    // The file written is the best epoch's tree: eval gives its accuracy.
+    assert!(
+        eval.contains(&format!("soft reward accuracy {:.2}%", 100.0 * best)),
+        "{eval} (best epoch {best})"
+    );
     ddt_train(&["explain", "exported.json", "--out", "figs"], &dir);
     assert!(dir.join("figs/tree.svg").is_file());
     // explain's edge probe is the one `rl cartpole-probe` prints.
@@ -625,6 +638,9 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "| Out-of-distribution | mean (paper) |",
         "## MNIST gridworlds: RL return as % of optimal",
         "| mnist-0-9 |",
+        // The paper's 0/1 random policy (its appendix table).
+        " (98.2) | ",
+        " (7.38) |",
         "## MNIST: validation preference accuracy (%)",
         "## CartPole out of distribution: what each reward asks of the pole",
         "| CRL tree, seed 1 |",
@@ -635,7 +651,9 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
         "| in-distribution return: CRL soft | OOD return: CRL soft |",
         "### CRL trees with the reference code's settings",
         "| mnist-0-3 | the reference code's settings | 1 |",
-        "| mnist-0-9 | the paper | — | 72.71 / 68.46 | — | 79.6 / 79.6 |",
+        "| mnist-0-9 | the paper (its 25,000 held-out pairs) | — | — | 72.71 / 68.46 | 79.6 / 79.6 |",
+        "### On pairs nothing chose",
+        "| mnist-0-9 | 60 |",
         "### Classification tree vs reward tree (Appendix C.1)",
         "| classification tree (digit labels) ([figures](figures/classify__mnist-0-3__crl)) |",
         "### IL vs CRL leaves (Appendix C.2)",

@@ -13,7 +13,7 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 
 use crate::background::now_ms;
-use crate::label_session::{Choice, LabelSession};
+use crate::label_session::{predicted_preference, Choice, LabelSession};
 use crate::label_state::{LabelState, Pool};
 use crate::label_storage;
 use crate::label_training::{agreement_with_file, LiveTrainer, TreeChoice};
@@ -199,12 +199,16 @@ pub fn set_tree_choice(ls: LabelState, app: AppState, choice: TreeChoice) {
 /// Applies `action` to the pair on screen, stores the session, retrains, shows the next pair.
 pub fn act(ls: LabelState, app: AppState, action: Action) {
     let mut labels_changed = false;
+    let predicted = match action {
+        Action::Answer(_) => predicted_now(ls),
+        _ => None,
+    };
     ls.session.update(|s| {
         let Some(s) = s.as_mut() else {
             return;
         };
         labels_changed = match action {
-            Action::Answer(c) => s.answer(c, js_sys::Date::now()).is_some(),
+            Action::Answer(c) => s.answer(c, js_sys::Date::now(), predicted).is_some(),
             Action::Skip => {
                 s.skip();
                 false
@@ -222,6 +226,18 @@ pub fn act(ls: LabelState, app: AppState, action: Action) {
         retrain(ls, app);
     }
     show_next(ls, app);
+}
+
+/// What the tree on screen predicts for the pair on screen (P(b better)), before the answer
+/// reaches its training: the session's foresight.
+fn predicted_now(ls: LabelState) -> Option<f32> {
+    let tree = ls.tree.get_untracked()?;
+    let pool = ls.pool.get_untracked()?;
+    let pair = ls
+        .session
+        .with_untracked(|s| s.as_ref().and_then(|s| s.current))?
+        .pair;
+    predicted_preference(tree.as_ref(), &pool.dataset, &pool.features, pair).ok()
 }
 
 /// The labelling metadata of the current session.

@@ -6,7 +6,10 @@
 //! what the "answers" switch scores the tree on). The first [`FIRST_RANDOM`] pairs are drawn
 //! at random, then by the session's strategy ([`ddt_learn::query`], the code
 //! `ddt-train label simulate` runs); every [`HOLD_OUT_EVERY`]th answer is held out from
-//! training to measure the tree's agreement with the person.
+//! training and picks the tree's best epoch. Since those answers choose the tree, its agreement
+//! with them leans optimistic; the unbiased number is the *foresight*: with every answer the
+//! session records what the tree on screen predicted for that pair, a tree that had not seen
+//! the answer and was not chosen by it ([`Progress::foresight`]).
 
 use std::collections::HashSet;
 
@@ -72,6 +75,9 @@ pub struct Progress {
     pub remaining: usize,
     /// Answers per minute between the first and the last (None before two).
     pub per_minute: Option<f64>,
+    /// (agreed, predicted): of the decided answers (not "equally good") given while a tree was
+    /// on screen, how many that tree predicted, before training on them.
+    pub foresight: (usize, usize),
 }
 
 /// One person's labelling of one pool.
@@ -89,6 +95,10 @@ pub struct LabelSession {
     pub strategy: QueryStrategy,
     /// The answers, in order.
     pub labels: Vec<HumanLabel>,
+    /// Per answer, the tree on screen's P(b better) for its pair when it was given (`None`: no
+    /// tree yet). Sessions stored before this field read as no predictions.
+    #[serde(default)]
+    pub predicted: Vec<Option<f32>>,
     /// Skipped pairs, asked again when every other pair is answered.
     pub skipped: Vec<usize>,
     /// The pair on screen.
@@ -105,6 +115,7 @@ impl LabelSession {
             draws: 0,
             strategy: QueryStrategy::Uncertain,
             labels: Vec::new(),
+            predicted: Vec::new(),
             skipped: Vec::new(),
             current: None,
         }
@@ -112,14 +123,24 @@ impl LabelSession {
 
     /// Checks a stored session against its pool: every pair index in range; `None` if not (a
     /// stored session is outside data, so a bad one starts a new session, not a panic).
-    pub fn checked(self, pool: &PreferenceDataset) -> Option<Self> {
+    pub fn checked(mut self, pool: &PreferenceDataset) -> Option<Self> {
+        // An older session has no predictions: none for each of its answers.
+        if self.predicted.is_empty() {
+            self.predicted = vec![None; self.labels.len()];
+        }
         let n = pool.pairs.len();
         let ok = self
             .labels
             .iter()
             .all(|l| l.pair < n && (0.0..=1.0).contains(&l.label))
             && self.skipped.iter().all(|&p| p < n)
-            && self.current.is_none_or(|c| c.pair < n);
+            && self.current.is_none_or(|c| c.pair < n)
+            && self.predicted.len() == self.labels.len()
+            && self
+                .predicted
+                .iter()
+                .flatten()
+                .all(|p| (0.0..=1.0).contains(p));
         ok.then_some(self)
     }
 
@@ -169,8 +190,14 @@ impl LabelSession {
         Ok(self.current)
     }
 
-    /// Records `choice` about the pair on screen (none: nothing happens) at `now_ms`.
-    pub fn answer(&mut self, choice: Choice, now_ms: f64) -> Option<HumanLabel> {
+    /// Records `choice` about the pair on screen (none: nothing happens) at `now_ms`, with
+    /// `predicted`, the tree on screen's P(b better) for it ([`predicted_preference`]).
+    pub fn answer(
+        &mut self,
+        choice: Choice,
+        now_ms: f64,
+        predicted: Option<f32>,
+    ) -> Option<HumanLabel> {
         let shown = self.current.take()?;
         // Labels say P(b better); b is on the right unless swapped.
         let label = match (choice, shown.swapped) {
@@ -186,6 +213,7 @@ impl LabelSession {
             at_ms: now_ms,
         };
         self.labels.push(label);
+        self.predicted.push(predicted);
         Some(label)
     }
 
@@ -200,6 +228,7 @@ impl LabelSession {
     /// was on screen goes back among the unanswered).
     pub fn undo(&mut self) -> Option<HumanLabel> {
         let last = self.labels.pop()?;
+        self.predicted.pop();
         self.current = Some(Shown {
             pair: last.pair,
             swapped: last.swapped,
@@ -229,6 +258,46 @@ impl LabelSession {
             ties: self.labels.iter().filter(|l| l.label == 0.5).count(),
             remaining: total.saturating_sub(self.labels.len() + self.skipped.len()),
             per_minute,
+            foresight: self.foresight(),
         }
     }
+
+    /// (agreed, predicted) over the decided answers that had a prediction: agreed when the
+    /// prediction is on the answer's side of 0.5.
+    fn foresight(&self) -> (usize, usize) {
+        self.labels
+            .iter()
+            .zip(&self.predicted)
+            .filter_map(|(l, p)| Some((l.label, (*p)?)))
+            .filter(|&(label, _)| label != 0.5)
+            .fold((0, 0), |(agreed, n), (label, p)| {
+                let right = (p > 0.5) == (label == 1.0) && p != 0.5;
+                (agreed + usize::from(right), n + 1)
+            })
+    }
+}
+
+/// `model`'s P(b better) for pool pair `pair`: the logistic of the difference of the two
+/// snippets' summed rewards (Bradley-Terry, as training scores pairs).
+pub fn predicted_preference(
+    model: &dyn StateRewards,
+    pool: &PreferenceDataset,
+    features: &[usize],
+    pair: usize,
+) -> Result<f32, LearnError> {
+    let p = pool.pairs[pair];
+    let mut sums = [0.0f64; 2];
+    for (sum, snippet) in sums.iter_mut().zip([p.a, p.b]) {
+        let steps = pool.snippet_steps(snippet);
+        let mut rows = ndarray::Array2::<f32>::zeros((steps.len(), features.len()));
+        for (mut row, &t) in rows.rows_mut().into_iter().zip(steps) {
+            let obs = pool.observations.row(t);
+            for (v, &j) in row.iter_mut().zip(features) {
+                *v = obs[j];
+            }
+        }
+        let (soft, _) = model.rewards(rows.view())?;
+        *sum = soft.iter().map(|&r| f64::from(r)).sum();
+    }
+    Ok((1.0 / (1.0 + (sums[0] - sums[1]).exp())) as f32)
 }

@@ -4,7 +4,8 @@
 //! answers so far, a little at a time so the page stays responsive.
 //! Each new answer restarts training on all answers, warm-started from the best tree so far;
 //! the held-out answers are the validation pairs, so the best epoch's validation accuracy is
-//! the tree's agreement with the person (picked on those answers, so it leans optimistic).
+//! the tree's agreement with the person (picked on those answers, so it leans optimistic; the
+//! session's foresight, `crate::label_session`, is the unbiased figure).
 
 use ddt_core::RewardTree;
 use ddt_learn::config::{LeafConfig, ModelConfig, NodeConfig, RewardDdtConfig};

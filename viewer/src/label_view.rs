@@ -2,7 +2,9 @@
 //! (Left / Right arrow, Down or `=` for equally good, `s` skip, Backspace undo), progress,
 //! the tree learning from the answers, and the files in and out. Hooks for tests on the root:
 //! `data-pair-index`, `data-left-snippet`, `data-right-snippet`, `data-labelled`,
-//! `data-agreement` (percent, once a tree exists), `data-update-ms` (last answer to updated
+//! `data-agreement` (percent, once a tree exists: on the held-out answers that pick its epoch),
+//! `data-foresight` (percent of the decided answers the tree on screen predicted before
+//! training on them, once there are any), `data-update-ms` (last answer to updated
 //! tree view), `data-trees-shown` (trees shown so far), `data-longest-slice-ms` and
 //! `data-longest-publish-ms` (the longest training slice on the page's thread, 0 while the
 //! label worker trains, and the longest tree update).
@@ -219,7 +221,20 @@ fn LabelProgress() -> impl IntoView {
             (true, false) => "training",
             (false, _) => "trained",
         };
-        format!("tree {state} on {} labels ({} epochs): agrees with {agreement} of your held-out labels", s.labels, s.epochs)
+        let foresight = ls.pool.with(|p| {
+            let (agreed, n) = ls.session.with(|s| {
+                s.as_ref()
+                    .zip(p.as_ref())
+                    .map(|(s, p)| s.progress(&p.dataset).foresight)
+            })?;
+            (n > 0).then(|| {
+                format!(
+                    "; predicted {agreed} of your {n} answers before training on them ({:.1}%)",
+                    100.0 * agreed as f64 / n as f64
+                )
+            })
+        });
+        format!("tree {state} on {} labels ({} epochs): agrees with {agreement} of your held-out labels (they also pick its epoch){}", s.labels, s.epochs, foresight.unwrap_or_default())
     };
     let answers = move || {
         ls.show_answers.get().then(|| {
@@ -270,6 +285,13 @@ pub fn LabelView() -> impl IntoView {
             .and_then(|s| s.agreement)
             .map(|a| format!("{:.1}", 100.0 * a))
     };
+    let foresight = move || {
+        let pool = ls.pool.get()?;
+        let (agreed, n) = ls
+            .session
+            .with(|s| s.as_ref().map(|s| s.progress(&pool.dataset).foresight))?;
+        (n > 0).then(|| format!("{:.1}", 100.0 * agreed as f64 / n as f64))
+    };
     let done = move || {
         (ls.pool.with(Option::is_some) && shown().is_none()).then(
             || view! { <p class="done">"Every pair is labelled: download the labels below."</p> },
@@ -282,6 +304,7 @@ pub fn LabelView() -> impl IntoView {
             data-right-snippet=move || sides().map(|s| s.1.to_string())
             data-labelled=move || labelled().to_string()
             data-agreement=agreement
+            data-foresight=foresight
             data-update-ms=move || ls.update_ms.get().map(|m| format!("{m:.1}"))
             data-trees-shown=move || ls.trees_shown.get().to_string()
             data-longest-slice-ms=move || format!("{:.1}", ls.longest.get().0)

@@ -13,7 +13,7 @@ use ddt_learn::dataset::{
 use ddt_learn::pairs::StateRewards;
 use ddt_learn::query::QueryStrategy;
 use ddt_learn::rng::Rng;
-use ddt_viewer::label_session::{Choice, LabelSession, Shown, FIRST_RANDOM};
+use ddt_viewer::label_session::{predicted_preference, Choice, LabelSession, Shown, FIRST_RANDOM};
 use ddt_viewer::label_training::{agreement_with_file, LeafChoice, LiveTrainer, TreeChoice};
 
 /// `train` training pairs and 4 validation pairs of one-state snippets; reward = x0, labels by
@@ -90,7 +90,7 @@ fn answers_are_stored_as_p_of_b_whatever_side_b_was_shown_on() {
         let shown = s.next(&d, None, &[0, 1]).unwrap().unwrap();
         sides.insert(shown.swapped);
         let choice = [Choice::Left, Choice::Right, Choice::Equal][k % 3];
-        let l = s.answer(choice, k as f64).unwrap();
+        let l = s.answer(choice, k as f64, None).unwrap();
         let expected = match (choice, shown.swapped) {
             (Choice::Equal, _) => 0.5,
             (Choice::Left, false) | (Choice::Right, true) => 0.0,
@@ -126,7 +126,7 @@ fn skipped_pairs_come_back_last_and_undo_shows_the_pair_again() {
     let mut seen = vec![];
     while let Some(shown) = s.next(&d, None, &[0]).unwrap() {
         seen.push(shown.pair);
-        s.answer(Choice::Left, 0.0);
+        s.answer(Choice::Left, 0.0, None);
     }
     // The skipped pair is the last asked; 6 answers in all.
     assert_eq!(seen.len(), 6);
@@ -150,7 +150,7 @@ fn a_stored_session_resumes_the_same_sequence_and_a_bad_one_is_refused() {
     let mut a = LabelSession::new("sha256:x", "toy", 9);
     for _ in 0..7 {
         a.next(&d, None, &[0]).unwrap();
-        a.answer(Choice::Right, 0.0);
+        a.answer(Choice::Right, 0.0, None);
     }
     a.next(&d, None, &[0]).unwrap();
     a.skip();
@@ -162,8 +162,8 @@ fn a_stored_session_resumes_the_same_sequence_and_a_bad_one_is_refused() {
             a.next(&d, None, &[0]).unwrap(),
             b.next(&d, None, &[0]).unwrap()
         );
-        a.answer(Choice::Left, 1.0);
-        b.answer(Choice::Left, 1.0);
+        a.answer(Choice::Left, 1.0, None);
+        b.answer(Choice::Left, 1.0, None);
     }
     assert_eq!(a, b);
     let mut bad = b.clone();
@@ -226,7 +226,7 @@ fn the_tree_learns_from_answers_and_its_agreement_is_its_held_out_accuracy() {
     let mut trainer = LiveTrainer::for_pool(&d).unwrap();
     for _ in 0..9 {
         let shown = s.next(&d, None, &[0, 1]).unwrap().unwrap();
-        s.answer(truthful(&d, shown), 0.0);
+        s.answer(truthful(&d, shown), 0.0, None);
     }
     // Nine answers: no training yet.
     trainer.labels_changed(&d, &s.labels, &info()).unwrap();
@@ -235,7 +235,11 @@ fn the_tree_learns_from_answers_and_its_agreement_is_its_held_out_accuracy() {
         .next(&d, trainer.tree().map(|t| t as &dyn StateRewards), &[0, 1])
         .unwrap()
     {
-        s.answer(truthful(&d, shown), 0.0);
+        // What the tree on screen predicts, before the answer reaches its training.
+        let predicted = trainer
+            .tree()
+            .map(|t| predicted_preference(t, &d, &[0, 1], shown.pair).unwrap());
+        s.answer(truthful(&d, shown), 0.0, predicted);
         trainer.labels_changed(&d, &s.labels, &info()).unwrap();
         // A few batches per answer, as the page's slices give it.
         let mut budget = 40;
@@ -276,6 +280,65 @@ fn the_tree_learns_from_answers_and_its_agreement_is_its_held_out_accuracy() {
     );
     // And on the pool's own validation labels.
     assert!(agreement_with_file(tree, &d).unwrap() >= 0.75);
+    // The foresight, by hand: every answer after the first tree had a prediction; it counts
+    // those on the answer's side of 0.5.
+    let (agreed, n) = s.progress(&d).foresight;
+    let by_hand: Vec<bool> = s
+        .labels
+        .iter()
+        .zip(&s.predicted)
+        .filter_map(|(l, p)| Some(((*p)? > 0.5) == (l.label == 1.0)))
+        .collect();
+    assert!(n >= 40 && n == by_hand.len(), "{n} predictions");
+    assert_eq!(agreed, by_hand.iter().filter(|&&b| b).count());
+    assert!(
+        agreed * 10 >= n * 7,
+        "the learning tree foresaw {agreed} of {n} answers"
+    );
+}
+
+#[test]
+fn foresight_counts_the_decided_answers_a_prediction_got_right_and_undo_takes_it_back() {
+    let d = pool(10);
+    let mut s = LabelSession::new("sha256:x", "toy", 2);
+    // (answer, prediction of P(b better)) in the order given; labels are P(b better) too.
+    let plan = [
+        (None, 0.0),      // no tree yet: not counted
+        (Some(0.9), 1.0), // right
+        (Some(0.2), 1.0), // wrong
+        (Some(0.3), 0.0), // right
+        (Some(0.5), 0.0), // undecided prediction: wrong
+        (Some(0.9), 0.5), // a tie answer: not counted
+    ];
+    for (predicted, label) in plan {
+        let shown = s.next(&d, None, &[0, 1]).unwrap().unwrap();
+        // The choice that stores `label` for this pair's sides.
+        let b_better = label == 1.0;
+        let choice = if label == 0.5 {
+            Choice::Equal
+        } else if b_better != shown.swapped {
+            Choice::Right
+        } else {
+            Choice::Left
+        };
+        let got = s.answer(choice, 0.0, predicted).unwrap();
+        assert_eq!(got.label, label);
+    }
+    assert_eq!(s.progress(&d).foresight, (2, 4));
+    s.undo();
+    s.undo();
+    assert_eq!((s.predicted.len(), s.progress(&d).foresight), (4, (2, 3)));
+    // A session stored before predictions were recorded reads as none for each answer; a
+    // prediction outside [0, 1] is refused.
+    let mut old = serde_json::to_value(&s).unwrap();
+    old.as_object_mut().unwrap().remove("predicted");
+    let back: LabelSession = serde_json::from_value(old).unwrap();
+    let back = back.checked(&d).unwrap();
+    assert_eq!(back.predicted, vec![None; 4]);
+    assert_eq!(back.progress(&d).foresight, (0, 0));
+    let mut bad = s.clone();
+    bad.predicted[1] = Some(1.5);
+    assert!(bad.checked(&d).is_none());
 }
 
 #[test]

@@ -179,11 +179,16 @@ impl RewardDdtConfig {
         if !(self.beta.is_finite() && self.beta > 0.0) {
             return Err(LearnError::config("beta", "a finite number > 0", self.beta));
         }
-        let input_len = self
-            .input
-            .len_checked()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| LearnError::config("input", "a non-empty input", "empty"))?;
+        // ddt-core's own check of a tree file's `input`: what it refuses in the exported tree
+        // is refused here, before any training.
+        let input_len = self.input.check().map_err(|e| match e {
+            ddt_core::FormatError::Invalid {
+                path,
+                expected,
+                found,
+            } => LearnError::config(path, expected, found),
+            other => LearnError::config("input", "an input the tree format accepts", other),
+        })?;
         match &self.leaves {
             LeafConfig::Classes { rewards } if rewards.is_empty() => {
                 return Err(LearnError::config(

@@ -249,6 +249,25 @@ pub fn default_train(preset: &PresetValues) -> TrainConfig {
     }
 }
 
+/// A display range for a feature whose finite values span [`lo`, `hi`]: that span, or, when every
+/// value is the same, a margin around it that stays finite and wide enough to be a range in f32
+/// (ddt-core refuses `low >= high`): +-1 near zero, +-0.1% of the value far from it, and one
+/// step of f32 at the ends of its range (where a wider margin would overflow).
+pub fn display_range(lo: f32, hi: f32) -> [f32; 2] {
+    if lo < hi {
+        return [lo, hi];
+    }
+    let margin = (lo.abs() * 1e-3).max(1.0);
+    let (a, b) = (lo - margin, lo + margin);
+    if a.is_finite() && b.is_finite() && a < b {
+        [a, b]
+    } else if lo > 0.0 {
+        [lo.next_down(), lo]
+    } else {
+        [lo, lo.next_up()]
+    }
+}
+
 /// The model's input as the exported tree declares it.
 pub fn input_spec(dataset: &PreferenceDataset) -> InputSpec {
     let features = model_features(dataset);
@@ -287,16 +306,48 @@ pub fn input_spec(dataset: &PreferenceDataset) -> InputSpec {
                     lo = lo.min(v);
                     hi = hi.max(v);
                 }
-                if lo < hi {
-                    [lo, hi]
-                } else {
-                    [lo - 1.0, lo + 1.0]
-                }
+                display_range(lo, hi)
             }
         })
         .collect();
     InputSpec::Features {
         names,
         display_ranges: Some(ranges),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::display_range;
+
+    #[test]
+    fn display_range_of_a_constant_feature_is_a_finite_range_around_it() {
+        // 1e30 +- 1 is 1e30 again in f32 (the bug: the exported tree then failed ddt-core's
+        // check after training); the margin follows the value's size.
+        for v in [
+            0.0,
+            5.0,
+            -5.0,
+            1e30,
+            -1e30,
+            3e38,
+            f32::MAX,
+            f32::MIN,
+            f32::MIN_POSITIVE,
+        ] {
+            let [lo, hi] = display_range(v, v);
+            assert!(
+                lo.is_finite() && hi.is_finite() && lo < hi,
+                "{v}: [{lo}, {hi}]"
+            );
+            assert!(lo <= v && v <= hi, "{v}: [{lo}, {hi}]");
+        }
+        assert_eq!(display_range(2.0, 2.0), [1.0, 3.0]);
+        assert_eq!(display_range(1e30, 1e30), [1e30 - 1e27, 1e30 + 1e27]);
+        assert_eq!(
+            display_range(f32::MAX, f32::MAX),
+            [f32::MAX.next_down(), f32::MAX]
+        );
+        assert_eq!(display_range(-1.0, 4.0), [-1.0, 4.0]);
     }
 }

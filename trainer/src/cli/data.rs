@@ -297,6 +297,16 @@ pub(crate) fn run(command: DataCommand) -> Result<()> {
             // The split `train` will use: validation agrees with training on what is usable.
             let (train, validation) = ddt_learn::training::training_split(&d)
                 .with_context(|| format!("{}: not trainable", file.display()))?;
+            // The input a tree trained on it declares passes the tree format's check, so a
+            // valid dataset trains and exports (train checks the same before it starts).
+            ddt_learn::presets::input_spec(&d)
+                .check()
+                .with_context(|| {
+                    format!(
+                        "{}: a reward tree trained on it could not be exported",
+                        file.display()
+                    )
+                })?;
             let held_out = if d.pair_indices(Split::Validation).is_empty() {
                 " (no validation pairs in the file: the last tenth is held out)"
             } else {

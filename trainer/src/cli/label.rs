@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use ddt_learn::query::QueryStrategy;
 use ddt_train::label_simulation::{simulate as run_session, BudgetPoint};
 use ddt_train::plot::{line_chart, line_chart_png, Series};
+use ddt_train::prefs::dataset::Split;
 use ddt_train::prefs::file::read_dataset;
 use ddt_train::presets::{self, ModelKind};
 
@@ -35,15 +36,56 @@ fn summarise(points: &[BudgetPoint]) -> Summary {
         .collect()
 }
 
-/// The table, and the answer to "does uncertain sampling reach random's accuracy at the
-/// largest budget with half the labels or fewer?".
+/// The first budget at which `strategy`'s mean accuracy reaches `target` (percent).
+fn first_reaching(
+    summary: &Summary,
+    strategy: &str,
+    budgets: &[usize],
+    target: f64,
+) -> Option<usize> {
+    budgets.iter().copied().find(|&b| {
+        summary
+            .get(&(strategy, b))
+            .is_some_and(|(m, _, _)| *m >= target)
+    })
+}
+
+/// The sentence comparing uncertain with random sampling: with how many labels each first
+/// reaches random's accuracy at the largest budget (`None` without both strategies). It says
+/// "fewer labels" only when uncertain got there at a smaller budget than random itself did.
+fn efficiency_sentence(summary: &Summary, budgets: &[usize]) -> Option<String> {
+    let last = budgets.iter().copied().max()?;
+    let (target, _, _) = *summary.get(&("random", last))?;
+    summary.get(&("uncertain", last))?;
+    // Random reaches its own last accuracy at the last budget at the latest.
+    let random_at = first_reaching(summary, "random", budgets, target).unwrap_or(last);
+    let head = format!("random's {last}-label test accuracy ({target:.2}%)");
+    Some(match first_reaching(summary, "uncertain", budgets, target) {
+        None => format!("Uncertain sampling does not reach {head} within {last} labels."),
+        Some(u) if u < random_at => format!(
+            "Uncertain sampling reaches {head} with {u} labels, where random first reaches it with {random_at}: {} labels fewer ({:.0}% of random's).",
+            random_at - u,
+            100.0 * u as f64 / random_at as f64
+        ),
+        Some(u) if u == random_at => format!(
+            "Uncertain and random sampling both first reach {head} with {u} labels: no saving at these budgets."
+        ),
+        Some(u) => format!(
+            "Uncertain sampling needs {u} labels to reach {head}; random first reaches it with {random_at}."
+        ),
+    })
+}
+
+/// The table of test accuracy by strategy and budget, the comparison sentence, and how much
+/// higher the held-out labels that picked each epoch rated the trees (`optimism`, points).
 fn report(
     summary: &Summary,
     budgets: &[usize],
     strategies: &[QueryStrategy],
     sessions: u64,
+    optimism: Option<f64>,
 ) -> String {
-    let mut md = format!("Validation accuracy (soft reward, %) of the tree trained on the labels so far: mean (min-max) over {sessions} sessions\n\n| labels |");
+    let mut md = format!("Test accuracy (soft reward, %) of the tree trained on the labels so far, on the dataset's validation pairs (never trained on, never used to pick an epoch): mean (min-max) over {sessions} sessions\n\n| labels |");
     for s in strategies {
         md.push_str(&format!(" {} |", s.name()));
     }
@@ -58,19 +100,22 @@ fn report(
         }
         md.push('\n');
     }
-    let last = budgets.iter().copied().max().unwrap_or(0);
-    if let Some((target, _, _)) = summary.get(&("random", last)) {
-        let reached = budgets.iter().copied().find(|&b| {
-            summary
-                .get(&("uncertain", b))
-                .is_some_and(|(m, _, _)| m >= target)
-        });
-        md.push_str(&match reached {
-            Some(b) => format!("\nUncertain sampling reaches random's {last}-label accuracy ({target:.2}%) with {b} labels ({}).\n", if b <= last / 2 { "half or fewer" } else { "more than half" }),
-            None => format!("\nUncertain sampling does not reach random's {last}-label accuracy ({target:.2}%) within {last} labels.\n"),
-        });
+    if let Some(sentence) = efficiency_sentence(summary, budgets) {
+        md.push_str(&format!("\n{sentence}\n"));
+    }
+    if let Some(points) = optimism {
+        md.push_str(&format!("\nThe held-out labels that picked each tree's epoch rate it {points:+.2} points above the test pairs on average (over every session and budget): the optimism of scoring a tree on the pairs that chose it.\n"));
     }
     md
+}
+
+/// Mean of (selection accuracy - test accuracy) over the points that have both, in points.
+fn selection_optimism(points: &[BudgetPoint]) -> Option<f64> {
+    let gaps: Vec<f64> = points
+        .iter()
+        .filter_map(|p| Some(100.0 * (p.selection_accuracy_soft? - p.accuracy_soft)))
+        .collect();
+    (!gaps.is_empty()).then(|| gaps.iter().sum::<f64>() / gaps.len() as f64)
 }
 
 /// Runs every session and writes the table, the JSON and the curve into `a.out`.
@@ -111,7 +156,7 @@ pub(crate) fn simulate(a: SimulateArgs) -> Result<()> {
     }
     let summary = summarise(&points);
     let md = format!(
-        "# Label efficiency on {} ({})\n\n`ddt-train label simulate --data {}`: {} first labels at random, then {} more per tree; the trees: {}, the `{}` preset's training settings; {:.1} s.\n\n{}",
+        "# Label efficiency on {} ({})\n\n`ddt-train label simulate --data {}`: {} first labels at random, then {} more per tree; the trees: {}, the `{}` preset's training settings; {:.1} s.\n\nProtocol: a session's trees see only its labels. Every {}th label (two of the first ten) is held out to pick the best epoch and stop training, the rest train; the dataset's {} validation pairs are the test set, scored once per budget on the tree the labels picked.\n\n{}",
         dataset.meta.environment,
         a.data.display(),
         a.data.display(),
@@ -120,7 +165,9 @@ pub(crate) fn simulate(a: SimulateArgs) -> Result<()> {
         model.short_name(),
         if preset == presets::Preset::Paper { "paper" } else { "fast" },
         t0.elapsed().as_secs_f64(),
-        report(&summary, &budgets, &strategies, a.seeds)
+        ddt_train::label_simulation::HOLD_OUT_EVERY,
+        dataset.pair_indices(Split::Validation).len(),
+        report(&summary, &budgets, &strategies, a.seeds, selection_optimism(&points))
     );
     print!("{md}");
     write_outputs(
@@ -163,18 +210,72 @@ fn write_outputs(
                 .collect(),
         })
         .collect();
-    let title = format!("{environment}: validation accuracy against labels (mean over sessions)");
+    let title = format!("{environment}: test accuracy against labels (mean over sessions)");
     put(
         "label-efficiency.svg",
-        line_chart(&title, "labels", "accuracy (%)", &series)?.as_bytes(),
+        line_chart(&title, "labels", "test accuracy (%)", &series)?.as_bytes(),
     )?;
     put(
         "label-efficiency.png",
-        &line_chart_png(&title, "labels", "accuracy (%)", &series)?,
+        &line_chart_png(&title, "labels", "test accuracy (%)", &series)?,
     )?;
     eprintln!(
         "wrote {}/label-efficiency.{{md,json,png,svg}}",
         out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A summary of two strategies' mean accuracies at budgets 10, 50, 100, 200.
+    fn summary(random: [f64; 4], uncertain: [f64; 4]) -> Summary {
+        let mut s = Summary::new();
+        for (i, b) in [10, 50, 100, 200].into_iter().enumerate() {
+            s.insert(("random", b), (random[i], random[i], random[i]));
+            s.insert(("uncertain", b), (uncertain[i], uncertain[i], uncertain[i]));
+        }
+        s
+    }
+
+    const BUDGETS: [usize; 4] = [10, 50, 100, 200];
+
+    #[test]
+    fn no_saving_is_claimed_when_random_got_there_as_early() {
+        // The committed CartPole run's case: random is at its 200-label 99.50% at 100 labels.
+        let s = summary([93.3, 98.1, 99.5, 99.5], [93.3, 99.1, 99.5, 99.8]);
+        let text = efficiency_sentence(&s, &BUDGETS).unwrap();
+        assert_eq!(
+            text,
+            "Uncertain and random sampling both first reach random's 200-label test accuracy (99.50%) with 100 labels: no saving at these budgets."
+        );
+    }
+
+    #[test]
+    fn a_saving_is_stated_with_random_s_own_budget() {
+        let s = summary([80.0, 85.0, 88.0, 90.0], [80.0, 86.0, 90.5, 91.0]);
+        assert_eq!(
+            efficiency_sentence(&s, &BUDGETS).unwrap(),
+            "Uncertain sampling reaches random's 200-label test accuracy (90.00%) with 100 labels, where random first reaches it with 200: 100 labels fewer (50% of random's)."
+        );
+    }
+
+    #[test]
+    fn later_or_never_is_said_as_such() {
+        let later = summary([80.0, 90.0, 90.0, 90.0], [80.0, 85.0, 90.0, 91.0]);
+        assert_eq!(
+            efficiency_sentence(&later, &BUDGETS).unwrap(),
+            "Uncertain sampling needs 100 labels to reach random's 200-label test accuracy (90.00%); random first reaches it with 50."
+        );
+        let never = summary([80.0, 85.0, 88.0, 90.0], [80.0, 84.0, 87.0, 89.0]);
+        assert_eq!(
+            efficiency_sentence(&never, &BUDGETS).unwrap(),
+            "Uncertain sampling does not reach random's 200-label test accuracy (90.00%) within 200 labels."
+        );
+        let mut only_random = Summary::new();
+        only_random.insert(("random", 200), (90.0, 90.0, 90.0));
+        assert_eq!(efficiency_sentence(&only_random, &BUDGETS), None);
+    }
 }

@@ -441,6 +441,15 @@ pub(crate) fn run_train(a: TrainArgs, teacher_rewards: Option<&[f32]>) -> Result
         );
     }
     let resampler = resampler(&cfg, &dataset)?;
+    // What export would refuse at the end is refused before the run directory exists.
+    if let ModelConfig::Ddt(c) = &cfg.model {
+        c.check().with_context(|| {
+            format!(
+                "{}: refusing to train a tree that could not be exported",
+                cfg.dataset.display()
+            )
+        })?;
+    }
     std::fs::create_dir_all(&run).with_context(|| format!("creating {}", run.display()))?;
     if resume.is_none() {
         ddt_core::io::write_atomic(

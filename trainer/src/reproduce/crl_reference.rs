@@ -246,7 +246,7 @@ fn write_rows(
         both(&|r| r.rl)
     ));
     md.push_str(&format!(
-        "| {env} | the paper | — | {} / {} | — | {} / {} |\n",
+        "| {env} | the paper (its 25,000 held-out pairs) | — | — | {} / {} | {} / {} |\n",
         paper_acc[0], paper_acc[1], paper_rl[0], paper_rl[1]
     ));
 }

@@ -22,6 +22,7 @@ mod edge_study;
 mod paper;
 mod scale_marker;
 mod tree_look;
+mod unseen_pairs;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -54,6 +55,7 @@ use ddt_learn::training::Checkpoint;
 use distill_study::{cartpole_distill_study, mnist_distill_study};
 use edge_study::edge_study;
 pub use scale_marker::ensure_scale;
+use unseen_pairs::unseen_pairs_table;
 
 /// The scale of a reproduction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -719,6 +721,7 @@ pub fn reproduce(
         curve_files = files;
         crl_reference_study(&mut run, &mut md)?;
         mnist_accuracy_table(&acc_rows, &mut md);
+        unseen_pairs_table(&mut run, &mut md)?;
         mnist_distill_study(&mut run, &mut md)?;
         appendix_study(&mut run, &mut md)?;
     }
@@ -909,7 +912,7 @@ fn beside_paper(ours: Option<f64>, paper: Option<f64>) -> String {
 
 /// The MNIST validation accuracy table.
 fn mnist_accuracy_table(acc_rows: &[AccuracyRow], md: &mut String) {
-    md.push_str("## MNIST: validation preference accuracy (%)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
+    md.push_str("## MNIST: validation preference accuracy (%)\n\nOn each task's validation pairs, which also picked each model's best epoch (the paper's protocol); the paper's numbers are on its 25,000 held-out pairs. The next table scores the same models on pairs nothing chose.\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
     for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper::MNIST_ACCURACY) {
         let cells: Vec<String> = ours
             .iter()

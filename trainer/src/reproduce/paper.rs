@@ -21,7 +21,8 @@ pub(super) const CARTPOLE_OUT_OF_DISTRIBUTION: [(f64, f64, f64); 4] = [
 ];
 
 /// MNIST gridworld RL, % of the optimal return: CRL soft, CRL argmax, IL soft, IL argmax, CNN,
-/// random policy (`None`: not reported).
+/// random policy (every entry is reported; `None` would mean the paper gives none). The
+/// 0/1 row is the appendix's table (MNIST01-RL-table), random 7.38%.
 pub(super) const MNIST_RL: [(MnistTask, [Option<f64>; 6]); 3] = [
     (
         MnistTask::ZeroOne,
@@ -31,7 +32,7 @@ pub(super) const MNIST_RL: [(MnistTask, [Option<f64>; 6]); 3] = [
             Some(99.98),
             Some(100.0),
             Some(98.2),
-            None,
+            Some(7.38),
         ],
     ),
     (
