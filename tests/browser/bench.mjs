@@ -20,7 +20,7 @@ import { dirname, join, resolve } from "node:path";
 import { tmpdir } from "node:os";
 
 import { deepTree } from "./deep_trees.mjs";
-import { launch, serve, strokeTimes } from "./harness.mjs";
+import { launch, serve, stackTimes, strokeTimes } from "./harness.mjs";
 
 const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
@@ -36,25 +36,6 @@ const { server, base } = await serve(dist, [["deep", trees]]);
 
 const median = (xs) => [...xs].sort((a, b) => a - b)[Math.floor(xs.length / 2)];
 const spread = (xs) => ({ min: Math.min(...xs), median: median(xs), max: Math.max(...xs) });
-
-// Atari stack loads: click alternately on stacks 0 and 7, time to the changed display.
-const stackTimes = (page, n) => page.evaluate(async (n) => {
-  const soft = document.querySelector("#soft-reward");
-  const svg = document.querySelector("#tree-svg");
-  const channel = new MessageChannel();
-  const yieldNow = () => new Promise((res) => { channel.port1.onmessage = () => res(); channel.port2.postMessage(0); });
-  const settle = async () => { for (let i = 0; i < 3; i++) await new Promise(requestAnimationFrame); };
-  const out = [];
-  for (let k = 0; k < n; k++) {
-    const before = soft.textContent + svg.textContent;
-    const t0 = performance.now();
-    document.querySelector(`#stack-${k % 2 === 0 ? 0 : 7}`).click();
-    while (soft.textContent + svg.textContent === before && performance.now() - t0 < 1000) await yieldNow();
-    out.push(performance.now() - t0);
-    await settle();
-  }
-  return out.sort((a, b) => a - b);
-}, n);
 
 const cases = [
   { name: "stroke -> display, bundled depth-4 MNIST tree (median of 100 strokes)", url: "?tree=trees/mnist-0-9.json", ready: "#draw-pad", warm: 10, measure: (p) => strokeTimes(p, 100, { seed: 7, timeoutMs: 500 }) },

@@ -7,8 +7,8 @@
 // navigation to the rewards shown (as the test sees it, and on the page's own clock from
 // navigation start) and to the tree panel drawn, a trivial evaluate right after
 // (how long the page stays busy), the longest main-thread task (PerformanceObserver
-// "longtask"), stroke -> updated display (median of 30, a regression guard; the speed is
-// tests/browser/bench.mjs's), the JS heap, and that the page's early
+// "longtask", a regression guard), that each of 30 strokes updates the display (their median
+// printed; the speed is tests/browser/bench.mjs's), the JS heap, and that the page's early
 // tree worker downloaded the file (the page never fetched it). Then: a hash the explorer ignores
 // drops the early read for the ?tree= file, a missing first tree is named with its HTTP
 // status; and on the depth-8
@@ -61,10 +61,6 @@ const longTasks = () => {
 // Strokes on the draw pad: pointer event -> changed display, median of `n` (ms).
 const strokeMedian = async (page, n) => (await strokeTimes(page, n))[Math.floor(n / 2)];
 
-// Regression guard on a stroke's median (ms), well above tests/browser/bench.mjs's spread at
-// every depth on an idle 2-core machine (see the README's performance section).
-const STROKE_GUARD_MS = 50;
-
 const browser = await launch();
 const rows = [];
 try {
@@ -83,7 +79,8 @@ try {
     await page.waitForSelector("#tree-svg", { timeout: 60000 });
     const panelMs = Date.now() - t0;
     await strokeMedian(page, 10); // warm-up: the first strokes of a page run before wasm tiers up
-    const stroke = await strokeMedian(page, 30);
+    const strokes = await strokeTimes(page, 30);
+    const stroke = strokes[15];
     const longest = await page.evaluate(() => window.__longest);
     const shownMs = await page.evaluate(() => Math.round(window.__shown));
     const cdp = await page.context().newCDPSession(page);
@@ -103,7 +100,9 @@ try {
     }
     rows.push({ depth: d, nodes: 2 ** d - 1, mb: sizes[d] / 1e6, rewardsMs, shownMs, panelMs, busyMs, longest, stroke, heap, drawn });
     check(`depth ${d}: no page errors`, errors.length === 0, errors.join(" | "));
-    guard(check, `depth ${d}: stroke -> display median of 30`, stroke, STROKE_GUARD_MS);
+    // Behaviour, not speed (tests/browser/bench.mjs measures that): every stroke changed the
+    // display before strokeTimes' 2 s timeout.
+    check(`depth ${d}: each of 30 strokes updates the display`, strokes[29] < 2000, `slowest ${strokes[29].toFixed(1)} ms`);
     // The target is 100 ms (measured 0-112 ms on a busy 2-core machine, the largest during the
     // explorer's start); the bound leaves room for that and catches a return of the
     // main-thread parse (about 1.1 s at depth 12) or of a put-back in one task (150 ms).

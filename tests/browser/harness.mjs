@@ -1,7 +1,7 @@
 // What the browser tests share: a static server for the built explorer (extra directories
 // mounted under URL prefixes), Debian's headless Chromium through playwright-core, and the
 // "test NAME ... ok / FAILED" lines with their counts, regression guards on timings, the draw
-// pad's stroke timing, a safetensors reader for the pools' tensors and the label tab's
+// pad's stroke timing and the Atari panel's stack loads, a safetensors reader for the pools' tensors and the label tab's
 // frame-gap guards.
 import { createServer } from "node:http";
 import { stat } from "node:fs/promises";
@@ -93,6 +93,29 @@ export function strokeTimes(page, n, { seed = 11, timeoutMs = 2000 } = {}) {
     }
     return out.sort((a, b) => a - b);
   }, [n, seed, timeoutMs]);
+}
+
+// Loads of recorded Atari stacks: `n` clicks alternately on stacks 0 and 7 of the Atari panel,
+// each the time from the click to the changed display (soft reward or tree SVG), giving up
+// after 1 s; returns the times sorted, in ms.
+export function stackTimes(page, n) {
+  return page.evaluate(async (n) => {
+    const soft = document.querySelector("#soft-reward");
+    const svg = document.querySelector("#tree-svg");
+    const channel = new MessageChannel();
+    const yieldNow = () => new Promise((res) => { channel.port1.onmessage = () => res(); channel.port2.postMessage(0); });
+    const settle = async () => { for (let i = 0; i < 3; i++) await new Promise(requestAnimationFrame); };
+    const out = [];
+    for (let k = 0; k < n; k++) {
+      const before = soft.textContent + svg.textContent;
+      const t0 = performance.now();
+      document.querySelector(`#stack-${k % 2 === 0 ? 0 : 7}`).click();
+      while (soft.textContent + svg.textContent === before && performance.now() - t0 < 1000) await yieldNow();
+      out.push(performance.now() - t0);
+      await settle();
+    }
+    return out.sort((a, b) => a - b);
+  }, n);
 }
 
 // The F32 tensor `name` of a safetensors file (DATASETS.md: u64 header length, JSON header).

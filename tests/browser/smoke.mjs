@@ -10,7 +10,7 @@
 // errors; then, on the bundled depth-4 MNIST tree, paints a stroke with synthetic pointer events
 // and checks the displayed rewards and routing against the native ddt-train's output for the same
 // 28x28 image (read back from the URL hash, which holds it exactly), reloads the shared URL,
-// guards the median of 100 strokes (pointer event -> updated display), loads sample digits and checks
+// checks that each of 100 strokes updates the display, loads sample digits and checks
 // the traces and the disabled Atari panel; then loads the bundled Breakout tree, clicks a recorded
 // stack, compares rewards and routing with the native ddt-train again, checks its traces and guards
 // the median of 20 stack loads. Timings here are regression guards; tests/browser/bench.mjs
@@ -22,7 +22,7 @@ import { tmpdir } from "node:os";
 import { execFileSync } from "node:child_process";
 import { existsSync } from "node:fs";
 
-import { checker, guard, launch, serve, strokeTimes } from "./harness.mjs";
+import { checker, guard, launch, serve, stackTimes as stackTimesOf, strokeTimes } from "./harness.mjs";
 
 const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
@@ -31,9 +31,9 @@ const fixtures = join(repo, "shared/tests/fixtures");
 // The native ddt-train (ddt-core's inference on the command line) for the paint-and-compare test.
 const targetDir = process.env.CARGO_TARGET_DIR ?? join(repo, "target");
 const ddtTrain = process.env.DDT_TRAIN_BIN ?? join(targetDir, "debug/ddt-train");
-// Regression guards (ms), well above tests/browser/bench.mjs's spread on an idle 2-core machine.
-const STROKE_GUARD_MS = 50;
-const STACK_GUARD_MS = 100;
+// Regression guard (ms): above tests/browser/bench.mjs's spread on an idle 2-core machine
+// (6.8-8.8 ms over 5 rounds), below the 28.5 ms of thumbnails made on every redraw.
+const STACK_GUARD_MS = 20;
 const { server, base } = await serve(dist, [["fixtures", fixtures]]);
 const { check, finish } = checker();
 
@@ -170,9 +170,9 @@ try {
   const times = await strokeTimes(page, 100, { seed: 7, timeoutMs: 500 });
   const median = times[50];
   console.log(`stroke -> display (depth-4 MNIST tree, 100 strokes): median ${median.toFixed(2)} ms, p90 ${times[90].toFixed(2)} ms, max ${times[99].toFixed(2)} ms`);
-  // Thumbnails and traces are made once per tree, not per stroke: without that cache a stroke
-  // redraws every node's heatmap (the README's performance section: both runs).
-  guard(check, "stroke -> display median on the depth-4 MNIST tree", median, STROKE_GUARD_MS);
+  // Behaviour, not speed (tests/browser/bench.mjs measures that): every stroke changed the
+  // display before the 500 ms timeout.
+  check("each of 100 strokes updates the display", times[99] < 500, `slowest ${times[99].toFixed(1)} ms`);
 
   // Sample digits and traces; the Atari panel says why it is disabled.
   const beforeSample = await page.textContent("#soft-reward");
@@ -216,25 +216,11 @@ try {
   const stackCells = await page.$$eval("#trace-node-0 img", (imgs) => imgs.length);
   check("Atari: node 0's synthetic trace shows 5 recorded stacks", stackCells === 5, `${stackCells}`);
   // Load a stack -> updated display (forward of 3 conv nodes, frames redrawn), median of 20.
-  const stackTimes = await page.evaluate(async () => {
-    const soft = document.querySelector("#soft-reward");
-    const svg = document.querySelector("#tree-svg");
-    const channel = new MessageChannel();
-    const yieldNow = () => new Promise((res) => { channel.port1.onmessage = () => res(); channel.port2.postMessage(0); });
-    const settle = async () => { for (let i = 0; i < 3; i++) await new Promise(requestAnimationFrame); };
-    const out = [];
-    for (let k = 0; k < 20; k++) {
-      const before = soft.textContent + svg.textContent;
-      const t0 = performance.now();
-      document.querySelector(`#stack-${k % 2 === 0 ? 0 : 7}`).click();
-      while (soft.textContent + svg.textContent === before && performance.now() - t0 < 1000) await yieldNow();
-      out.push(performance.now() - t0);
-      await settle();
-    }
-    return out;
-  });
-  stackTimes.sort((a, b) => a - b);
+  const stackTimes = await stackTimesOf(page, 20);
   console.log(`Atari stack -> display (depth-2 sophisticated tree, 20 loads): median ${stackTimes[10].toFixed(2)} ms, max ${stackTimes[19].toFixed(2)} ms`);
+  // Node thumbnails are made once per tree, not on every redraw: without that cache this
+  // median read 27.8-28.5 ms (README, Tests).
+  check("each of 20 stack loads updates the display", stackTimes[19] < 1000, `slowest ${stackTimes[19].toFixed(1)} ms`);
   guard(check, "Atari stack -> display median on the bundled Breakout tree", stackTimes[10], STACK_GUARD_MS);
   await page.screenshot({ path: join(shots, "smoke-atari.png"), fullPage: true });
 

@@ -76,14 +76,44 @@ fn efficiency_sentence(summary: &Summary, budgets: &[usize]) -> Option<String> {
     })
 }
 
+/// At which budgets uncertain sampling's mean is above random's, and at how many below.
+fn budget_comparison(summary: &Summary, budgets: &[usize]) -> Option<String> {
+    let (mut above, mut below) = (Vec::new(), Vec::new());
+    for &b in budgets {
+        let (r, _, _) = summary.get(&("random", b))?;
+        let (u, _, _) = summary.get(&("uncertain", b))?;
+        if u > r {
+            above.push(b.to_string());
+        } else if u < r {
+            below.push(b.to_string());
+        }
+    }
+    let list = |v: &[String]| {
+        if v.is_empty() {
+            "none".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
+    Some(format!(
+        "Uncertain's mean is above random's at {} of the {} budgets ({}) and below it at {} ({}).",
+        above.len(),
+        budgets.len(),
+        list(&above),
+        below.len(),
+        list(&below)
+    ))
+}
+
 /// The table of test accuracy by strategy and budget, the comparison sentence, and how much
-/// higher the held-out labels that picked each epoch rated the trees (`optimism`, points).
+/// higher the held-out labels that picked each epoch rated the trees than the test pairs did
+/// (`optimism`: points per strategy).
 fn report(
     summary: &Summary,
     budgets: &[usize],
     strategies: &[QueryStrategy],
     sessions: u64,
-    optimism: Option<f64>,
+    optimism: &[(&str, f64)],
 ) -> String {
     let mut md = format!("Test accuracy (soft reward, %) of the tree trained on the labels so far, on the dataset's validation pairs (never trained on, never used to pick an epoch): mean (min-max) over {sessions} sessions\n\n| labels |");
     for s in strategies {
@@ -101,21 +131,61 @@ fn report(
         md.push('\n');
     }
     if let Some(sentence) = efficiency_sentence(summary, budgets) {
-        md.push_str(&format!("\n{sentence}\n"));
+        md.push_str(&format!("\n{sentence}"));
+        if let Some(more) = budget_comparison(summary, budgets) {
+            md.push_str(&format!(" {more}"));
+        }
+        md.push('\n');
     }
-    if let Some(points) = optimism {
-        md.push_str(&format!("\nThe held-out labels that picked each tree's epoch rate it {points:+.2} points above the test pairs on average (over every session and budget): the optimism of scoring a tree on the pairs that chose it.\n"));
+    if !optimism.is_empty() {
+        // Every HOLD_OUT_EVERYth label is held out: that many of the smallest and largest budget.
+        let every = ddt_train::label_simulation::HOLD_OUT_EVERY;
+        let held = (
+            budgets.iter().copied().min().unwrap_or(0) / every,
+            budgets.iter().copied().max().unwrap_or(0) / every,
+        );
+        md.push_str(&format!("\n{}\n", optimism_sentence(optimism, held)));
     }
     md
 }
 
-/// Mean of (selection accuracy - test accuracy) over the points that have both, in points.
-fn selection_optimism(points: &[BudgetPoint]) -> Option<f64> {
-    let gaps: Vec<f64> = points
+/// What the held-out labels said of their trees beside the test pairs, per strategy (points,
+/// selection minus test), in the direction the numbers go; `held` is the (fewest, most)
+/// held-out labels of a session's trees.
+fn optimism_sentence(gaps: &[(&str, f64)], held: (usize, usize)) -> String {
+    let list: Vec<String> = gaps
         .iter()
-        .filter_map(|p| Some(100.0 * (p.selection_accuracy_soft? - p.accuracy_soft)))
+        .map(|(name, g)| format!("{name} {g:+.2}"))
         .collect();
-    (!gaps.is_empty()).then(|| gaps.iter().sum::<f64>() / gaps.len() as f64)
+    let mut text = format!("The held-out labels that picked each tree's epoch rate it, beside the test pairs, on average over sessions and budgets (points): {}.", list.join(", "));
+    if gaps.iter().any(|(_, g)| *g > 0.0) {
+        text.push_str(
+            " Above the test pairs is the optimism of scoring a tree on the pairs that chose it.",
+        );
+    }
+    if gaps.iter().any(|(_, g)| *g < 0.0) {
+        text.push_str(&format!(" Below them: the held-out labels are few ({} to {}), and under uncertain sampling they are the pairs the last tree found hardest, so they understate the tree.", held.0, held.1));
+    }
+    text.push_str(" The test pairs are the measure.");
+    text
+}
+
+/// Per strategy, the mean of (selection accuracy - test accuracy) over its points, in points.
+fn selection_optimism(
+    points: &[BudgetPoint],
+    strategies: &[QueryStrategy],
+) -> Vec<(&'static str, f64)> {
+    strategies
+        .iter()
+        .filter_map(|s| {
+            let gaps: Vec<f64> = points
+                .iter()
+                .filter(|p| p.strategy == *s)
+                .filter_map(|p| Some(100.0 * (p.selection_accuracy_soft? - p.accuracy_soft)))
+                .collect();
+            (!gaps.is_empty()).then(|| (s.name(), gaps.iter().sum::<f64>() / gaps.len() as f64))
+        })
+        .collect()
 }
 
 /// Runs every session and writes the table, the JSON and the curve into `a.out`.
@@ -167,7 +237,13 @@ pub(crate) fn simulate(a: SimulateArgs) -> Result<()> {
         t0.elapsed().as_secs_f64(),
         ddt_train::label_simulation::HOLD_OUT_EVERY,
         dataset.pair_indices(Split::Validation).len(),
-        report(&summary, &budgets, &strategies, a.seeds, selection_optimism(&points))
+        report(
+            &summary,
+            &budgets,
+            &strategies,
+            a.seeds,
+            &selection_optimism(&points, &strategies),
+        )
     );
     print!("{md}");
     write_outputs(
@@ -259,6 +335,43 @@ mod tests {
         assert_eq!(
             efficiency_sentence(&s, &BUDGETS).unwrap(),
             "Uncertain sampling reaches random's 200-label test accuracy (90.00%) with 100 labels, where random first reaches it with 200: 100 labels fewer (50% of random's)."
+        );
+    }
+
+    #[test]
+    fn the_budgets_where_uncertain_leads_are_counted() {
+        let s = summary([80.0, 85.0, 88.0, 90.0], [80.0, 86.0, 87.0, 91.0]);
+        assert_eq!(
+            budget_comparison(&s, &BUDGETS).unwrap(),
+            "Uncertain's mean is above random's at 2 of the 4 budgets (50, 200) and below it at 1 (100)."
+        );
+        let level = summary([80.0; 4], [80.0; 4]);
+        assert_eq!(
+            budget_comparison(&level, &BUDGETS).unwrap(),
+            "Uncertain's mean is above random's at 0 of the 4 budgets (none) and below it at 0 (none)."
+        );
+    }
+
+    #[test]
+    fn the_selection_gap_is_said_in_its_direction() {
+        let above = optimism_sentence(&[("random", 1.5)], (2, 40));
+        assert!(
+            above.contains("(points): random +1.50.")
+                && above.contains("Above the test pairs is the optimism"),
+            "{above}"
+        );
+        assert!(!above.contains("Below them"), "{above}");
+        let both = optimism_sentence(&[("random", 0.5), ("uncertain", -6.94)], (2, 40));
+        assert!(
+            both.contains("random +0.50, uncertain -6.94.")
+                && both.contains("Above")
+                && both.contains("few (2 to 40)"),
+            "{both}"
+        );
+        let level = optimism_sentence(&[("random", 0.0)], (2, 40));
+        assert!(
+            !level.contains("Above") && !level.contains("Below"),
+            "{level}"
         );
     }
 
