@@ -11,6 +11,7 @@
 //! to pick an epoch or to stop, only scored once per budget on the tree the labels picked.
 
 use ddt_core::RewardTree;
+use ddt_learn::dataset::human::is_held_out;
 use ddt_learn::pairs::{evaluate_pairs, StateRewards};
 use ddt_learn::query::{next_queries, QueryStrategy};
 use ddt_learn::rng::Rng;
@@ -25,9 +26,7 @@ use ddt_learn::config::ModelConfig;
 pub const FIRST_RANDOM: usize = 10;
 /// Labels added between trees.
 pub const QUERY_BATCH: usize = 10;
-/// Every this many labels one is held out to validate (pick the epoch, stop early), as the
-/// label tab's `HOLD_OUT_EVERY`.
-pub const HOLD_OUT_EVERY: usize = 5;
+pub use ddt_learn::dataset::human::HOLD_OUT_EVERY;
 
 /// One budget of one session.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -44,7 +43,8 @@ pub struct BudgetPoint {
     /// ... argmax reward.
     pub accuracy_argmax: Option<f64>,
     /// Accuracy on the held-out labels that picked the epoch (soft reward): what a session
-    /// would see of itself, optimistic by construction.
+    /// would see of itself (a few labels, and under uncertain sampling the hardest, so it
+    /// errs either way).
     #[serde(default)]
     pub selection_accuracy_soft: Option<f64>,
 }
@@ -59,7 +59,7 @@ pub fn labelled_subset(dataset: &PreferenceDataset, labelled: &[usize]) -> Prefe
         .enumerate()
         .map(|(k, &i)| {
             let mut p = dataset.pairs[i];
-            p.split = if (k + 1).is_multiple_of(HOLD_OUT_EVERY) {
+            p.split = if is_held_out(k) {
                 Split::Validation
             } else {
                 Split::Train
@@ -84,6 +84,7 @@ fn train_on(
     dataset: &PreferenceDataset,
     labelled: &[usize],
     test: &[usize],
+    features: &[usize],
     model: &ModelConfig,
     config: &TrainConfig,
 ) -> Result<Scored, DataError> {
@@ -93,8 +94,7 @@ fn train_on(
     let tree = out
         .best_tree
         .ok_or_else(|| DataError::parameter("model", "a tree", "a baseline"))?;
-    let features = model_features(dataset);
-    let (soft, argmax) = evaluate_pairs(&tree, dataset, test, &features)?;
+    let (soft, argmax) = evaluate_pairs(&tree, dataset, test, features)?;
     Ok(Scored {
         tree,
         test_soft: soft.accuracy,
@@ -148,7 +148,7 @@ pub fn simulate(
     )?;
     let mut points = Vec::new();
     loop {
-        let scored = train_on(dataset, &labelled, &test, model, &config)?;
+        let scored = train_on(dataset, &labelled, &test, &features, model, &config)?;
         if budgets.contains(&labelled.len()) {
             points.push(BudgetPoint {
                 strategy,

@@ -13,7 +13,7 @@
 
 use std::collections::HashSet;
 
-use ddt_learn::dataset::human::HumanLabel;
+use ddt_learn::dataset::human::{is_held_out, HumanLabel};
 use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::pairs::StateRewards;
 use ddt_learn::query::{next_queries, QueryStrategy};
@@ -23,8 +23,7 @@ use serde::{Deserialize, Serialize};
 
 /// Answers before the strategy applies (there is no tree to be uncertain about before them).
 pub const FIRST_RANDOM: usize = 10;
-/// Every this many-th answer is held out.
-pub const HOLD_OUT_EVERY: usize = 5;
+pub use ddt_learn::dataset::human::HOLD_OUT_EVERY;
 
 /// What the person said about the pair on screen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,6 +77,14 @@ pub struct Progress {
     /// (agreed, predicted): of the decided answers (not "equally good") given while a tree was
     /// on screen, how many that tree predicted, before training on them.
     pub foresight: (usize, usize),
+}
+
+impl Progress {
+    /// The foresight in percent, once any decided answer had a prediction.
+    pub fn foresight_percent(&self) -> Option<f64> {
+        let (agreed, n) = self.foresight;
+        (n > 0).then(|| 100.0 * agreed as f64 / n as f64)
+    }
 }
 
 /// One person's labelling of one pool.
@@ -209,7 +216,7 @@ impl LabelSession {
             pair: shown.pair,
             label,
             swapped: shown.swapped,
-            held_out: (self.labels.len() + 1).is_multiple_of(HOLD_OUT_EVERY),
+            held_out: is_held_out(self.labels.len()),
             at_ms: now_ms,
         };
         self.labels.push(label);

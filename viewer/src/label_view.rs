@@ -13,7 +13,7 @@ use ddt_learn::query::QueryStrategy;
 use leptos::prelude::*;
 
 use crate::label_actions::{self as actions, Action, BUNDLED_POOLS};
-use crate::label_session::Choice;
+use crate::label_session::{Choice, Progress};
 use crate::label_state::LabelState;
 use crate::label_training::{LeafChoice, TreeChoice, MAX_DEPTH, PENALTY_LAMBDA};
 use crate::snippet_view::{Side, SnippetView};
@@ -192,15 +192,19 @@ fn AnswerButtons() -> impl IntoView {
     }
 }
 
+/// The session's progress numbers (tracked: for use in views).
+fn progress_now(ls: LabelState) -> Option<Progress> {
+    let pool = ls.pool.get()?;
+    ls.session
+        .with(|s| s.as_ref().map(|s| s.progress(&pool.dataset)))
+}
+
 /// Progress and the tree's numbers.
 #[component]
 fn LabelProgress() -> impl IntoView {
     let ls = expect_context::<LabelState>();
     let progress = move || {
-        let pool = ls.pool.get()?;
-        let p = ls
-            .session
-            .with(|s| s.as_ref().map(|s| s.progress(&pool.dataset)))?;
+        let p = progress_now(ls)?;
         let rate = p
             .per_minute
             .map_or(String::new(), |r| format!(", {r:.0} per minute"));
@@ -221,16 +225,11 @@ fn LabelProgress() -> impl IntoView {
             (true, false) => "training",
             (false, _) => "trained",
         };
-        let foresight = ls.pool.with(|p| {
-            let (agreed, n) = ls.session.with(|s| {
-                s.as_ref()
-                    .zip(p.as_ref())
-                    .map(|(s, p)| s.progress(&p.dataset).foresight)
-            })?;
-            (n > 0).then(|| {
+        let foresight = progress_now(ls).and_then(|p| {
+            let (agreed, n) = p.foresight;
+            p.foresight_percent().map(|f| {
                 format!(
-                    "; predicted {agreed} of your {n} answers before training on them ({:.1}%)",
-                    100.0 * agreed as f64 / n as f64
+                    "; predicted {agreed} of your {n} answers before training on them ({f:.1}%)"
                 )
             })
         });
@@ -286,11 +285,9 @@ pub fn LabelView() -> impl IntoView {
             .map(|a| format!("{:.1}", 100.0 * a))
     };
     let foresight = move || {
-        let pool = ls.pool.get()?;
-        let (agreed, n) = ls
-            .session
-            .with(|s| s.as_ref().map(|s| s.progress(&pool.dataset).foresight))?;
-        (n > 0).then(|| format!("{:.1}", 100.0 * agreed as f64 / n as f64))
+        progress_now(ls)?
+            .foresight_percent()
+            .map(|f| format!("{f:.1}"))
     };
     let done = move || {
         (ls.pool.with(Option::is_some) && shown().is_none()).then(

@@ -12,6 +12,15 @@ use crate::error::LearnError;
 /// The labeler a file of human labels names in its metadata.
 pub const HUMAN_LABELER: &str = "human";
 
+/// Every this many-th answer is held out from training (it validates: picks the best epoch
+/// and stops training), in the label tab and in `ddt-train label simulate` alike.
+pub const HOLD_OUT_EVERY: usize = 5;
+
+/// Whether the answer at `position` (0-based, in the order given) is held out.
+pub fn is_held_out(position: usize) -> bool {
+    (position + 1).is_multiple_of(HOLD_OUT_EVERY)
+}
+
 /// One answer.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HumanLabel {
