@@ -1,10 +1,10 @@
 //! The preference pipeline end to end: real environments -> dataset files -> read back.
 #![allow(missing_docs, clippy::unwrap_used)]
 
+use ddt_learn::dataset::file::{read_dataset, write_dataset};
+use ddt_learn::dataset::Split;
 use ddt_tests::{repo_root, temp_dir};
 use ddt_train::env::cartpole::THETA_THRESHOLD;
-use ddt_train::prefs::dataset::Split;
-use ddt_train::prefs::file::{read_dataset, write_dataset};
 use ddt_train::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use ddt_train::sources::mnist::{DigitImages, PIXELS};
 

@@ -6,9 +6,9 @@
 use ddt_learn::distill::{relabel, teacher_rewards};
 use ddt_learn::pairs::StateRewards;
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::fresh_pairs::{with_fresh_cartpole_pairs, FreshPairs};
-use crate::prefs::dataset::PreferenceDataset;
+use ddt_learn::dataset::PreferenceDataset;
 
 /// Who labels the pairs.
 pub enum Teacher<'a> {
@@ -47,7 +47,7 @@ pub fn taught_dataset(
     fresh: Option<FreshPairs>,
     features: &[usize],
     name: &str,
-) -> Result<Taught, DataError> {
+) -> Result<Taught, TrainerError> {
     let rows = dataset.observations.len();
     let (source, all_rewards) =
         match (teacher, fresh) {
@@ -59,7 +59,7 @@ pub fn taught_dataset(
             (Teacher::Model(model), None) => {
                 (dataset.clone(), teacher_rewards(model, dataset, features)?)
             }
-            (Teacher::Rewards(_), Some(_)) => return Err(DataError::parameter(
+            (Teacher::Rewards(_), Some(_)) => return Err(TrainerError::parameter(
                 "fresh pairs",
                 "a teacher model (--teacher): a rewards file scores only the dataset's own states",
                 "--teacher-rewards",

@@ -8,9 +8,11 @@ use std::path::PathBuf;
 pub use ddt_learn::LearnError;
 use thiserror::Error;
 
-/// Errors of data loading, dataset files, training and the pipeline stages.
+/// The trainer library's error: ddt-learn's (datasets, settings, diverged runs, I/O), a tree
+/// file's, a missing file of a run directory, a figure that could not be drawn, a command that
+/// failed.
 #[derive(Debug, Error)]
-pub enum DataError {
+pub enum TrainerError {
     /// A dataset, a setting, a diverged run or a file (see [`LearnError`]'s variants).
     #[error(transparent)]
     Learn(#[from] LearnError),
@@ -45,7 +47,7 @@ pub enum DataError {
     },
 }
 
-impl DataError {
+impl TrainerError {
     /// As a [`LearnError`] (for callbacks the learning code calls, such as a resampler): the
     /// trainer's own variants become [`LearnError::Input`] with their message.
     pub fn into_learn(self) -> LearnError {

@@ -20,12 +20,12 @@ use ddt_core::explain::{RoutingMapSpec, TRACE_TARGETS};
 use ddt_core::format::InputSpec;
 use ddt_core::RewardTree;
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::escape::xml;
 use crate::plot::draw_label;
 pub use crate::plot::png_bytes;
-use crate::prefs::dataset::PreferenceDataset;
-use crate::train::model_features;
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::train_config::model_features;
 
 /// Nearest-neighbour enlargement by `k`.
 pub fn enlarge(t: &Thumbnail, k: usize) -> Thumbnail {
@@ -50,7 +50,7 @@ pub fn tree_svg(
     tree: &RewardTree,
     pictures: &[Thumbnail],
     title: &str,
-) -> Result<String, DataError> {
+) -> Result<String, TrainerError> {
     let (node_w, node_h, thumb, leaf_r) = (120.0, 150.0, 104.0, 34.0);
     let layout = TreeLayout::new(tree.depth(), 140.0, 200.0, 90.0);
     let n = tree.n_nodes();
@@ -135,10 +135,10 @@ pub fn tree_svg(
 pub fn routing_variation(
     tree: &RewardTree,
     spec: &RoutingMapSpec,
-) -> Result<Vec<(f32, f32)>, DataError> {
+) -> Result<Vec<(f32, f32)>, TrainerError> {
     let maps = tree
         .routing_maps(spec)
-        .map_err(|e| DataError::input("routing map", "a valid grid", e))?;
+        .map_err(|e| TrainerError::input("routing map", "a valid grid", e))?;
     Ok(maps
         .iter()
         .map(|m| {
@@ -165,8 +165,8 @@ pub fn routing_variation(
 /// Bound on the f32 states `explain` holds for leaf usage and traces.
 const EXPLAIN_STATE_BYTES: usize = 256 << 20;
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
-    ddt_core::io::write_atomic(path, bytes).map_err(DataError::io(path))
+fn write(path: &Path, bytes: &[u8]) -> Result<(), TrainerError> {
+    ddt_core::io::write_atomic(path, bytes).map_err(TrainerError::io(path))
 }
 
 /// The files `explain` writes, into one directory, in order.
@@ -176,7 +176,7 @@ struct Written<'a> {
 }
 
 impl Written<'_> {
-    fn put(&mut self, name: &str, bytes: &[u8]) -> Result<(), DataError> {
+    fn put(&mut self, name: &str, bytes: &[u8]) -> Result<(), TrainerError> {
         let p = self.dir.join(name);
         write(&p, bytes)?;
         self.files.push(p);
@@ -190,8 +190,8 @@ pub fn explain(
     dataset: Option<&PreferenceDataset>,
     out_dir: &Path,
     title: &str,
-) -> Result<Vec<PathBuf>, DataError> {
-    std::fs::create_dir_all(out_dir).map_err(DataError::io(out_dir))?;
+) -> Result<Vec<PathBuf>, TrainerError> {
+    std::fs::create_dir_all(out_dir).map_err(TrainerError::io(out_dir))?;
     let mut out = Written {
         dir: out_dir,
         files: Vec::new(),
@@ -223,7 +223,7 @@ fn routing_texts(
     tree: &RewardTree,
     spec: &RoutingMapSpec,
     out: &mut Written<'_>,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     // Inside the region where the true CartPole reward is 1 when the features are
     // (cart position, pole angle); the display ranges otherwise.
     let cartpole = matches!(tree.input(), InputSpec::Features { names, .. } if names == &["cart_position", "pole_angle"]);
@@ -265,7 +265,7 @@ struct SampledStates {
 
 /// At most 20,000 states and 256 MB of f32 (Atari stacks are 113 KB each), spread evenly over
 /// the dataset: demonstrations are stored in order of return.
-fn sample_states(d: &PreferenceDataset) -> Result<SampledStates, DataError> {
+fn sample_states(d: &PreferenceDataset) -> Result<SampledStates, TrainerError> {
     let features = model_features(d);
     let total = d.observations.len();
     let n = total
@@ -278,16 +278,16 @@ fn sample_states(d: &PreferenceDataset) -> Result<SampledStates, DataError> {
         flat.extend(features.iter().map(|&j| buf[j]));
     }
     let states = ndarray::Array2::from_shape_vec((n, features.len()), flat)
-        .map_err(|e| DataError::input("states", "a matrix", e))?;
+        .map_err(|e| TrainerError::input("states", "a matrix", e))?;
     Ok(SampledStates { states, total })
 }
 
-fn observations_error(e: ddt_core::InputError) -> DataError {
-    DataError::input("dataset observations", "the tree's input", e)
+fn observations_error(e: ddt_core::InputError) -> TrainerError {
+    TrainerError::input("dataset observations", "the tree's input", e)
 }
 
 /// `leaf-usage.txt`: how often each leaf is the argmax leaf, dead leaves flagged.
-fn leaf_usage_text(tree: &RewardTree, sampled: &SampledStates) -> Result<String, DataError> {
+fn leaf_usage_text(tree: &RewardTree, sampled: &SampledStates) -> Result<String, TrainerError> {
     let usage = tree
         .leaf_usage(sampled.states.view())
         .map_err(observations_error)?;
@@ -322,7 +322,7 @@ fn trace_figures(
     tree: &RewardTree,
     states: &ndarray::Array2<f32>,
     out: &mut Written<'_>,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     let InputSpec::Image {
         channels,
         height,
@@ -373,7 +373,7 @@ pub fn trace_strip(
     rows: &[usize],
     (channels, height, width): (usize, usize, usize),
     labels: &[String],
-) -> Result<(usize, usize, Vec<u8>), DataError> {
+) -> Result<(usize, usize, Vec<u8>), TrainerError> {
     let k = (112 / height.max(1)).max(1);
     let gap = 6;
     let (cw, ch) = (width * k, height * k);

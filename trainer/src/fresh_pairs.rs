@@ -4,11 +4,11 @@
 //! sees states the dataset never had, where a reward's behaviour decides RL from the edge.
 
 use crate::env::cartpole::{CartPole, StartDistribution, HORIZON};
-use crate::error::DataError;
-use crate::prefs::dataset::{PairRecord, PreferenceDataset, SnippetRecord, Split};
+use crate::error::TrainerError;
 use crate::prefs::fragmenter::random_snippet_pairs;
-use crate::prefs::store::ObservationData;
 use crate::prefs::trajectory::{rollout, RandomPolicy, Trajectory};
+use ddt_learn::dataset::store::ObservationData;
+use ddt_learn::dataset::{PairRecord, PreferenceDataset, SnippetRecord, Split};
 use ddt_learn::rng::Rng;
 
 /// Most fresh pairs one call adds (their records are allocated up front).
@@ -35,12 +35,12 @@ pub struct FreshPairs {
 pub fn with_fresh_cartpole_pairs(
     dataset: &PreferenceDataset,
     fresh: FreshPairs,
-) -> Result<PreferenceDataset, DataError> {
+) -> Result<PreferenceDataset, TrainerError> {
     check_cartpole(dataset)?;
     if !(1..=MAX_PAIRS).contains(&fresh.pairs)
         || !(1..=MAX_EPISODES_PER_START).contains(&fresh.episodes_per_start)
     {
-        return Err(DataError::parameter(
+        return Err(TrainerError::parameter(
             "fresh pairs and episodes per start",
             format!("1 to {MAX_PAIRS} and 1 to {MAX_EPISODES_PER_START}"),
             format!("{} and {}", fresh.pairs, fresh.episodes_per_start),
@@ -102,11 +102,11 @@ pub fn with_fresh_cartpole_pairs(
 }
 
 /// Fresh pairs need the CartPole simulator: the dataset must be one of its (4-D f32 states).
-fn check_cartpole(dataset: &PreferenceDataset) -> Result<(), DataError> {
+fn check_cartpole(dataset: &PreferenceDataset) -> Result<(), TrainerError> {
     let env = dataset.meta.environment.as_str();
     let f32_states = matches!(dataset.observations.data, ObservationData::F32(_));
     if env != "cartpole" || dataset.observations.shape != [4] || !f32_states {
-        return Err(DataError::input(
+        return Err(TrainerError::input(
             "fresh pairs",
             "a CartPole dataset (environment \"cartpole\", f32 states of shape [4]): fresh \
              snippets come from the CartPole simulator",
@@ -117,7 +117,7 @@ fn check_cartpole(dataset: &PreferenceDataset) -> Result<(), DataError> {
         ));
     }
     if dataset.snippets.is_empty() {
-        return Err(DataError::input(
+        return Err(TrainerError::input(
             "fresh pairs",
             "a dataset with snippets (their length is reused)",
             "none",

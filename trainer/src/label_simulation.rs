@@ -17,10 +17,12 @@ use ddt_learn::query::{next_queries, QueryStrategy};
 use ddt_learn::rng::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::DataError;
-use crate::prefs::dataset::{PreferenceDataset, Split};
-use crate::train::{model_features, train, Silent, TrainConfig, TrainRequest};
+use crate::error::TrainerError;
+use crate::train::{train, TrainRequest};
 use ddt_learn::config::ModelConfig;
+use ddt_learn::dataset::{PreferenceDataset, Split};
+use ddt_learn::metrics::Silent;
+use ddt_learn::train_config::{model_features, TrainConfig};
 
 /// Labels before the first tree (picked at random whatever the strategy).
 pub const FIRST_RANDOM: usize = 10;
@@ -87,13 +89,13 @@ fn train_on(
     features: &[usize],
     model: &ModelConfig,
     config: &TrainConfig,
-) -> Result<Scored, DataError> {
+) -> Result<Scored, TrainerError> {
     let subset = labelled_subset(dataset, labelled);
     let out = train(TrainRequest::new(&subset, model, config), &mut Silent)?;
     let selection_soft = out.history[out.best_epoch - 1].accuracy_soft;
     let tree = out
         .best_tree
-        .ok_or_else(|| DataError::parameter("model", "a tree", "a baseline"))?;
+        .ok_or_else(|| TrainerError::parameter("model", "a tree", "a baseline"))?;
     let (soft, argmax) = evaluate_pairs(&tree, dataset, test, features)?;
     Ok(Scored {
         tree,
@@ -112,12 +114,12 @@ pub fn simulate(
     strategy: QueryStrategy,
     budgets: &[usize],
     seed: u64,
-) -> Result<Vec<BudgetPoint>, DataError> {
+) -> Result<Vec<BudgetPoint>, TrainerError> {
     let features = model_features(dataset);
     let train_pairs = dataset.pair_indices(Split::Train);
     let test = dataset.pair_indices(Split::Validation);
     if test.is_empty() {
-        return Err(DataError::parameter(
+        return Err(TrainerError::parameter(
             "--data",
             "a dataset with validation pairs (the test set that scores each budget's tree)",
             "none",
@@ -125,7 +127,7 @@ pub fn simulate(
     }
     let last = budgets.iter().copied().max().unwrap_or(0);
     if last > train_pairs.len() || budgets.iter().any(|&b| b < FIRST_RANDOM) {
-        return Err(DataError::parameter(
+        return Err(TrainerError::parameter(
             "--budget",
             format!(
                 "label counts from {FIRST_RANDOM} to the dataset's {} training pairs",
@@ -191,8 +193,8 @@ pub fn simulate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::presets::{self, ModelKind, Preset};
     use crate::recipes::{cartpole, CartPoleDataConfig};
+    use ddt_learn::presets::{self, ModelKind, Preset};
 
     #[test]
     fn a_sessions_trees_never_see_the_test_pairs() {

@@ -34,7 +34,6 @@ pub mod label_simulation;
 pub mod model;
 pub mod plot;
 pub mod prefs;
-pub mod presets;
 pub mod progress;
 pub mod recipes;
 #[cfg(feature = "burn")]
@@ -44,4 +43,4 @@ pub mod run_files;
 pub mod sources;
 pub mod train;
 
-pub use error::DataError;
+pub use error::TrainerError;

@@ -4,13 +4,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::cartpole::{CartPole, StartDistribution, HORIZON, REWARD_FEATURES, STATE_NAMES};
 use crate::env::gridworld::Grid;
-use crate::error::DataError;
-use crate::prefs::dataset::{DatasetMeta, PairRecord, PreferenceDataset, SnippetRecord, Split};
+use crate::error::TrainerError;
 use crate::prefs::fragmenter::random_snippet_pairs;
 use crate::prefs::gatherer::SyntheticLabeler;
-use crate::prefs::store::{ObservationData, ObservationStore};
 use crate::prefs::trajectory::{rollout, RandomPolicy, Trajectory};
 use crate::sources::mnist::DigitImages;
+use ddt_learn::dataset::store::{ObservationData, ObservationStore};
+use ddt_learn::dataset::{DatasetMeta, PairRecord, PreferenceDataset, SnippetRecord, Split};
 use ddt_learn::rng::Rng;
 
 /// Give up after this many labelled-pair draws per requested pair (all ties, say).
@@ -62,9 +62,9 @@ impl CartPoleDataConfig {
 }
 
 /// Fails once `draws` exceeds the budget for `n` pairs (a labeler that only ever sees ties).
-fn draw_budget(n: usize, made: usize, draws: usize) -> Result<(), DataError> {
+fn draw_budget(n: usize, made: usize, draws: usize) -> Result<(), TrainerError> {
     if draws > n.max(1) * MAX_DRAWS_PER_PAIR {
-        return Err(DataError::input(
+        return Err(TrainerError::input(
             "pair labelling",
             format!("{n} pairs that are not ties"),
             format!("only {made} after {} draws", draws - 1),
@@ -79,10 +79,10 @@ fn labelled_pairs(
     split: Split,
     labeler: &SyntheticLabeler,
     rng: &mut Rng,
-    mut draw: impl FnMut(&mut Rng) -> Result<(SnippetRecord, SnippetRecord), DataError>,
+    mut draw: impl FnMut(&mut Rng) -> Result<(SnippetRecord, SnippetRecord), TrainerError>,
     snippets: &mut Vec<SnippetRecord>,
     pairs: &mut Vec<PairRecord>,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     let mut made = 0;
     let mut draws = 0;
     while made < n {
@@ -108,9 +108,9 @@ fn labelled_pairs(
 
 /// Random-policy CartPole trajectories (full 4-D states kept; the reward model reads (x, theta)),
 /// cut into labelled snippet pairs. Validation pairs come only from the held-out episodes.
-pub fn cartpole(config: &CartPoleDataConfig, seed: u64) -> Result<PreferenceDataset, DataError> {
+pub fn cartpole(config: &CartPoleDataConfig, seed: u64) -> Result<PreferenceDataset, TrainerError> {
     if config.validation_episodes >= config.episodes {
-        return Err(DataError::parameter(
+        return Err(TrainerError::parameter(
             "validation episodes",
             format!("fewer than the {} episodes", config.episodes),
             config.validation_episodes,
@@ -365,7 +365,7 @@ pub fn gridworld_pairs(
     n: usize,
     rng: &mut Rng,
     out: &mut PairTables,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     let PairTables {
         steps,
         snippets,
@@ -421,9 +421,9 @@ pub fn gridworld(
     config: &GridworldDataConfig,
     images: &DigitImages,
     seed: u64,
-) -> Result<PreferenceDataset, DataError> {
+) -> Result<PreferenceDataset, TrainerError> {
     if config.grid_size == 0 || config.trajectory_len == 0 {
-        return Err(DataError::parameter(
+        return Err(TrainerError::parameter(
             "grid size and trajectory length",
             ">= 1",
             format!("{} and {}", config.grid_size, config.trajectory_len),

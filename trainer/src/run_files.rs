@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use ddt_core::RewardTree;
 use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 
-use crate::error::DataError;
-use crate::prefs::dataset::PreferenceDataset;
-use crate::train::{EpochMetrics, TrainOutcome};
+use crate::error::TrainerError;
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::metrics::{EpochMetrics, TrainOutcome};
 
 /// The best model of a run, as written.
 pub enum SavedModel {
@@ -22,13 +22,13 @@ pub enum SavedModel {
 
 impl SavedModel {
     /// Writes the model to `path` (atomically; parent directories are created).
-    pub fn write(&self, path: &Path) -> Result<(), DataError> {
+    pub fn write(&self, path: &Path) -> Result<(), TrainerError> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(DataError::io(dir))?;
+            std::fs::create_dir_all(dir).map_err(TrainerError::io(dir))?;
         }
         match self {
             Self::Tree(tree) => ddt_core::io::write_atomic(path, tree.to_json().as_bytes())
-                .map_err(DataError::io(path)),
+                .map_err(TrainerError::io(path)),
             Self::Baseline(file) => Ok(file.write(path)?),
         }
     }
@@ -56,13 +56,13 @@ pub fn best_metrics(outcome: &TrainOutcome, seconds: f64) -> serde_json::Value {
 }
 
 /// Every epoch's metrics as `metrics.jsonl` and `metrics.csv` in `dir`.
-pub fn write_metrics(dir: &Path, history: &[EpochMetrics]) -> Result<(), DataError> {
+pub fn write_metrics(dir: &Path, history: &[EpochMetrics]) -> Result<(), TrainerError> {
     let mut jsonl = String::new();
     let mut csv = String::from("epoch,train_loss,validation_loss,accuracy_soft,accuracy_argmax,tie_rate_soft,tie_rate_argmax,seconds\n");
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     for m in history {
         let line = serde_json::to_string(m).map_err(|e| {
-            DataError::invalid(
+            TrainerError::invalid(
                 dir.join("metrics.jsonl"),
                 "epoch metrics",
                 "serialisable",
@@ -85,7 +85,7 @@ pub fn write_metrics(dir: &Path, history: &[EpochMetrics]) -> Result<(), DataErr
     }
     for (name, text) in [("metrics.jsonl", jsonl), ("metrics.csv", csv)] {
         let path = dir.join(name);
-        ddt_core::io::write_atomic(&path, text.as_bytes()).map_err(DataError::io(&path))?;
+        ddt_core::io::write_atomic(&path, text.as_bytes()).map_err(TrainerError::io(&path))?;
     }
     Ok(())
 }
@@ -108,7 +108,7 @@ pub fn write_best_model(
     outcome: &TrainOutcome,
     dataset: &PreferenceDataset,
     out: BestModelOutput<'_>,
-) -> Result<(SavedModel, PathBuf), DataError> {
+) -> Result<(SavedModel, PathBuf), TrainerError> {
     let best = &outcome.history[outcome.best_epoch - 1];
     let saved = match &outcome.best_tree {
         Some(tree) => {
@@ -131,7 +131,7 @@ pub fn write_best_model(
             metadata.insert("metrics".into(), out.metrics);
             // What the network reads, in the tree format's terms (feature names, image shape
             // and value range): readers such as the Python package show and check it.
-            let input = crate::presets::input_spec(dataset);
+            let input = ddt_learn::presets::input_spec(dataset);
             if let Ok(input) = serde_json::to_value(input) {
                 metadata.insert("input".into(), input);
             }

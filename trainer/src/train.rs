@@ -12,20 +12,21 @@ use std::path::PathBuf;
 use burn::tensor::{activation::log_softmax, Device, Tensor, TensorData};
 use ddt_core::RewardTree;
 use ddt_learn::adam::Adam;
+use ddt_learn::checkpoint::Checkpoint;
 use ddt_learn::config::{ModelConfig, RewardDdtConfig};
+use ddt_learn::learner::{Learner, NativeLearner};
+use ddt_learn::metrics::Step;
+use ddt_learn::metrics::{EpochMetrics, Progress, TrainOutcome};
 use ddt_learn::pairs::PairStates;
+use ddt_learn::session::Resampler;
 use ddt_learn::snapshot::Snapshot;
-pub use ddt_learn::training::{
-    model_features, EpochMetrics, GradientEngine, Progress, Resampler, Silent, TrainConfig,
-    TrainOutcome,
-};
-use ddt_learn::training::{Checkpoint, Learner, NativeLearner, Step};
+use ddt_learn::train_config::TrainConfig;
 use ddt_learn::{LearnError, TrainSession};
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 #[cfg(feature = "burn")]
 use crate::model::{cpu_device, ddt::values, params, BurnInit, RewardModel};
-use crate::prefs::dataset::PreferenceDataset;
+use ddt_learn::dataset::PreferenceDataset;
 
 /// Mean Bradley-Terry loss of a batch from per-state rewards.
 ///
@@ -97,7 +98,7 @@ pub struct TrainRequest<'a> {
     /// A checkpoint to continue from.
     pub resume: Option<Checkpoint>,
     /// Per observation row of `dataset`: the regression target, for
-    /// [`ddt_learn::training::Objective::Regression`].
+    /// [`ddt_learn::train_config::Objective::Regression`].
     pub state_targets: Option<&'a [f32]>,
     /// The device of burn models (not autodiff; training adds it). CPU by default.
     #[cfg(feature = "burn")]
@@ -186,7 +187,7 @@ enum AnyLearner {
 }
 
 impl AnyLearner {
-    fn new(request: &TrainRequest<'_>) -> Result<Self, DataError> {
+    fn new(request: &TrainRequest<'_>) -> Result<Self, TrainerError> {
         let mut rng = TrainSession::<AnyLearner>::init_rng(request.config);
         let (model, gradient) = (request.model, request.config.gradient);
         if let Some(native) = NativeLearner::init(model, gradient, &mut rng)? {
@@ -202,11 +203,11 @@ impl AnyLearner {
     #[cfg(feature = "burn")]
     fn burn(
         request: &TrainRequest<'_>,
-        module: impl FnOnce(&Device) -> Result<RewardModel, DataError>,
+        module: impl FnOnce(&Device) -> Result<RewardModel, TrainerError>,
         config: ModelConfig,
-    ) -> Result<Self, DataError> {
-        if request.config.objective != ddt_learn::training::Objective::Preference {
-            return Err(DataError::parameter(
+    ) -> Result<Self, TrainerError> {
+        if request.config.objective != ddt_learn::train_config::Objective::Preference {
+            return Err(TrainerError::parameter(
                 "objective",
                 "the preference loss for a burn model (the regression and classification \
                  objectives need a hand-derived gradient: a tree (or the CNN, regression only), \
@@ -224,8 +225,12 @@ impl AnyLearner {
 
     /// Without burn: the models that need it are refused, with the fix named.
     #[cfg(not(feature = "burn"))]
-    fn burn<F>(request: &TrainRequest<'_>, _: F, config: ModelConfig) -> Result<Self, DataError> {
-        Err(DataError::parameter(
+    fn burn<F>(
+        request: &TrainRequest<'_>,
+        _: F,
+        config: ModelConfig,
+    ) -> Result<Self, TrainerError> {
+        Err(TrainerError::parameter(
             format!(
                 "model {} with gradient {:?}",
                 config.short_name(),
@@ -237,7 +242,7 @@ impl AnyLearner {
         ))
     }
 
-    fn from_checkpoint(request: &TrainRequest<'_>, c: &Checkpoint) -> Result<Self, DataError> {
+    fn from_checkpoint(request: &TrainRequest<'_>, c: &Checkpoint) -> Result<Self, TrainerError> {
         let gradient = request.config.gradient;
         if let Some(native) = NativeLearner::from_snapshot(&c.model, gradient)? {
             return Ok(Self::Native(native));
@@ -286,7 +291,7 @@ impl Learner for AnyLearner {
 pub fn train(
     request: TrainRequest<'_>,
     progress: &mut dyn Progress,
-) -> Result<TrainOutcome, DataError> {
+) -> Result<TrainOutcome, TrainerError> {
     request.config.check()?;
     let mut session = match &request.resume {
         Some(c) => {
@@ -365,7 +370,7 @@ pub fn train_ddt(
     config: &TrainConfig,
     metadata: serde_json::Map<String, serde_json::Value>,
     progress: &mut dyn Progress,
-) -> Result<TreeOutcome, DataError> {
+) -> Result<TreeOutcome, TrainerError> {
     let model = ModelConfig::Ddt(model_config.clone());
     let mut request = TrainRequest::new(dataset, &model, config);
     request.metadata = metadata;
@@ -373,7 +378,7 @@ pub fn train_ddt(
     Ok(TreeOutcome {
         best_tree: out
             .best_tree
-            .ok_or_else(|| DataError::parameter("model", "a tree", "a network"))?,
+            .ok_or_else(|| TrainerError::parameter("model", "a tree", "a network"))?,
         history: out.history,
         best_epoch: out.best_epoch,
     })

@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
+use ddt_learn::dataset::file::read_dataset;
 use ddt_learn::distill::teacher_rewards_bytes;
-use ddt_train::prefs::file::read_dataset;
 
 mod common;
 
@@ -181,7 +181,7 @@ fn fresh_pairs_from_both_starts_join_the_teacher_labelled_training_pairs() {
     let added = &taught.pairs[data.pairs.len()..];
     assert!(added
         .iter()
-        .all(|p| p.split == ddt_train::prefs::dataset::Split::Train));
+        .all(|p| p.split == ddt_learn::dataset::Split::Train));
     // The edge start's episodes begin at x in [2.35, 2.45]; the usual ones near 0.
     let first_of_episode = |e: usize| taught.observations.row(data.observations.len() + 200 * e)[0];
     for e in 0..3 {
@@ -197,7 +197,7 @@ fn fresh_pairs_from_both_starts_join_the_teacher_labelled_training_pairs() {
     // Fresh pairs need the CartPole simulator and a teacher that can score new states.
     let mut other = data.clone();
     other.meta.environment = "my-env".into();
-    ddt_train::prefs::file::write_dataset(&dir.join("other.safetensors"), &other).unwrap();
+    ddt_learn::dataset::file::write_dataset(&dir.join("other.safetensors"), &other).unwrap();
     let mut args = vec![
         "distill",
         "--teacher",

@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use ddt_train::prefs::file::{read_dataset, write_dataset};
+use ddt_learn::dataset::file::{read_dataset, write_dataset};
 
 const HOSTILE_TREE: &str = include_str!("../../shared/tests/fixtures/hostile_names.json");
 const SCRIPT: &str = "<script>alert(1)</script>";
@@ -199,7 +199,7 @@ fn a_dataset_of_huge_constant_values_validates_trains_and_exports() {
     // Every value 1e30 (and f32::MAX): finite, so the dataset is valid, and the display range
     // of a constant feature must still be a range in f32 (1e30 +- 1 is 1e30: the export failed
     // after training, leaving a run directory behind).
-    use ddt_train::prefs::store::ObservationData;
+    use ddt_learn::dataset::store::ObservationData;
     for (name, value) in [("e30", 1e30_f32), ("max", f32::MAX)] {
         let dir = fresh(&format!("huge-{name}"));
         common::cartpole_data(&dir, "cp.safetensors");

@@ -6,14 +6,16 @@
 use std::path::PathBuf;
 
 use ddt_core::format::InputSpec;
+use ddt_learn::checkpoint::Checkpoint;
 use ddt_learn::config::{
     CnnRewardConfig, ConvLayerConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig,
     RewardDdtConfig,
 };
-use ddt_learn::training::Checkpoint;
-use ddt_train::prefs::dataset::PreferenceDataset;
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::metrics::{Silent, TrainOutcome};
+use ddt_learn::train_config::{GradientEngine, TrainConfig};
 use ddt_train::recipes::{self, CartPoleDataConfig};
-use ddt_train::train::{train, GradientEngine, Silent, TrainConfig, TrainOutcome, TrainRequest};
+use ddt_train::train::{train, TrainRequest};
 
 fn dataset() -> PreferenceDataset {
     let mut c = CartPoleDataConfig::fast();

@@ -743,10 +743,8 @@ fn reproduce_smoke_writes_the_report_and_resumes() {
 /// A toy Atari-shaped dataset (no emulator): 4x84x84 u8 stacks where the "better" snippets show
 /// a bright block, 25 stacks per snippet, as `record_atari.py` writes them.
 fn toy_atari_dataset(path: &Path) {
-    use ddt_train::prefs::dataset::{
-        DatasetMeta, PairRecord, PreferenceDataset, SnippetRecord, Split,
-    };
-    use ddt_train::prefs::store::{ObservationData, ObservationStore};
+    use ddt_learn::dataset::store::{ObservationData, ObservationStore};
+    use ddt_learn::dataset::{DatasetMeta, PairRecord, PreferenceDataset, SnippetRecord, Split};
     let n_obs = 50;
     let row = 4 * 84 * 84;
     let mut rng = ddt_learn::rng::Rng::new(3);
@@ -797,7 +795,7 @@ fn toy_atari_dataset(path: &Path) {
         observation_classes: None,
         meta: DatasetMeta::new("atari-toy", "smoke test", Some(0), "true return"),
     };
-    ddt_train::prefs::file::write_dataset(path, &d).unwrap();
+    ddt_learn::dataset::file::write_dataset(path, &d).unwrap();
 }
 
 #[test]

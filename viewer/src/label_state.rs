@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use ddt_core::RewardTree;
 use ddt_learn::dataset::PreferenceDataset;
-use ddt_learn::training::model_features;
+use ddt_learn::train_config::model_features;
 use leptos::prelude::*;
 
 use crate::background::{Lazy, Same};

@@ -11,10 +11,12 @@ use ddt_core::RewardTree;
 use ddt_learn::config::{LeafConfig, ModelConfig, NodeConfig, RewardDdtConfig};
 use ddt_learn::dataset::human::{human_dataset, HumanLabel, LabellingInfo};
 use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::learner::{Learner, NativeLearner};
+use ddt_learn::metrics::Silent;
 use ddt_learn::pairs::evaluate_pairs;
 use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind, Preset};
 use ddt_learn::snapshot::Snapshot;
-use ddt_learn::training::{model_features, Learner, NativeLearner, Silent, TrainConfig};
+use ddt_learn::train_config::{model_features, TrainConfig};
 use ddt_learn::{LearnError, TrainSession};
 use serde::{Deserialize, Serialize};
 

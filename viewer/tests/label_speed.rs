@@ -9,8 +9,9 @@
 use ddt_learn::dataset::file::parse_dataset;
 use ddt_learn::dataset::human::{human_dataset, HumanLabel, LabellingInfo};
 use ddt_learn::dataset::Split;
+use ddt_learn::learner::NativeLearner;
+use ddt_learn::metrics::Step;
 use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind, Preset};
-use ddt_learn::training::{NativeLearner, Step};
 use ddt_learn::TrainSession;
 
 #[cfg(target_arch = "wasm32")]

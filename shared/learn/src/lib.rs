@@ -16,8 +16,9 @@
 //! - [`adam`]: Adam with weight decay, its state serialisable;
 //! - [`presets`]: each environment's default model and training settings (`--preset`);
 //! - [`query`]: which pairs a person labels next (random, or the most uncertain);
-//! - [`training`], [`session`]: the training loop, driven batch by batch or with a deadline,
-//!   checkpoints and the metrics of every epoch;
+//! - [`train_config`]: what a run is asked to do; [`learner`]: a model taking one optimiser
+//!   step per batch; [`session`]: the training loop, driven batch by batch or with a deadline;
+//!   [`checkpoint`]: what a run keeps to resume; [`metrics`]: what it reports every epoch;
 //! - [`snapshot`]: a model's parameters as runs save them, and baselines' model files.
 //!
 //! [`rng`] seeds every stage; [`parallel`] is the one place work is spread over threads (none
@@ -25,13 +26,16 @@
 
 pub mod adam;
 pub mod baselines;
+pub mod checkpoint;
 pub mod classify;
 pub mod config;
 pub mod conv;
 pub mod dataset;
 pub mod distill;
 pub mod error;
+pub mod learner;
 pub mod loss;
+pub mod metrics;
 pub mod pairs;
 pub mod parallel;
 pub mod presets;
@@ -39,7 +43,7 @@ pub mod query;
 pub mod rng;
 pub mod session;
 pub mod snapshot;
-pub mod training;
+pub mod train_config;
 pub mod tree;
 
 pub use error::LearnError;

@@ -9,7 +9,7 @@ use crate::config::{
     CnnRewardConfig, LeafConfig, MlpRewardConfig, ModelConfig, NodeConfig, RewardDdtConfig,
 };
 use crate::dataset::PreferenceDataset;
-use crate::training::{model_features, TrainConfig};
+use crate::train_config::{model_features, TrainConfig};
 use crate::LearnError;
 
 /// Which preset.

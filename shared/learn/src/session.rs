@@ -10,18 +10,37 @@ use std::borrow::Cow;
 use ddt_core::RewardTree;
 
 use crate::adam::{Adam, AdamSettings};
+use crate::checkpoint::{BestModel, Checkpoint, DatasetFingerprint, CHECKPOINT_FORMAT};
 use crate::classify;
 use crate::config::ModelConfig;
 use crate::dataset::PreferenceDataset;
 use crate::error::LearnError;
+use crate::learner::Learner;
+use crate::metrics::{EpochMetrics, Progress, Step, TrainOutcome};
 use crate::pairs::{evaluate_rewards, PairStates};
 use crate::rng::Rng;
 use crate::snapshot::Snapshot;
-use crate::training::{
-    default_clock, model_features, training_split, BestModel, Checkpoint, Clock,
-    DatasetFingerprint, EpochMetrics, Learner, Objective, Progress, Resampler, Step, TrainConfig,
-    TrainOutcome, CHECKPOINT_FORMAT,
-};
+use crate::train_config::{model_features, training_split, Objective, TrainConfig};
+
+/// Fresh training pairs for an epoch (the reference code resampled MNIST pairs every epoch):
+/// called with the epoch number, returns a dataset whose training pairs replace the stored ones.
+pub type Resampler<'a> = &'a dyn Fn(usize) -> Result<PreferenceDataset, LearnError>;
+
+/// Seconds on some monotonic clock.
+pub type Clock = Box<dyn Fn() -> f64>;
+
+/// The clock of a native build (seconds since the first call); wasm32 has none by default.
+pub fn default_clock() -> Clock {
+    #[cfg(not(target_arch = "wasm32"))]
+    {
+        let start = std::time::Instant::now();
+        Box::new(move || start.elapsed().as_secs_f64())
+    }
+    #[cfg(target_arch = "wasm32")]
+    {
+        Box::new(|| 0.0)
+    }
+}
 
 /// The epoch in progress.
 struct EpochRun {
@@ -67,7 +86,7 @@ pub struct TrainSession<'a, L: Learner> {
 
 impl<'a, L: Learner> TrainSession<'a, L> {
     /// A session from a fresh `learner` (initialised from `Rng::new(config.seed).fork(0)`, as
-    /// [`crate::training::NativeLearner::init`] is given it).
+    /// [`crate::learner::NativeLearner::init`] is given it).
     pub fn new(
         dataset: &'a PreferenceDataset,
         model: &ModelConfig,

@@ -15,9 +15,11 @@ use ddt_learn::dataset::file::{dataset_bytes, parse_dataset};
 use ddt_learn::dataset::{
     DatasetMeta, ObservationStore, PairRecord, PreferenceDataset, SnippetRecord, Split,
 };
+use ddt_learn::learner::{Learner, NativeLearner};
 use ddt_learn::loss::classification_backward;
+use ddt_learn::metrics::Step;
 use ddt_learn::rng::Rng;
-use ddt_learn::training::{Learner, NativeLearner, Objective, Step, TrainConfig};
+use ddt_learn::train_config::{Objective, TrainConfig};
 use ddt_learn::tree::SimpleTree;
 use ddt_learn::TrainSession;
 use ndarray::array;

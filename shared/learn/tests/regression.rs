@@ -8,8 +8,10 @@
 mod tiny;
 
 use ddt_learn::distill::regression_targets;
+use ddt_learn::learner::NativeLearner;
 use ddt_learn::loss::regression_backward;
-use ddt_learn::training::{NativeLearner, Objective, Step};
+use ddt_learn::metrics::Step;
+use ddt_learn::train_config::Objective;
 use ddt_learn::TrainSession;
 use ndarray::Array2;
 

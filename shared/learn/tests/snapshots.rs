@@ -5,9 +5,11 @@
 
 use std::path::Path;
 
+use ddt_learn::checkpoint::Checkpoint;
 use ddt_learn::config::ModelConfig;
+use ddt_learn::learner::NativeLearner;
+use ddt_learn::metrics::Step;
 use ddt_learn::snapshot::Snapshot;
-use ddt_learn::training::{Checkpoint, NativeLearner, Step};
 use ddt_learn::TrainSession;
 
 #[path = "common/tiny.rs"]

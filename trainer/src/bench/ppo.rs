@@ -12,7 +12,7 @@ use std::time::Instant;
 use ndarray::Array2;
 
 use crate::env::cartpole::StartDistribution;
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::rl::actor_critic::multiply_adds;
 use crate::rl::ppo::{
     evaluate_policy, train_ppo, PpoConfig, PpoGradient, ReturnStats, RewardSource,
@@ -79,7 +79,7 @@ pub fn matmul_rate(rows: usize, width: usize, min_seconds: f64) -> f64 {
     2.0 * (rows * width * width * products) as f64 / t0.elapsed().as_secs_f64()
 }
 
-fn run_one(config: &PpoConfig, gradient: PpoGradient) -> Result<PpoRun, DataError> {
+fn run_one(config: &PpoConfig, gradient: PpoGradient) -> Result<PpoRun, TrainerError> {
     let start = StartDistribution::OutOfDistribution;
     let t0 = Instant::now();
     let policy = train_ppo(
@@ -106,7 +106,7 @@ fn run_one(config: &PpoConfig, gradient: PpoGradient) -> Result<PpoRun, DataErro
 pub fn bench_ppo(
     config: &PpoConfig,
     on_engine: &dyn Fn(&str),
-) -> Result<PpoBenchResult, DataError> {
+) -> Result<PpoBenchResult, TrainerError> {
     on_engine("hand-derived gradient");
     let hand_derived = run_one(config, PpoGradient::HandDerived)?;
     on_engine("burn autodiff");

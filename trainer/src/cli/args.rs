@@ -405,13 +405,13 @@ pub(crate) struct TrainArgs {
     #[arg(long, value_enum)]
     pub(crate) node: Option<NodeArg>,
     /// Sophisticated nodes: convolution output channels.
-    #[arg(long, default_value_t = ddt_train::presets::CONV_CHANNELS)]
+    #[arg(long, default_value_t = ddt_learn::presets::CONV_CHANNELS)]
     pub(crate) conv_channels: usize,
     /// Sophisticated nodes: convolution kernel size.
-    #[arg(long, default_value_t = ddt_train::presets::CONV_KERNEL)]
+    #[arg(long, default_value_t = ddt_learn::presets::CONV_KERNEL)]
     pub(crate) conv_kernel: usize,
     /// Sophisticated nodes: convolution stride.
-    #[arg(long, default_value_t = ddt_train::presets::CONV_STRIDE)]
+    #[arg(long, default_value_t = ddt_learn::presets::CONV_STRIDE)]
     pub(crate) conv_stride: usize,
     /// MLP: hidden widths, comma separated.
     #[arg(long, value_delimiter = ',')]

@@ -5,9 +5,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
+use ddt_learn::dataset::file::{read_dataset, write_dataset};
 use ddt_learn::dataset::merge;
-use ddt_train::prefs::dataset::{PreferenceDataset, Split};
-use ddt_train::prefs::file::{read_dataset, write_dataset};
+use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_train::prefs::gatherer::{SyntheticLabeler, TiePolicy};
 use ddt_train::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use ddt_train::sources::mnist;
@@ -118,7 +118,7 @@ fn samples_from_dataset(
             d.observations.shape
         );
     };
-    let ddt_train::prefs::store::ObservationData::U8 { data, .. } = &d.observations.data else {
+    let ddt_learn::dataset::store::ObservationData::U8 { data, .. } = &d.observations.data else {
         anyhow::bail!(
             "{}: observations: expected U8 pixels (samples are stored as u8 levels), found F32",
             file.display()
@@ -295,7 +295,7 @@ pub(crate) fn run(command: DataCommand) -> Result<()> {
         DataCommand::Validate { file } => {
             let d = read_dataset(&file)?;
             // The split `train` will use: validation agrees with training on what is usable.
-            let (train, validation) = ddt_learn::training::training_split(&d)
+            let (train, validation) = ddt_learn::train_config::training_split(&d)
                 .with_context(|| format!("{}: not trainable", file.display()))?;
             // The input a tree trained on it declares passes the tree format's check, so a
             // valid dataset trains and exports (train checks the same before it starts).

@@ -8,12 +8,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
+use ddt_learn::dataset::file::{read_dataset_with_record, write_dataset};
 use ddt_learn::distill::{fidelity, read_teacher_rewards, Fidelity};
 use ddt_learn::snapshot::load_scorer;
+use ddt_learn::train_config::model_features;
 use ddt_train::distill::{taught_dataset, Teacher};
 use ddt_train::fresh_pairs::FreshPairs;
-use ddt_train::prefs::file::{read_dataset_with_record, write_dataset};
-use ddt_train::train::model_features;
 
 use super::args::{DistillArgs, ModelArg, ObjectiveArg};
 use super::train::run_train;

@@ -4,10 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
+use ddt_learn::dataset::file::read_dataset;
+use ddt_learn::dataset::Split;
 use ddt_learn::pairs::{evaluate_rewards, StateRewards};
-use ddt_train::prefs::dataset::Split;
-use ddt_train::prefs::file::read_dataset;
-use ddt_train::train::model_features;
+use ddt_learn::train_config::model_features;
 
 use super::args::*;
 

@@ -4,12 +4,12 @@ use std::collections::BTreeMap;
 
 use anyhow::{Context, Result};
 
+use ddt_learn::dataset::file::read_dataset;
+use ddt_learn::dataset::Split;
+use ddt_learn::presets::{self, ModelKind};
 use ddt_learn::query::QueryStrategy;
 use ddt_train::label_simulation::{simulate as run_session, BudgetPoint};
 use ddt_train::plot::{line_chart, line_chart_png, Series};
-use ddt_train::prefs::dataset::Split;
-use ddt_train::prefs::file::read_dataset;
-use ddt_train::presets::{self, ModelKind};
 
 use super::args::{Preset, SimulateArgs, StrategyArg};
 

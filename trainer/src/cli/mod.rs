@@ -1,5 +1,5 @@
 //! The `ddt-train` binary's own modules (not part of the library): argument parsing and one
-//! module per group of commands. Errors are `anyhow` here, `DataError` in the library.
+//! module per group of commands. Errors are `anyhow` here, `TrainerError` in the library.
 
 pub(crate) mod args;
 #[cfg(feature = "burn")]

@@ -5,18 +5,20 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
+use ddt_learn::checkpoint::Checkpoint;
 use ddt_learn::config::{CnnRewardConfig, LeafConfig, ModelConfig, NodeConfig};
+use ddt_learn::dataset::file::read_dataset_with_record;
 use ddt_learn::dataset::merge::{choose_labels, LabelChoice};
+use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::distill::regression_targets;
-use ddt_learn::training::{Checkpoint, Objective};
-use ddt_train::error::DataError;
-use ddt_train::prefs::dataset::{PreferenceDataset, Split};
-use ddt_train::prefs::file::read_dataset_with_record;
-use ddt_train::presets;
+use ddt_learn::presets;
+use ddt_learn::train_config::Objective;
+use ddt_learn::train_config::{GradientEngine, TrainConfig};
+use ddt_train::error::TrainerError;
 use ddt_train::progress::{ProgressMode, Reporter};
 use ddt_train::recipes::{self, GridworldDataConfig};
 use ddt_train::run_files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
-use ddt_train::train::{train, GradientEngine, TrainConfig, TrainRequest};
+use ddt_train::train::{train, TrainRequest};
 
 use super::args::*;
 use super::data::load_mnist;
@@ -340,7 +342,7 @@ fn resampler(cfg: &RunConfig, dataset: &PreferenceDataset) -> Result<Option<Epoc
             let seed = dataset.meta.seed.unwrap_or(0);
             Some(Box::new(move |epoch: usize| {
                 recipes::gridworld(&recipe, &images, seed ^ (0x5EED_0000 + epoch as u64))
-                    .map_err(DataError::into_learn)
+                    .map_err(TrainerError::into_learn)
             }))
         }
     })

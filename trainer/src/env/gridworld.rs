@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use super::Environment;
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::sources::mnist::{DigitImages, PIXELS};
 use ddt_learn::rng::Rng;
 
@@ -36,12 +36,12 @@ impl Grid {
         digits: &[u8],
         pool: &[Vec<usize>],
         rng: &mut Rng,
-    ) -> Result<Self, DataError> {
+    ) -> Result<Self, TrainerError> {
         if size == 0 {
-            return Err(DataError::parameter("grid size", ">= 1", 0));
+            return Err(TrainerError::parameter("grid size", ">= 1", 0));
         }
         if digits.is_empty() {
-            return Err(DataError::parameter(
+            return Err(TrainerError::parameter(
                 "grid digits",
                 "at least one digit",
                 "none",
@@ -49,7 +49,7 @@ impl Grid {
         }
         for &d in digits {
             if pool.get(usize::from(d)).is_none_or(|p| p.is_empty()) {
-                return Err(DataError::input(
+                return Err(TrainerError::input(
                     format!("images of digit {d}"),
                     "at least one",
                     0,

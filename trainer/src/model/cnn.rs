@@ -10,7 +10,7 @@ use burn::tensor::{Device, Tensor};
 pub use ddt_learn::config::{CnnRewardConfig, ConvLayerConfig};
 use ddt_learn::rng::Rng;
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::model::layers::{param, DenseLayer};
 use crate::model::BurnInit;
 
@@ -42,7 +42,7 @@ impl BurnInit for CnnRewardConfig {
     type Module = CnnReward;
 
     /// The module holding ddt-learn's initial draw ([`CnnRewardConfig::draw`]).
-    fn init(&self, device: &Device, rng: &mut Rng) -> Result<CnnReward, DataError> {
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<CnnReward, TrainerError> {
         let shapes = self.shapes()?;
         let mut values = self.draw(rng)?.into_iter();
         let mut next = || values.next().unwrap_or_default();

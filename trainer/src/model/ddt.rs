@@ -16,7 +16,7 @@ pub use ddt_learn::config::{ConvOut, LeafConfig, NodeConfig, RewardDdtConfig};
 use ddt_learn::rng::Rng;
 use ddt_learn::tree::{SimpleTree, SophisticatedTree};
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::model::BurnInit;
 
 /// A sophisticated node's parameters.
@@ -95,14 +95,14 @@ impl BurnInit for RewardDdtConfig {
 
     /// The module holding ddt-learn's initial draw ([`SimpleTree::init`],
     /// [`SophisticatedTree::init`]): the same numbers the hand-derived trees start from.
-    fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardDdt, DataError> {
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardDdt, TrainerError> {
         let tree = match self.node {
             NodeConfig::Simple => SimpleTree::init(self, rng)?.export(Default::default()),
             NodeConfig::Sophisticated { .. } => {
                 SophisticatedTree::init(self, rng)?.export(Default::default())
             }
         }
-        .map_err(|e| DataError::input("initial tree", "a valid tree", e))?;
+        .map_err(|e| TrainerError::input("initial tree", "a valid tree", e))?;
         let mut module = RewardDdt::from_tree(&tree, self.train_beta, device)?;
         // The config as given (the exported tree's may differ in beta by a rounding of ln/exp).
         module.fixed.config = self.clone();
@@ -320,7 +320,7 @@ impl RewardDdt {
         tree: &RewardTree,
         train_beta: bool,
         device: &Device,
-    ) -> Result<Self, DataError> {
+    ) -> Result<Self, TrainerError> {
         let spec = tree.spec();
         let n_nodes = tree.n_nodes();
         let (n, l) = (&spec.nodes[0], &spec.leaves);
@@ -379,15 +379,15 @@ impl RewardDdt {
     }
 }
 
-fn mixed_nodes() -> DataError {
-    DataError::input("nodes", "all simple or all sophisticated", "a mix")
+fn mixed_nodes() -> TrainerError {
+    TrainerError::input("nodes", "all simple or all sophisticated", "a mix")
 }
 
 /// A simple-node tree's weights [input_len, n_nodes] (column i is node i's) and biases.
 fn simple_params(
     tree: &RewardTree,
     device: &Device,
-) -> Result<(Param<Tensor<2>>, Param<Tensor<1>>), DataError> {
+) -> Result<(Param<Tensor<2>>, Param<Tensor<1>>), TrainerError> {
     let (n_nodes, input_len) = (tree.n_nodes(), tree.input_len());
     let mut wv = vec![0.0; input_len * n_nodes];
     let mut bv = vec![0.0; n_nodes];
@@ -407,7 +407,7 @@ fn simple_params(
 }
 
 /// A sophisticated-node tree's nodes as burn parameters.
-fn conv_nodes_of(tree: &RewardTree, device: &Device) -> Result<Vec<ConvNode>, DataError> {
+fn conv_nodes_of(tree: &RewardTree, device: &Device) -> Result<Vec<ConvNode>, TrainerError> {
     let spec = tree.spec();
     let InputSpec::Image { channels, .. } = spec.input else {
         return Err(mixed_nodes());

@@ -7,7 +7,7 @@ use burn::tensor::{Device, Tensor};
 pub use ddt_learn::config::MlpRewardConfig;
 use ddt_learn::rng::Rng;
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::model::layers::{param, DenseLayer};
 use crate::model::BurnInit;
 
@@ -22,7 +22,7 @@ impl BurnInit for MlpRewardConfig {
     type Module = MlpReward;
 
     /// The module holding ddt-learn's initial draw ([`MlpRewardConfig::draw`]).
-    fn init(&self, device: &Device, rng: &mut Rng) -> Result<MlpReward, DataError> {
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<MlpReward, TrainerError> {
         let mut values = self.draw(rng)?.into_iter();
         let mut next = || values.next().unwrap_or_default();
         Ok(MlpReward {

@@ -13,7 +13,7 @@ use ddt_learn::adam::{Adam, AdamStep};
 use ddt_learn::rng::Rng;
 use ddt_learn::snapshot::Snapshot;
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::model::{BurnInit, RewardDdt, RewardModel};
 
 struct Collect(Vec<Vec<f32>>);
@@ -38,9 +38,9 @@ pub use ddt_learn::snapshot::check_lengths;
 pub fn module_of(
     snapshot: &Snapshot,
     device: &burn::tensor::Device,
-) -> Result<RewardModel, DataError> {
+) -> Result<RewardModel, TrainerError> {
     let tree = |t: Result<ddt_core::RewardTree, ddt_core::FormatError>, train_beta| {
-        let tree = t.map_err(|e| DataError::input("snapshot", "a valid tree", e))?;
+        let tree = t.map_err(|e| TrainerError::input("snapshot", "a valid tree", e))?;
         Ok(RewardModel::Ddt(RewardDdt::from_tree(
             &tree, train_beta, device,
         )?))
@@ -54,7 +54,8 @@ pub fn module_of(
     };
     snapshot.check()?;
     let module = config.init(device, &mut Rng::new(0))?;
-    load(module, values).map_err(|e| DataError::input("model parameters", "the model's shapes", e))
+    load(module, values)
+        .map_err(|e| TrainerError::input("model parameters", "the model's shapes", e))
 }
 
 /// Lengths of the parameter slots, in visiting order.

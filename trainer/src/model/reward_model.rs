@@ -6,7 +6,7 @@ use burn::tensor::{Device, Tensor};
 pub use ddt_learn::config::ModelConfig;
 use ddt_learn::rng::Rng;
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::model::cnn::CnnReward;
 use crate::model::ddt::{DdtOutput, RewardDdt};
 use crate::model::mlp::MlpReward;
@@ -16,14 +16,14 @@ pub trait BurnInit {
     /// The module.
     type Module;
     /// The module with the parameters drawn from `rng`.
-    fn init(&self, device: &Device, rng: &mut Rng) -> Result<Self::Module, DataError>;
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<Self::Module, TrainerError>;
 }
 
 impl BurnInit for ModelConfig {
     type Module = RewardModel;
 
     /// The burn module, weights drawn from `rng` (ddt-learn's draw).
-    fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardModel, DataError> {
+    fn init(&self, device: &Device, rng: &mut Rng) -> Result<RewardModel, TrainerError> {
         Ok(match self {
             Self::Ddt(c) => RewardModel::Ddt(c.init(device, rng)?),
             Self::Mlp(c) => RewardModel::Mlp(c.init(device, rng)?),

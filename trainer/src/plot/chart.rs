@@ -11,7 +11,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::font::{ensure_fonts, FAMILY};
 use super::png::png_bytes_rgb;
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::escape::printable;
 
 /// One series: a name and (x, y) points (non-finite points are skipped).
@@ -162,7 +162,7 @@ pub fn line_chart(
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
-) -> Result<String, DataError> {
+) -> Result<String, TrainerError> {
     ensure_fonts()?;
     let titles = Titles {
         title,
@@ -172,7 +172,7 @@ pub fn line_chart(
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        draw(&root, &titles, series, 1).map_err(|e| DataError::Draw {
+        draw(&root, &titles, series, 1).map_err(|e| TrainerError::Draw {
             figure: format!("chart {title:?} (SVG)"),
             detail: e.to_string(),
         })?;
@@ -186,7 +186,7 @@ pub fn line_chart_png(
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
-) -> Result<Vec<u8>, DataError> {
+) -> Result<Vec<u8>, TrainerError> {
     let (w, h, rgb) = chart_pixels(title, x_label, y_label, series)?;
     png_bytes_rgb(w, h, &rgb)
 }
@@ -197,7 +197,7 @@ fn chart_pixels(
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
-) -> Result<(usize, usize, Vec<u8>), DataError> {
+) -> Result<(usize, usize, Vec<u8>), TrainerError> {
     ensure_fonts()?;
     let titles = Titles {
         title,
@@ -208,7 +208,7 @@ fn chart_pixels(
     let mut rgb = vec![255u8; w as usize * h as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        draw(&root, &titles, series, 2).map_err(|e| DataError::Draw {
+        draw(&root, &titles, series, 2).map_err(|e| TrainerError::Draw {
             figure: format!("chart {title:?} (PNG)"),
             detail: e.to_string(),
         })?;

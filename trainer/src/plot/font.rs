@@ -6,13 +6,13 @@ use std::sync::OnceLock;
 
 use plotters::style::{register_font, FontStyle};
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 
 /// The family name figures ask for.
 pub const FAMILY: &str = "sans-serif";
 
 /// Registers the embedded font (once per process; later calls return the first outcome).
-pub fn ensure_fonts() -> Result<(), DataError> {
+pub fn ensure_fonts() -> Result<(), TrainerError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         register_font(FAMILY, FontStyle::Normal, dejavu::sans::regular()).is_ok()
@@ -21,7 +21,7 @@ pub fn ensure_fonts() -> Result<(), DataError> {
     if ok {
         Ok(())
     } else {
-        Err(DataError::Draw {
+        Err(TrainerError::Draw {
             figure: "any figure".into(),
             detail: "the embedded DejaVu Sans font did not parse".into(),
         })

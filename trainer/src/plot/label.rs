@@ -3,7 +3,7 @@
 use plotters::prelude::*;
 
 use super::font::{ensure_fonts, FAMILY};
-use crate::error::DataError;
+use crate::error::TrainerError;
 
 /// The ink of labels.
 const INK: RGBColor = RGBColor(0x22, 0x22, 0x22);
@@ -17,9 +17,9 @@ pub fn draw_label(
     (x, y): (usize, usize),
     text: &str,
     size: u32,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     ensure_fonts()?;
-    let failed = |detail: String| DataError::Draw {
+    let failed = |detail: String| TrainerError::Draw {
         figure: format!("label {text:?} on a {width} x {height} image"),
         detail,
     };

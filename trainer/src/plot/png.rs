@@ -1,14 +1,14 @@
 //! PNG encoding of the figures' pixel buffers.
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 
 /// Encodes `width` x `height` RGBA pixels as PNG bytes.
-pub fn png_bytes(width: usize, height: usize, rgba: &[u8]) -> Result<Vec<u8>, DataError> {
+pub fn png_bytes(width: usize, height: usize, rgba: &[u8]) -> Result<Vec<u8>, TrainerError> {
     encode(width, height, rgba, png::ColorType::Rgba)
 }
 
 /// Encodes `width` x `height` RGB pixels (plotters' bitmap layout) as PNG bytes.
-pub fn png_bytes_rgb(width: usize, height: usize, rgb: &[u8]) -> Result<Vec<u8>, DataError> {
+pub fn png_bytes_rgb(width: usize, height: usize, rgb: &[u8]) -> Result<Vec<u8>, TrainerError> {
     encode(width, height, rgb, png::ColorType::Rgb)
 }
 
@@ -17,17 +17,17 @@ fn encode(
     height: usize,
     pixels: &[u8],
     colour: png::ColorType,
-) -> Result<Vec<u8>, DataError> {
-    let err = |e: png::EncodingError| DataError::Draw {
+) -> Result<Vec<u8>, TrainerError> {
+    let err = |e: png::EncodingError| TrainerError::Draw {
         figure: format!("a {width} x {height} PNG"),
         detail: e.to_string(),
     };
     let (w, h) = (
-        u32::try_from(width).map_err(|e| DataError::Draw {
+        u32::try_from(width).map_err(|e| TrainerError::Draw {
             figure: "a PNG".into(),
             detail: format!("width {width}: {e}"),
         })?,
-        u32::try_from(height).map_err(|e| DataError::Draw {
+        u32::try_from(height).map_err(|e| TrainerError::Draw {
             figure: "a PNG".into(),
             detail: format!("height {height}: {e}"),
         })?,

@@ -1,6 +1,6 @@
 //! Fragmenter: pairs of fixed-length snippets cut from trajectories.
 
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::prefs::trajectory::Trajectory;
 use ddt_learn::rng::Rng;
 
@@ -22,16 +22,16 @@ pub fn random_snippet_pairs(
     snippet_len: usize,
     n_pairs: usize,
     rng: &mut Rng,
-) -> Result<Vec<(Snippet, Snippet)>, DataError> {
+) -> Result<Vec<(Snippet, Snippet)>, TrainerError> {
     let usable: Vec<usize> = (0..trajectories.len())
         .filter(|&t| trajectories[t].len() >= snippet_len)
         .collect();
     if snippet_len == 0 {
-        return Err(DataError::parameter("snippet length", ">= 1", 0));
+        return Err(TrainerError::parameter("snippet length", ">= 1", 0));
     }
     if usable.is_empty() {
         let longest = trajectories.iter().map(Trajectory::len).max().unwrap_or(0);
-        return Err(DataError::parameter(
+        return Err(TrainerError::parameter(
             "snippet length",
             format!("<= the longest trajectory ({longest} states)"),
             snippet_len,

@@ -1,8 +1,8 @@
 //! Trajectory sources: an environment stepped by a policy.
 
 use crate::env::Environment;
-use crate::error::DataError;
-use crate::prefs::store::ObservationStore;
+use crate::error::TrainerError;
+use ddt_learn::dataset::store::ObservationStore;
 use ddt_learn::rng::Rng;
 
 /// A trajectory: the observation row of each state visited, and its true reward.
@@ -55,7 +55,7 @@ pub fn rollout<E: Environment, P: Policy>(
     len: usize,
     store: &mut ObservationStore,
     rng: &mut Rng,
-) -> Result<Trajectory, DataError> {
+) -> Result<Trajectory, TrainerError> {
     let mut steps = Vec::with_capacity(len);
     let mut rewards = Vec::with_capacity(len);
     env.reset(rng);

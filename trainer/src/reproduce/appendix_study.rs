@@ -9,16 +9,16 @@
 use ddt_core::RewardTree;
 use ddt_learn::classify::{evaluate_classifier, labelled_split, ClassScores};
 use ddt_learn::pairs::evaluate_rewards;
-use ddt_learn::training::Objective;
+use ddt_learn::train_config::Objective;
 use serde::{Deserialize, Serialize};
 
 use super::tree_look::{look, TreeLook};
 use super::{pct, Kind, Run, Task, TrainedCell};
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::model::ModelConfig;
-use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::recipes::{self, GridworldDataConfig, MnistTask};
-use crate::train::{model_features, TrainConfig};
+use ddt_learn::dataset::{PreferenceDataset, Split};
+use ddt_learn::train_config::{model_features, TrainConfig};
 
 /// The routing penalty's strengths for the window comparison: the paper gives lambda only for
 /// its Atari trees (0.05); 1 is a strong one (the penalty then weighs about as much as the
@@ -56,7 +56,7 @@ struct Shown {
 }
 
 /// Writes the appendix section (MNIST 0-3; its cells are trained here unless done).
-pub(super) fn appendix_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+pub(super) fn appendix_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     let dataset = run.dataset(ENV)?;
     md.push_str("## The appendix's comparisons on MNIST 0-3\n\nThe paper's Appendix C shows these as figures only. Each table puts the trees' node heatmaps side by side (node 0 = A, the root; 1 = B; 2 = C: p(left) of the black image with one pixel on minus that of the black image, red = towards left); the numbers are read off each tree on the task's held-out images: *digit → leaf* is each digit's most common argmax leaf and its share, *smooth* the mean neighbour correlation of the node heatmaps (1 = strokes, 0 = speckle), *leaf values* the leaves' argmax rewards. Traces and leaf usage are in each tree's figures directory.\n\n");
     let reward_tree = shown_trained(
@@ -73,7 +73,7 @@ pub(super) fn appendix_study(run: &mut Run<'_>, md: &mut String) -> Result<(), D
     Ok(())
 }
 
-fn read_tree(run: &Run<'_>, cell: &TrainedCell) -> Result<RewardTree, DataError> {
+fn read_tree(run: &Run<'_>, cell: &TrainedCell) -> Result<RewardTree, TrainerError> {
     Ok(ddt_core::io::read_tree_file(
         &run.out.join(&cell.model_file),
     )?)
@@ -86,7 +86,7 @@ fn shown_trained(
     kind: Kind,
     name: &str,
     label: &str,
-) -> Result<Shown, DataError> {
+) -> Result<Shown, TrainerError> {
     let cell = run.trained(ENV, kind)?;
     shown(run, dataset, &cell, name, label)
 }
@@ -98,7 +98,7 @@ fn shown(
     cell: &TrainedCell,
     name: &str,
     label: &str,
-) -> Result<Shown, DataError> {
+) -> Result<Shown, TrainerError> {
     Ok(Shown {
         label: label.into(),
         figures: format!("figures/{name}"),
@@ -120,7 +120,7 @@ fn accuracy_on_tables_pairs(
     run: &Run<'_>,
     cell: &TrainedCell,
     dataset: &PreferenceDataset,
-) -> Result<String, DataError> {
+) -> Result<String, TrainerError> {
     let pairs = dataset.pair_indices(Split::Validation);
     let s = evaluate_rewards(
         &read_tree(run, cell)?,
@@ -193,7 +193,7 @@ fn variant(
     dataset: &PreferenceDataset,
     kind: Kind,
     tweak: impl FnOnce(&mut ModelConfig, &mut TrainConfig),
-) -> Result<TrainedCell, DataError> {
+) -> Result<TrainedCell, TrainerError> {
     run.cell(name, |run| {
         let (mut model, mut config) = run.model_config(dataset, kind)?;
         tweak(&mut model, &mut config);
@@ -206,7 +206,7 @@ fn classification_vs_reward(
     md: &mut String,
     dataset: &PreferenceDataset,
     reward_tree: &Shown,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     let name = "classify__mnist-0-3__crl";
     let cell: ClassifierCell = run.cell(name, |run| {
         let (model, mut config) = run.model_config(dataset, Kind::Crl)?;
@@ -275,7 +275,7 @@ fn il_vs_crl(
     md: &mut String,
     dataset: &PreferenceDataset,
     reward_tree: &Shown,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     let crl = shown_trained(
         run,
         dataset,
@@ -340,11 +340,11 @@ fn simple_vs_sophisticated(
     md: &mut String,
     dataset: &PreferenceDataset,
     reward_tree: &Shown,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     let name = "train__mnist-0-3__il-conv3";
     let cell = variant(run, name, dataset, Kind::Il, |model, _| {
         if let ModelConfig::Ddt(tree) = model {
-            tree.node = crate::presets::sophisticated_node(CONV.0, CONV.1, CONV.2);
+            tree.node = ddt_learn::presets::sophisticated_node(CONV.0, CONV.1, CONV.2);
         }
     })?;
     let conv = shown(
@@ -371,7 +371,7 @@ fn simple_vs_sophisticated(
 
 /// MNIST 0-3's dataset with snippets of `window` states (pairs at this scale; at most
 /// [`LONG_WINDOW_PAIRS`] for long snippets).
-fn window_dataset(run: &mut Run<'_>, window: usize) -> Result<PreferenceDataset, DataError> {
+fn window_dataset(run: &mut Run<'_>, window: usize) -> Result<PreferenceDataset, TrainerError> {
     let task = MnistTask::ZeroThree;
     let mut c = if run.sizes.data_fast {
         GridworldDataConfig::fast(task)
@@ -398,7 +398,7 @@ fn penalty_windows(
     run: &mut Run<'_>,
     md: &mut String,
     dataset: &PreferenceDataset,
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     let mut rows = vec![shown_trained(
         run,
         dataset,

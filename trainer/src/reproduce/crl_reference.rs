@@ -6,14 +6,16 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::{io, paper, pct, Kind, Run, Task, TrainedCell};
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::model::ModelConfig;
-use crate::prefs::dataset::PreferenceDataset;
-use crate::prefs::dataset::Split;
 use crate::recipes::MnistTask;
 use crate::rl::gridworld_score::GridworldScores;
-use crate::train::{model_features, train, Silent, TrainConfig, TrainRequest};
+use crate::train::{train, TrainRequest};
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::dataset::Split;
+use ddt_learn::metrics::Silent;
 use ddt_learn::pairs::evaluate_rewards;
+use ddt_learn::train_config::{model_features, TrainConfig};
 
 /// The reference code's CRL training: 1,000 training and 100 validation pairs, batches of 50,
 /// 100 epochs without early stopping.
@@ -89,7 +91,7 @@ struct ReferenceSettings {
 
 /// Trains `run.sizes.reference_seeds` CRL trees per task with the reference code's settings and
 /// writes the section comparing them with this project's CRL trees and the paper's.
-pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     let n = run.sizes.reference_seeds;
     let pairs = run.sizes.pairs.unwrap_or(REFERENCE_PAIRS);
     let epochs = run.sizes.epochs.unwrap_or(REFERENCE_EPOCHS);
@@ -129,7 +131,7 @@ fn reference_setup(
     run: &mut Run<'_>,
     env: Task,
     settings: &ReferenceSettings,
-) -> Result<(PreferenceDataset, ModelConfig, TrainConfig), DataError> {
+) -> Result<(PreferenceDataset, ModelConfig, TrainConfig), TrainerError> {
     let small = run.dataset_file(
         env,
         &format!("{env}-reference"),
@@ -146,7 +148,7 @@ fn reference_setup(
 
 /// MNIST 0-3's CRL tree with the reference code's settings, seed 0, as a training cell with
 /// its figures (the appendix draws it); the same tree as seed 0 of [`crl_reference_study`].
-pub(super) fn reference_tree_cell(run: &mut Run<'_>) -> Result<TrainedCell, DataError> {
+pub(super) fn reference_tree_cell(run: &mut Run<'_>) -> Result<TrainedCell, TrainerError> {
     let task = MnistTask::ZeroThree;
     let env = Task::Mnist(task);
     let settings = ReferenceSettings {
@@ -167,7 +169,7 @@ fn reference_seeds(
     run: &mut Run<'_>,
     env: Task,
     settings: &ReferenceSettings,
-) -> Result<CrlReferenceCell, DataError> {
+) -> Result<CrlReferenceCell, TrainerError> {
     let t0 = Instant::now();
     let pairs = settings.pairs;
     let (small, model, mut config) = reference_setup(run, env, settings)?;
@@ -181,16 +183,16 @@ fn reference_seeds(
         config.seed = seed;
         let out = train(
             TrainRequest::new(&small, &model, &config),
-            &mut Silent as &mut dyn crate::train::Progress,
+            &mut Silent as &mut dyn ddt_learn::metrics::Progress,
         )?;
-        let tree = out
-            .best_tree
-            .ok_or_else(|| DataError::input("CRL reference model", "a tree", "no tree exported"))?;
+        let tree = out.best_tree.ok_or_else(|| {
+            TrainerError::input("CRL reference model", "a tree", "no tree exported")
+        })?;
         let path = dir.join(format!("tree-seed{seed}.json"));
         ddt_core::io::write_tree_file(&path, &tree)?;
         // A tree always has an argmax reward.
         let argmax = |v: Option<f64>| {
-            v.ok_or_else(|| DataError::input("CRL reference tree", "an argmax reward", "none"))
+            v.ok_or_else(|| TrainerError::input("CRL reference tree", "an argmax reward", "none"))
         };
         let best = &out.history[out.best_epoch - 1];
         let scores = evaluate_rewards(&tree, &main, &main_validation, &features)?;

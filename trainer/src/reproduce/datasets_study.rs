@@ -8,10 +8,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{pct, Kind, PpoReward, Run, Task, TrainedCell};
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
-use crate::error::DataError;
-use crate::prefs::dataset::PreferenceDataset;
+use crate::error::TrainerError;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
+use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::pairs::StateRewards;
 use ddt_learn::parallel::{map_on_threads, threads};
 
@@ -52,7 +52,7 @@ fn right_of_centre_angle(dataset: &PreferenceDataset) -> Option<f64> {
 /// The CRL tree and the MLP of each of `run.sizes.data_seeds` datasets.
 pub(super) fn trees_and_mlps(
     run: &mut Run<'_>,
-) -> Result<(Vec<TrainedCell>, Vec<TrainedCell>), DataError> {
+) -> Result<(Vec<TrainedCell>, Vec<TrainedCell>), TrainerError> {
     let n = run.sizes.data_seeds;
     let trees = (0..n)
         .map(|d| run.trained_on(Task::CartPole, d, Kind::Crl, 0))
@@ -65,7 +65,7 @@ pub(super) fn trees_and_mlps(
 
 /// Trains the CRL tree and the MLP on each of `run.sizes.data_seeds` datasets, runs PPO from
 /// the out-of-distribution start on each reward, and writes the section.
-pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     let n = run.sizes.data_seeds;
     let (trees, mlps) = trees_and_mlps(run)?;
     let truth = run.ppo(PpoReward::Truth, StartDistribution::OutOfDistribution)?;
@@ -147,7 +147,7 @@ pub(super) fn out_of_distribution_cell(
     run: &mut Run<'_>,
     trees: &[TrainedCell],
     mlps: &[TrainedCell],
-) -> Result<DatasetsCell, DataError> {
+) -> Result<DatasetsCell, TrainerError> {
     let n = run.sizes.data_seeds;
     let out = StartDistribution::OutOfDistribution;
     run.cell(&format!("datasets__out__{n}datasets"), |run| {
@@ -170,7 +170,7 @@ pub(super) fn out_of_distribution_cell(
                 argmax: *argmax,
             };
             let policy = train_ppo(&config, out, &source)?;
-            Ok::<_, DataError>(evaluate_policy(&policy, out, episodes, 1_000))
+            Ok::<_, TrainerError>(evaluate_policy(&policy, out, episodes, 1_000))
         })?;
         let mut per_dataset = Vec::new();
         let mut it = returns.into_iter();
@@ -188,7 +188,7 @@ pub(super) fn out_of_distribution_cell(
 fn in_distribution_cell(
     run: &mut Run<'_>,
     trees: &[TrainedCell],
-) -> Result<InDistributionCell, DataError> {
+) -> Result<InDistributionCell, TrainerError> {
     let n = run.sizes.data_seeds;
     let inside = StartDistribution::InDistribution;
     run.cell(&format!("datasets__in__{n}datasets"), |run| {
@@ -208,7 +208,7 @@ fn in_distribution_cell(
                 argmax: false,
             };
             let policy = train_ppo(&config, inside, &source)?;
-            Ok::<_, DataError>(evaluate_policy(&policy, inside, episodes, 1_000))
+            Ok::<_, TrainerError>(evaluate_policy(&policy, inside, episodes, 1_000))
         })?;
         Ok(InDistributionCell {
             returns,
@@ -225,7 +225,7 @@ fn table_rows(
     mlps: &[TrainedCell],
     cell: &DatasetsCell,
     in_cell: &InDistributionCell,
-) -> Result<Tally, DataError> {
+) -> Result<Tally, TrainerError> {
     let mut tally = Tally::default();
     let deg = |rad: f64| rad.to_degrees();
     for (d, (((tree, mlp), returns), in_returns)) in trees

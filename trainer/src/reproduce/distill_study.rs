@@ -12,16 +12,16 @@ use super::datasets_study::{out_of_distribution_cell, trees_and_mlps};
 use super::{data_stem, pct, Kind, Run, Task, TrainedCell};
 use crate::distill::{taught_dataset, Teacher};
 use crate::env::cartpole::X_THRESHOLD;
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::fresh_pairs::FreshPairs;
 use crate::model::ModelConfig;
-use crate::prefs::dataset::{PreferenceDataset, Split};
 use crate::recipes::MnistTask;
 use crate::rl::ppo::ReturnStats;
 use crate::rl::reward_probe::{preferred_pole_angle, rewards_by_pole_angle};
-use crate::train::model_features;
+use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::distill::{fidelity, regression_targets, spearman, Fidelity};
-use ddt_learn::training::Objective;
+use ddt_learn::train_config::model_features;
+use ddt_learn::train_config::Objective;
 
 /// A tree distilled from a teacher, and its fidelity on the dataset's validation pairs.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -44,7 +44,7 @@ impl Run<'_> {
         teacher: &TrainedCell,
         (kind, objective): (Kind, Objective),
         fresh: Option<FreshPairs>,
-    ) -> Result<DistilledCell, DataError> {
+    ) -> Result<DistilledCell, TrainerError> {
         self.cell(name, |run| {
             let t0 = Instant::now();
             let scorer = run.scorer(teacher)?;
@@ -96,7 +96,7 @@ fn variants(fresh: FreshPairs) -> [(&'static str, Option<FreshPairs>, Objective)
 
 /// The pole angle (degrees) a model prefers at the track's edge, and its soft reward over the
 /// probe's angles there.
-fn edge(run: &Run<'_>, cell: &TrainedCell) -> Result<(f64, Vec<f32>), DataError> {
+fn edge(run: &Run<'_>, cell: &TrainedCell) -> Result<(f64, Vec<f32>), TrainerError> {
     let model = run.scorer(cell)?;
     let (angle, _) = preferred_pole_angle(model.as_ref(), X_THRESHOLD)?;
     let (_, rewards) = rewards_by_pole_angle(model.as_ref(), X_THRESHOLD)?;
@@ -110,7 +110,10 @@ fn same_lean(student: f64, teacher: f64) -> bool {
 
 /// CartPole: each dataset's MLP distilled into a CRL tree of the tables' settings, from the
 /// dataset's pairs alone, with as many fresh pairs from both starts, and by regression.
-pub(super) fn cartpole_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+pub(super) fn cartpole_distill_study(
+    run: &mut Run<'_>,
+    md: &mut String,
+) -> Result<(), TrainerError> {
     let n = run.sizes.data_seeds;
     let (trees, mlps) = trees_and_mlps(run)?;
     let ood = out_of_distribution_cell(run, &trees, &mlps)?;
@@ -226,7 +229,7 @@ impl LeanTally {
 
 /// MNIST 0-3 and 0-9: the CNN baseline distilled into an IL tree of the task's settings,
 /// beside the IL tree trained on the true labels.
-pub(super) fn mnist_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+pub(super) fn mnist_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     md.push_str("## What the CNN rewards reward: MNIST CNNs distilled into trees\n\nThe CNN baseline of each task teaches an IL tree of the task's settings on the dataset's pairs (as above, the CNN's preference probability is the label). Fidelity on the validation pairs: agreement with the CNN, Spearman rank correlation of per-state rewards, and the tree's accuracy on the dataset's own (true-reward) labels, beside the CNN's and the true-label IL tree's.\n\n| task | CNN: epochs, val. acc. (%) | distilled tree: agreement (%) | Spearman | accuracy on true labels (%) | IL tree on true labels: val. acc. (%) |\n|---|---|---|---|---|---|\n");
     let mut figures = String::new();
     for task in [MnistTask::ZeroThree, MnistTask::ZeroNine] {

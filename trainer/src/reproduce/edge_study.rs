@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{pct, Kind, PpoReward, Run, Task, TrainedCell};
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::preferred_pole_angle;
 use ddt_learn::pairs::StateRewards;
@@ -25,7 +25,7 @@ struct EdgeCell {
 /// the pole angle each model's reward prefers at the centre and at the edge (read off the model,
 /// before RL), the out-of-distribution return PPO reaches on it, and the data's angle by cart
 /// position.
-pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     let deg = |rad: f64| rad.to_degrees();
     let n = run.sizes.tree_seeds;
     md.push_str(&format!("## CartPole out of distribution: what each reward asks of the pole at the track's edge
@@ -53,7 +53,7 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
                 argmax: false,
             };
             let policy = train_ppo(&config, out, &source)?;
-            Ok::<_, DataError>(ReturnStats::of(&evaluate_policy(
+            Ok::<_, TrainerError>(ReturnStats::of(&evaluate_policy(
                 &policy, out, episodes, 1_000,
             )))
         })?;

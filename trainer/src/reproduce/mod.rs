@@ -31,27 +31,27 @@ use ddt_core::RewardTree;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::env::cartpole::StartDistribution;
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::escape::code_span;
 use crate::model::ModelConfig;
 use crate::plot::{line_chart, line_chart_png, Series};
-use crate::prefs::dataset::{PreferenceDataset, Split};
-use crate::prefs::file::{read_dataset, write_dataset};
-use crate::presets::{default_model, default_train, preset_values, ModelKind, Preset};
 use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use crate::rl::gridworld_score::{gridworld_scores, GridworldRlConfig, GridworldScores};
 use crate::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
 use crate::run_files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
 use crate::sources::mnist::DigitImages;
-use crate::train::{
-    model_features, train, EpochMetrics, Progress, Silent, TrainConfig, TrainRequest,
-};
+use crate::train::{train, TrainRequest};
 use appendix_study::appendix_study;
 use crl_reference::crl_reference_study;
 use datasets_study::datasets_study;
+use ddt_learn::checkpoint::Checkpoint;
+use ddt_learn::dataset::file::{read_dataset, write_dataset};
+use ddt_learn::dataset::{PreferenceDataset, Split};
+use ddt_learn::metrics::{EpochMetrics, Progress, Silent};
 use ddt_learn::pairs::{evaluate_rewards, StateRewards};
 use ddt_learn::parallel::threads;
-use ddt_learn::training::Checkpoint;
+use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind, Preset};
+use ddt_learn::train_config::{model_features, TrainConfig};
 use distill_study::{cartpole_distill_study, mnist_distill_study};
 use edge_study::edge_study;
 pub use scale_marker::ensure_scale;
@@ -301,16 +301,16 @@ impl PpoReward {
     }
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
-    move |source| DataError::from(crate::error::LearnError::io(path)(source))
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainerError + '_ {
+    move |source| TrainerError::from(crate::error::LearnError::io(path)(source))
 }
 
 impl Run<'_> {
     fn cell<T: Serialize + DeserializeOwned>(
         &mut self,
         name: &str,
-        compute: impl FnOnce(&mut Self) -> Result<T, DataError>,
-    ) -> Result<T, DataError> {
+        compute: impl FnOnce(&mut Self) -> Result<T, TrainerError>,
+    ) -> Result<T, TrainerError> {
         let path = self.out.join("cells").join(format!("{name}.json"));
         if let Ok(text) = std::fs::read_to_string(&path) {
             let value: Option<serde_json::Value> = serde_json::from_str(&text).ok();
@@ -332,9 +332,9 @@ impl Run<'_> {
         let v = compute(self)?;
         std::fs::create_dir_all(self.out.join("cells")).map_err(io(&self.out))?;
         let json = serde_json::to_value(&v)
-            .map_err(|e| DataError::invalid(&path, "report cell", "serialisable values", e))?;
+            .map_err(|e| TrainerError::invalid(&path, "report cell", "serialisable values", e))?;
         let text = serde_json::to_vec_pretty(&json)
-            .map_err(|e| DataError::invalid(&path, "report cell", "serialisable values", e))?;
+            .map_err(|e| TrainerError::invalid(&path, "report cell", "serialisable values", e))?;
         ddt_core::io::write_atomic(&path, &text).map_err(io(&path))?;
         // A cell's own `seconds` (a resumed training's includes its earlier invocations) is
         // what the timing table shows, as when the cell is loaded later.
@@ -350,12 +350,16 @@ impl Run<'_> {
         Ok(v)
     }
 
-    fn dataset(&mut self, env: Task) -> Result<PreferenceDataset, DataError> {
+    fn dataset(&mut self, env: Task) -> Result<PreferenceDataset, TrainerError> {
         self.dataset_with_seed(env, 0)
     }
 
     /// `env`'s dataset drawn with data seed `seed` (0: the tables' dataset).
-    fn dataset_with_seed(&mut self, env: Task, seed: u64) -> Result<PreferenceDataset, DataError> {
+    fn dataset_with_seed(
+        &mut self,
+        env: Task,
+        seed: u64,
+    ) -> Result<PreferenceDataset, TrainerError> {
         let (fast, pairs) = (self.sizes.data_fast, self.sizes.pairs);
         let stem = data_stem(env, seed);
         self.dataset_file(env, &stem, fast, pairs, seed)
@@ -370,7 +374,7 @@ impl Run<'_> {
         fast: bool,
         pairs: Option<(usize, usize)>,
         seed: u64,
-    ) -> Result<PreferenceDataset, DataError> {
+    ) -> Result<PreferenceDataset, TrainerError> {
         let images = self.images;
         self.data_file(stem, || {
             if let Task::Mnist(task) = env {
@@ -403,8 +407,8 @@ impl Run<'_> {
     fn data_file(
         &self,
         stem: &str,
-        make: impl FnOnce() -> Result<PreferenceDataset, DataError>,
-    ) -> Result<PreferenceDataset, DataError> {
+        make: impl FnOnce() -> Result<PreferenceDataset, TrainerError>,
+    ) -> Result<PreferenceDataset, TrainerError> {
         let path = self.out.join("data").join(format!("{stem}.safetensors"));
         if path.exists() {
             let d = read_dataset(&path)?;
@@ -421,7 +425,7 @@ impl Run<'_> {
         &self,
         dataset: &PreferenceDataset,
         kind: Kind,
-    ) -> Result<(ModelConfig, TrainConfig), DataError> {
+    ) -> Result<(ModelConfig, TrainConfig), TrainerError> {
         let env = dataset.meta.environment.as_str();
         let p = preset_values(env, self.sizes.train_preset, kind.model_kind());
         let mut model = default_model(dataset, kind.model_kind(), &p)?;
@@ -436,7 +440,7 @@ impl Run<'_> {
         Ok((model, train))
     }
 
-    fn trained(&mut self, env: Task, kind: Kind) -> Result<TrainedCell, DataError> {
+    fn trained(&mut self, env: Task, kind: Kind) -> Result<TrainedCell, TrainerError> {
         self.trained_with_seed(env, kind, 0)
     }
 
@@ -446,7 +450,7 @@ impl Run<'_> {
         env: Task,
         kind: Kind,
         seed: u64,
-    ) -> Result<TrainedCell, DataError> {
+    ) -> Result<TrainedCell, TrainerError> {
         self.trained_on(env, 0, kind, seed)
     }
 
@@ -458,7 +462,7 @@ impl Run<'_> {
         data_seed: u64,
         kind: Kind,
         seed: u64,
-    ) -> Result<TrainedCell, DataError> {
+    ) -> Result<TrainedCell, TrainerError> {
         let stem = data_stem(env, data_seed);
         let name = if seed == 0 {
             format!("train__{stem}__{kind}")
@@ -484,7 +488,7 @@ impl Run<'_> {
         model: &ModelConfig,
         config: &TrainConfig,
         distilled: Option<(&str, Option<&[f32]>)>,
-    ) -> Result<TrainedCell, DataError> {
+    ) -> Result<TrainedCell, TrainerError> {
         let mut metadata = serde_json::Map::new();
         let dir = self.out.join("runs").join(name);
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
@@ -526,14 +530,14 @@ impl Run<'_> {
         })
     }
 
-    fn scorer(&self, cell: &TrainedCell) -> Result<Box<dyn StateRewards>, DataError> {
+    fn scorer(&self, cell: &TrainedCell) -> Result<Box<dyn StateRewards>, TrainerError> {
         // An absolute path (cells of older reports) is kept as it is by `join`.
         Ok(ddt_learn::snapshot::load_scorer(
             &self.out.join(&cell.model_file),
         )?)
     }
 
-    fn gridworld(&mut self, env: Task, kind: Kind) -> Result<GridworldScores, DataError> {
+    fn gridworld(&mut self, env: Task, kind: Kind) -> Result<GridworldScores, TrainerError> {
         let trained = self.trained(env, kind)?;
         self.cell(&format!("gridworld__{env}__{kind}"), |run| {
             run.gridworld_scores(env, run.scorer(&trained)?.as_ref())
@@ -545,9 +549,13 @@ impl Run<'_> {
         &self,
         env: Task,
         model: &dyn StateRewards,
-    ) -> Result<GridworldScores, DataError> {
+    ) -> Result<GridworldScores, TrainerError> {
         let Task::Mnist(task) = env else {
-            return Err(DataError::parameter("gridworld", "an MNIST gridworld", env));
+            return Err(TrainerError::parameter(
+                "gridworld",
+                "an MNIST gridworld",
+                env,
+            ));
         };
         let config = GridworldRlConfig {
             size: task.grid_size(),
@@ -565,20 +573,20 @@ impl Run<'_> {
 
     /// The seed-0 CartPole tree with every cart-position weight negated: the mirror image of
     /// its tilt, with the same validation accuracy to within the data's asymmetry.
-    fn mirrored_tree(&mut self) -> Result<TrainedCell, DataError> {
+    fn mirrored_tree(&mut self) -> Result<TrainedCell, TrainerError> {
         let base = self.trained(Task::CartPole, Kind::Crl)?;
         self.cell("train__cartpole__crl-mirrored", |run| {
             let t0 = Instant::now();
             let source = run.out.join(&base.model_file);
             let tree = ddt_core::io::read_tree_file(&source)?;
             let mut spec: serde_json::Value = serde_json::from_str(&tree.to_json())
-                .map_err(|e| DataError::input("tree JSON", "valid JSON", e))?;
+                .map_err(|e| TrainerError::input("tree JSON", "valid JSON", e))?;
             for node in spec["nodes"].as_array_mut().into_iter().flatten() {
                 let w = &mut node["weights"][0];
                 *w = serde_json::json!(-w.as_f64().unwrap_or(0.0));
             }
             let mirrored = RewardTree::from_json(&spec.to_string())
-                .map_err(|e| DataError::input("mirrored tree", "a valid tree", e))?;
+                .map_err(|e| TrainerError::input("mirrored tree", "a valid tree", e))?;
             let relative = PathBuf::from("runs/train__cartpole__crl/tree-mirrored.json");
             let path = run.out.join(&relative);
             ddt_core::io::write_tree_file(&path, &mirrored)?;
@@ -616,7 +624,11 @@ impl Run<'_> {
         config
     }
 
-    fn ppo(&mut self, reward: PpoReward, start: StartDistribution) -> Result<PpoCell, DataError> {
+    fn ppo(
+        &mut self,
+        reward: PpoReward,
+        start: StartDistribution,
+    ) -> Result<PpoCell, TrainerError> {
         let trained = match reward {
             PpoReward::Truth => None,
             PpoReward::Mirrored => Some(self.mirrored_tree()?),
@@ -695,7 +707,7 @@ pub fn reproduce(
     out: &Path,
     images: &DigitImages,
     log: &mut dyn FnMut(&str),
-) -> Result<PathBuf, DataError> {
+) -> Result<PathBuf, TrainerError> {
     ensure_scale(out, scale)?;
     let t0 = Instant::now();
     let mut run = Run {
@@ -744,7 +756,7 @@ pub fn reproduce(
 type NamedCurve = (String, Vec<(f64, f64)>);
 
 /// The CartPole RL table (the paper's Table 1); returns each column's PPO curve (seed 0).
-fn cartpole_table(run: &mut Run<'_>, md: &mut String) -> Result<Vec<NamedCurve>, DataError> {
+fn cartpole_table(run: &mut Run<'_>, md: &mut String) -> Result<Vec<NamedCurve>, TrainerError> {
     let mut ppo_curves = Vec::new();
     let starts = [
         (
@@ -839,7 +851,7 @@ fn mnist_rl_table(
     run: &mut Run<'_>,
     md: &mut String,
     out: &Path,
-) -> Result<(Vec<AccuracyRow>, Vec<String>), DataError> {
+) -> Result<(Vec<AccuracyRow>, Vec<String>), TrainerError> {
     let mut curve_files = Vec::new();
     md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
     let mut acc_rows = Vec::new();
@@ -931,7 +943,7 @@ fn figures_section(
     experiments: Experiments,
     ppo_curves: &[NamedCurve],
     curve_files: &[String],
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     md.push_str(
         "\n## Figures\n\nEvery curve is written as PNG (shown here) and SVG beside it.\n\n",
     );
@@ -1005,17 +1017,17 @@ fn write_chart(
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
-) -> Result<(), DataError> {
+) -> Result<(), TrainerError> {
     write_text(
         &out.join(format!("{stem}.svg")),
         &line_chart(title, x_label, y_label, series)?,
     )?;
     let png = out.join(format!("{stem}.png"));
     ddt_core::io::write_atomic(&png, &line_chart_png(title, x_label, y_label, series)?)
-        .map_err(DataError::io(&png))
+        .map_err(TrainerError::io(&png))
 }
 
-fn write_text(path: &Path, text: &str) -> Result<(), DataError> {
+fn write_text(path: &Path, text: &str) -> Result<(), TrainerError> {
     if let Some(d) = path.parent() {
         std::fs::create_dir_all(d).map_err(io(d))?;
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{io, Scale};
-use crate::error::DataError;
+use crate::error::TrainerError;
 
 const FILE: &str = "scale.json";
 /// The first line `report.md` has had since before `scale.json` existed.
@@ -20,12 +20,12 @@ struct Marker {
 
 /// Fails when `out` holds a reproduction at another scale than `scale`; otherwise records
 /// `scale` there (a directory without `scale.json` takes it from its `report.md`, if any).
-pub fn ensure_scale(out: &Path, scale: Scale) -> Result<(), DataError> {
+pub fn ensure_scale(out: &Path, scale: Scale) -> Result<(), TrainerError> {
     let path = out.join(FILE);
     let found = match std::fs::read_to_string(&path) {
         Ok(text) => {
             let marker: Marker = serde_json::from_str(&text).map_err(|e| {
-                DataError::invalid(
+                TrainerError::invalid(
                     &path,
                     "scale",
                     "{\"scale\": \"smoke\" | \"fast\" | \"paper\"}",
@@ -39,7 +39,7 @@ pub fn ensure_scale(out: &Path, scale: Scale) -> Result<(), DataError> {
     };
     if let Some((found, file)) = found {
         if found != scale {
-            return Err(DataError::invalid(
+            return Err(TrainerError::invalid(
                 file,
                 "scale",
                 format!(

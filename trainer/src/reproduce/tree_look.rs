@@ -6,9 +6,9 @@
 use ddt_core::RewardTree;
 use ddt_learn::classify::{gather_labelled, labelled_split};
 
-use crate::error::DataError;
-use crate::prefs::dataset::PreferenceDataset;
-use crate::train::model_features;
+use crate::error::TrainerError;
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::train_config::model_features;
 
 /// A tree as the appendix compares it.
 #[derive(Debug, Clone)]
@@ -65,12 +65,15 @@ fn neighbour_correlation(map: &ndarray::Array3<f32>) -> f64 {
 
 /// Looks at `tree` on the held-out (validation) images of `dataset`, which must carry each
 /// image's digit.
-pub(super) fn look(tree: &RewardTree, dataset: &PreferenceDataset) -> Result<TreeLook, DataError> {
+pub(super) fn look(
+    tree: &RewardTree,
+    dataset: &PreferenceDataset,
+) -> Result<TreeLook, TrainerError> {
     let rows = labelled_split(dataset)?;
     let held_out = gather_labelled(dataset, &rows.validation, &model_features(dataset))?;
     let out = tree
         .forward_batch(held_out.states.view())
-        .map_err(|e| DataError::input("held-out images", "the tree's input", e))?;
+        .map_err(|e| TrainerError::input("held-out images", "the tree's input", e))?;
     let mut digit_leaf = vec![vec![0usize; tree.n_leaves()]; rows.classes];
     for (&leaf, &digit) in out
         .argmax_leaf
@@ -81,7 +84,7 @@ pub(super) fn look(tree: &RewardTree, dataset: &PreferenceDataset) -> Result<Tre
     }
     let maps = tree
         .pixel_heatmaps()
-        .map_err(|e| DataError::input("tree", "an image tree", e))?;
+        .map_err(|e| TrainerError::input("tree", "an image tree", e))?;
     Ok(TreeLook {
         leaf_distributions: tree.leaf_distributions().to_vec(),
         leaf_values: tree.leaf_argmax_rewards().to_vec(),

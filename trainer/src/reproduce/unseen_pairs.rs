@@ -9,11 +9,11 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::{data_stem, pct, Kind, Run, Task};
-use crate::error::DataError;
-use crate::prefs::dataset::{PreferenceDataset, Split};
+use crate::error::TrainerError;
 use crate::recipes::GridworldDataConfig;
-use crate::train::model_features;
+use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::pairs::evaluate_rewards;
+use ddt_learn::train_config::model_features;
 
 /// Data seed of the unseen pairs (the tables' dataset is seed 0; the CartPole datasets study
 /// draws seeds 0 to 9).
@@ -31,9 +31,9 @@ pub(super) struct UnseenCell {
 impl Run<'_> {
     /// `env`'s unseen pairs: as many validation pairs as the tables' dataset has, one training
     /// pair (nothing trains on this file).
-    fn unseen_dataset(&mut self, env: Task) -> Result<PreferenceDataset, DataError> {
+    fn unseen_dataset(&mut self, env: Task) -> Result<PreferenceDataset, TrainerError> {
         let Task::Mnist(task) = env else {
-            return Err(DataError::parameter(
+            return Err(TrainerError::parameter(
                 "unseen pairs",
                 "an MNIST gridworld",
                 env,
@@ -54,7 +54,7 @@ impl Run<'_> {
         self.dataset_file(env, &stem, fast, Some((1, validation)), UNSEEN_SEED)
     }
 
-    fn unseen(&mut self, env: Task, kind: Kind) -> Result<UnseenCell, DataError> {
+    fn unseen(&mut self, env: Task, kind: Kind) -> Result<UnseenCell, TrainerError> {
         let trained = self.trained(env, kind)?;
         self.cell(&format!("unseen__{env}__{kind}"), |run| {
             let t0 = Instant::now();
@@ -74,7 +74,7 @@ impl Run<'_> {
 
 /// The MNIST accuracy table's models scored on unseen pairs, each beside its accuracy on the
 /// validation pairs that picked its epoch.
-pub(super) fn unseen_pairs_table(run: &mut Run<'_>, md: &mut String) -> Result<(), DataError> {
+pub(super) fn unseen_pairs_table(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     md.push_str(&format!("\n### On pairs nothing chose\n\nThe table above scores each model on the validation pairs whose loss also picked its best epoch (the paper's protocol, so it leans optimistic); the RL table's grids were never seen by training or selection. Here the same models on validation pairs drawn afresh (data seed {UNSEEN_SEED}: new grids and walks over the same held-out digits), unseen pairs (selection pairs in parentheses), in %:\n\n| task | pairs | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|---|\n"));
     for env in Task::MNIST {
         let mut cells = Vec::new();

@@ -6,7 +6,7 @@ use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
 use crate::env::gridworld::Grid;
-use crate::error::DataError;
+use crate::error::TrainerError;
 use crate::rl::value_iteration::{Policy, TabularMdp};
 use crate::sources::mnist::{DigitImages, PIXELS};
 use ddt_learn::pairs::StateRewards;
@@ -51,7 +51,7 @@ fn score(
     truth: &[f64],
     learned: &[f64],
     optimal_mean: f64,
-) -> Result<f64, DataError> {
+) -> Result<f64, TrainerError> {
     let (v, _) = mdp.value_iteration(learned, TOLERANCE, 100_000)?;
     let v_pi = mdp.evaluate(truth, &Policy::Deterministic(mdp.greedy(&v)));
     Ok(mean(&v_pi) / optimal_mean)
@@ -68,7 +68,7 @@ pub fn gridworld_scores(
     images: &DigitImages,
     pool: &[Vec<usize>],
     config: &GridworldRlConfig,
-) -> Result<GridworldScores, DataError> {
+) -> Result<GridworldScores, TrainerError> {
     let mut rng = Rng::new(config.seed);
     let (mut soft, mut argmax, mut random) = (0.0, 0.0, 0.0);
     let mut has_argmax = true;

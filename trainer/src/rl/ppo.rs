@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use super::actor_critic::{ActorCritic, LossCoefficients, Minibatch, PlainMlp, OBS};
 use crate::env::cartpole::{CartPole, StartDistribution, HORIZON, REWARD_FEATURES};
 use crate::env::Environment;
-use crate::error::DataError;
+use crate::error::TrainerError;
 use ddt_learn::adam::{Adam, AdamSettings};
 use ddt_learn::pairs::StateRewards;
 use ddt_learn::rng::Rng;
@@ -164,14 +164,14 @@ struct Rollout {
 fn learned_rewards(
     reward: &RewardSource<'_>,
     next_xy: &Array2<f32>,
-) -> Result<Option<Vec<f32>>, DataError> {
+) -> Result<Option<Vec<f32>>, TrainerError> {
     match reward {
         RewardSource::GroundTruth => Ok(None),
         RewardSource::Learned { model, argmax } => {
             let (soft, hard) = model.rewards(next_xy.view())?;
             if *argmax {
                 let hard = hard.ok_or_else(|| {
-                    DataError::parameter("reward", "a tree (for argmax)", "a network")
+                    TrainerError::parameter("reward", "a tree (for argmax)", "a network")
                 })?;
                 Ok(Some(hard))
             } else {
@@ -189,7 +189,7 @@ fn collect_rollout(
     net: &ActorCritic,
     act_rng: &mut Rng,
     reward: &RewardSource<'_>,
-) -> Result<Rollout, DataError> {
+) -> Result<Rollout, TrainerError> {
     let (n, t_max) = (config.n_envs, config.n_steps);
     let m = n * t_max;
     let mut r = Rollout {
@@ -286,9 +286,9 @@ pub fn train_ppo(
     config: &PpoConfig,
     start: StartDistribution,
     reward: &RewardSource<'_>,
-) -> Result<TrainedPolicy, DataError> {
+) -> Result<TrainedPolicy, TrainerError> {
     if config.n_envs == 0 || config.n_steps == 0 || config.batch_size == 0 || config.epochs == 0 {
-        return Err(DataError::parameter(
+        return Err(TrainerError::parameter(
             "PPO sizes",
             "n_envs, n_steps, batch_size and epochs >= 1",
             format!(
@@ -448,7 +448,7 @@ pub fn run_seeds(
     episodes: usize,
     threads: usize,
     on_done: &(dyn Fn(&SeedRun) + Sync),
-) -> Result<Vec<SeedRun>, DataError> {
+) -> Result<Vec<SeedRun>, TrainerError> {
     ddt_learn::parallel::map_on_threads(seeds, threads, |&seed| {
         let t0 = std::time::Instant::now();
         let policy = train_ppo(

@@ -12,7 +12,7 @@ use ddt_core::explain::probe::probe_values;
 use ndarray::{Array2, ArrayView2};
 
 use crate::env::cartpole::{THETA_THRESHOLD, X_THRESHOLD};
-use crate::error::DataError;
+use crate::error::TrainerError;
 use ddt_learn::pairs::StateRewards;
 
 /// Pole angles probed by [`preferred_pole_angle`]: [-12, 12] degrees in steps of 0.01 degrees.
@@ -26,7 +26,7 @@ pub const ANGLES: usize = 2401;
 pub fn rewards_by_pole_angle(
     model: &dyn StateRewards,
     x: f64,
-) -> Result<(Vec<f64>, Vec<f32>), DataError> {
+) -> Result<(Vec<f64>, Vec<f32>), TrainerError> {
     let angles = probe_values(-THETA_THRESHOLD, THETA_THRESHOLD, ANGLES);
     let states = Array2::from_shape_fn((ANGLES, 2), |(i, j)| {
         if j == 0 {
@@ -43,7 +43,7 @@ pub fn rewards_by_pole_angle(
 /// on (x, theta) is largest at cart position `x`, and that reward. Ties go to the smallest angle.
 ///
 /// `model` reads rows of (cart position, pole angle).
-pub fn preferred_pole_angle(model: &dyn StateRewards, x: f64) -> Result<(f64, f64), DataError> {
+pub fn preferred_pole_angle(model: &dyn StateRewards, x: f64) -> Result<(f64, f64), TrainerError> {
     let (angles, soft) = rewards_by_pole_angle(model, x)?;
     let (best, reward) =
         soft.iter()
@@ -60,7 +60,7 @@ pub fn preferred_pole_angle(model: &dyn StateRewards, x: f64) -> Result<(f64, f6
 
 /// [`preferred_pole_angle`] at each cart position of `xs`, one line each, saying whether the
 /// angle leans towards the centre (a pull back onto the track) or away from it.
-pub fn probe_text(model: &dyn StateRewards, xs: &[f64]) -> Result<String, DataError> {
+pub fn probe_text(model: &dyn StateRewards, xs: &[f64]) -> Result<String, TrainerError> {
     let mut text =
         String::from("preferred pole angle (argmax of the soft reward over [-12, 12] degrees):\n");
     for &x in xs {

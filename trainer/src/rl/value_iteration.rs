@@ -7,7 +7,7 @@
 //! `max_sweeps`.
 
 use crate::env::gridworld::{Grid, N_ACTIONS};
-use crate::error::DataError;
+use crate::error::TrainerError;
 
 /// A finite MDP: per (state, action), the successor states and their probabilities.
 #[derive(Debug, Clone, PartialEq)]
@@ -60,16 +60,16 @@ impl TabularMdp {
         rewards: &[f64],
         tolerance: f64,
         max_sweeps: usize,
-    ) -> Result<(Vec<f64>, usize), DataError> {
+    ) -> Result<(Vec<f64>, usize), TrainerError> {
         if rewards.len() != self.n_states {
-            return Err(DataError::input(
+            return Err(TrainerError::input(
                 "rewards",
                 format!("{} values (one per state)", self.n_states),
                 rewards.len(),
             ));
         }
         if !(tolerance > 0.0 && self.gamma >= 0.0 && self.gamma < 1.0) {
-            return Err(DataError::parameter(
+            return Err(TrainerError::parameter(
                 "tolerance and gamma",
                 "tolerance > 0 and 0 <= gamma < 1",
                 format!("{tolerance}, {}", self.gamma),
@@ -90,7 +90,7 @@ impl TabularMdp {
                 return Ok((v, sweep));
             }
         }
-        Err(DataError::input(
+        Err(TrainerError::input(
             "value iteration",
             format!("convergence to {tolerance} within {max_sweeps} sweeps"),
             "no convergence",

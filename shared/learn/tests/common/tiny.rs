@@ -7,8 +7,10 @@ use ddt_learn::config::{LeafConfig, ModelConfig, NodeConfig, RewardDdtConfig};
 use ddt_learn::dataset::{
     DatasetMeta, ObservationStore, PairRecord, PreferenceDataset, SnippetRecord, Split,
 };
+use ddt_learn::learner::NativeLearner;
+use ddt_learn::metrics::Step;
 use ddt_learn::rng::Rng;
-use ddt_learn::training::{NativeLearner, Step, TrainConfig};
+use ddt_learn::train_config::TrainConfig;
 use ddt_learn::TrainSession;
 
 /// 16 snippets of 3 states with 3 features; 12 training and 4 validation pairs labelled by the
