@@ -39,7 +39,7 @@ pub mod recipes;
 #[cfg(feature = "burn")]
 pub mod reproduce;
 pub mod rl;
-pub mod run_files;
+pub mod run;
 pub mod sources;
 pub mod train;
 

@@ -616,6 +616,85 @@ fn an_interrupted_run_resumes_from_its_checkpoint() {
     );
 }
 
+/// A run started with `--out FILE`, killed with SIGKILL after its first checkpoint and
+/// finished with `--resume` writes FILE: the resumed run keeps the whole request.
+#[test]
+fn a_killed_run_finished_by_resume_writes_its_out_file() {
+    let dir = fresh("resume-out");
+    common::cartpole_data(&dir, "cp.safetensors");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
+        .args([
+            "train",
+            "--data",
+            "cp.safetensors",
+            "--preset",
+            "fast",
+            "--batch-pairs",
+            "4",
+            "--epochs",
+            "100000",
+            "--patience",
+            "100000",
+            "--progress",
+            "none",
+            "--runs",
+            "runs",
+            "--out",
+            "copy/tree.json",
+        ])
+        .current_dir(&dir)
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    let checkpoint = loop {
+        let found = std::fs::read_dir(dir.join("runs"))
+            .ok()
+            .and_then(|mut runs| runs.next())
+            .map(|r| r.unwrap().path().join("checkpoint.json"))
+            .filter(|c| c.exists());
+        if let Some(c) = found {
+            break c;
+        }
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "no checkpoint within 2 minutes"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it was killed"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    child.kill().unwrap(); // SIGKILL: nothing of the run's own ends
+    child.wait().unwrap();
+    assert!(
+        !dir.join("copy/tree.json").exists(),
+        "killed before it finished"
+    );
+    let run = checkpoint.parent().unwrap();
+    let done: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&checkpoint).unwrap()).unwrap();
+    let epochs = done["history"].as_array().unwrap().len() + 1;
+    let out = ddt_train(
+        &[
+            "train",
+            "--resume",
+            run.to_str().unwrap(),
+            "--epochs",
+            &epochs.to_string(),
+            "--progress",
+            "none",
+        ],
+        &dir,
+    );
+    assert!(out.contains(&format!("of {epochs}")), "{out}");
+    assert_eq!(
+        std::fs::read(dir.join("copy/tree.json")).unwrap(),
+        std::fs::read(run.join("tree.json")).unwrap(),
+        "--out is written by the resumed run, the same tree as the run directory's"
+    );
+}
+
 #[test]
 fn reproduce_smoke_writes_the_report_and_resumes() {
     let dir = fresh("reproduce");

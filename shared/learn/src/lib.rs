@@ -19,7 +19,8 @@
 //! - [`train_config`]: what a run is asked to do; [`learner`]: a model taking one optimiser
 //!   step per batch; [`session`]: the training loop, driven batch by batch or with a deadline;
 //!   [`checkpoint`]: what a run keeps to resume; [`metrics`]: what it reports every epoch;
-//! - [`snapshot`]: a model's parameters as runs save them, and baselines' model files.
+//! - [`snapshot`]: a model's parameters as runs save them, and baselines' model files;
+//!   [`run_dir`]: where a run keeps them (the one place its file names are spelled).
 //!
 //! [`rng`] seeds every stage; [`parallel`] is the one place work is spread over threads (none
 //! on wasm32). Errors are [`LearnError`]s.
@@ -41,6 +42,7 @@ pub mod parallel;
 pub mod presets;
 pub mod query;
 pub mod rng;
+pub mod run_dir;
 pub mod session;
 pub mod snapshot;
 pub mod train_config;

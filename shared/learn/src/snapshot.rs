@@ -302,18 +302,14 @@ pub fn load_scorer(path: &Path) -> Result<Box<dyn StateRewards>, LearnError> {
     }
 }
 
-/// The model file `path` names: itself, or for a run directory its `tree.json` if there is one,
-/// else its `model.json`.
+/// The model file `path` names: itself, or for a run directory its best model
+/// ([`crate::run_dir::RunDir::best_model`]).
 #[cfg(not(target_arch = "wasm32"))]
 pub fn model_path(path: &Path) -> std::path::PathBuf {
-    if !path.is_dir() {
-        return path.to_path_buf();
-    }
-    let tree = path.join("tree.json");
-    if tree.exists() {
-        tree
+    if path.is_dir() {
+        crate::run_dir::RunDir::new(path).best_model()
     } else {
-        path.join("model.json")
+        path.to_path_buf()
     }
 }
 

@@ -252,7 +252,7 @@ pub(crate) enum ProgressArg {
     None,
 }
 
-#[derive(Clone, Copy, ValueEnum, serde::Deserialize)]
+#[derive(Clone, Copy, ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub(crate) enum LeavesArg {
     /// Interpolation leaves between --r-min and --r-max.
@@ -261,31 +261,88 @@ pub(crate) enum LeavesArg {
     Crl,
 }
 
-/// Settings a TOML file (--config) may give; command-line flags override them.
-#[derive(Default, serde::Deserialize)]
+/// The model and training settings of `train`, from flags or a TOML file (`--config`): one
+/// struct, so a setting is named once for both.
+#[derive(Args, Default, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub(crate) struct TrainFile {
+pub(crate) struct TrainSettings {
+    /// Which model.
+    #[arg(long, value_enum)]
     pub(crate) model: Option<ModelArg>,
+    /// Tree node kind (default: sophisticated on Atari datasets, simple otherwise).
+    #[arg(long, value_enum)]
     pub(crate) node: Option<NodeArg>,
+    /// MLP: hidden widths, comma separated.
+    #[arg(long, value_delimiter = ',')]
     pub(crate) hidden: Option<Vec<usize>>,
+    /// CNN architecture (default: by the input shape).
+    #[arg(long, value_enum)]
     pub(crate) cnn: Option<CnnArg>,
+    /// Tree depth.
+    #[arg(long)]
     pub(crate) depth: Option<usize>,
+    /// Leaf kind.
+    #[arg(long, value_enum)]
     pub(crate) leaves: Option<LeavesArg>,
+    /// IL: smallest reward.
+    #[arg(long)]
     pub(crate) r_min: Option<f32>,
+    /// IL: largest reward.
+    #[arg(long)]
     pub(crate) r_max: Option<f32>,
+    /// CRL: the reward values, comma separated.
+    #[arg(long, value_delimiter = ',')]
     pub(crate) rewards: Option<Vec<f32>>,
+    /// Inverse temperature of the nodes.
+    #[arg(long)]
     pub(crate) beta: Option<f32>,
-    pub(crate) train_beta: Option<bool>,
+    /// Train beta as well.
+    #[arg(long)]
+    #[serde(default)]
+    pub(crate) train_beta: bool,
+    /// Epochs (early stopping may end sooner).
+    #[arg(long)]
     pub(crate) epochs: Option<usize>,
+    /// Pairs per gradient step.
+    #[arg(long)]
     pub(crate) batch_pairs: Option<usize>,
+    /// Adam learning rate.
+    #[arg(long)]
     pub(crate) learning_rate: Option<f64>,
+    /// Adam weight decay (L2).
+    #[arg(long)]
     pub(crate) weight_decay: Option<f32>,
+    /// Early-stopping patience in epochs.
+    #[arg(long)]
     pub(crate) patience: Option<usize>,
+    /// Routing penalty lambda (0 = off).
+    #[arg(long)]
     pub(crate) penalty: Option<f32>,
+    /// Seed of initialisation and shuffling.
+    #[arg(long)]
     pub(crate) seed: Option<u64>,
 }
 
-#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Deserialize)]
+impl TrainSettings {
+    /// These flags over `file`'s settings: a flag given wins, a flag not given takes the file's
+    /// value (a switch such as --train-beta is "not given" when off).
+    pub(crate) fn over(&self, file: &TrainSettings) -> TrainSettings {
+        let as_map = |s: &TrainSettings| match serde_json::to_value(s) {
+            Ok(serde_json::Value::Object(m)) => m,
+            _ => unreachable!("a struct of plain fields serialises to an object"),
+        };
+        let mut merged = as_map(file);
+        for (key, value) in as_map(self) {
+            if !(value.is_null() || value == serde_json::Value::Bool(false)) {
+                merged.insert(key, value);
+            }
+        }
+        serde_json::from_value(serde_json::Value::Object(merged))
+            .unwrap_or_else(|e| unreachable!("the struct's own fields read back: {e}"))
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub(crate) enum ModelArg {
     /// A reward decision tree.
@@ -296,7 +353,7 @@ pub(crate) enum ModelArg {
     Cnn,
 }
 
-#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Deserialize)]
+#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub(crate) enum NodeArg {
     /// p = sigmoid(beta (w . x + b)).
@@ -305,7 +362,7 @@ pub(crate) enum NodeArg {
     Sophisticated,
 }
 
-#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Deserialize)]
+#[derive(Clone, Copy, PartialEq, ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub(crate) enum CnnArg {
     /// conv 1->5 k7, conv 5->1 k5, FC 324-10-1 (28x28 digits).
@@ -398,12 +455,6 @@ pub(crate) struct TrainArgs {
     /// settings are the run's; only --epochs and --progress may be given).
     #[arg(long, conflicts_with_all = ["data", "config", "model", "depth", "seed", "learning_rate", "labels"])]
     pub(crate) resume: Option<PathBuf>,
-    /// Which model.
-    #[arg(long, value_enum)]
-    pub(crate) model: Option<ModelArg>,
-    /// Tree node kind (default: sophisticated on Atari datasets, simple otherwise).
-    #[arg(long, value_enum)]
-    pub(crate) node: Option<NodeArg>,
     /// Sophisticated nodes: convolution output channels.
     #[arg(long, default_value_t = ddt_learn::presets::CONV_CHANNELS)]
     pub(crate) conv_channels: usize,
@@ -413,12 +464,6 @@ pub(crate) struct TrainArgs {
     /// Sophisticated nodes: convolution stride.
     #[arg(long, default_value_t = ddt_learn::presets::CONV_STRIDE)]
     pub(crate) conv_stride: usize,
-    /// MLP: hidden widths, comma separated.
-    #[arg(long, value_delimiter = ',')]
-    pub(crate) hidden: Option<Vec<usize>>,
-    /// CNN architecture (default: by the input shape).
-    #[arg(long, value_enum)]
-    pub(crate) cnn: Option<CnnArg>,
     /// Where burn models run (trees and CNNs are burn models only with --gradient autodiff).
     #[arg(long, value_enum, default_value = "cpu")]
     pub(crate) device: DeviceArg,
@@ -429,52 +474,14 @@ pub(crate) struct TrainArgs {
     /// environment, `fast` is a seconds-scale smoke run.
     #[arg(long, value_enum, default_value = "paper")]
     pub(crate) preset: Preset,
-    /// A TOML file with any of: depth, leaves, r_min, r_max, rewards, beta, train_beta, epochs,
-    /// batch_pairs, learning_rate, weight_decay, patience, penalty, seed.
+    /// A TOML file with any of the model and training settings below (model, node, hidden, cnn,
+    /// depth, leaves, r_min, r_max, rewards, beta, train_beta, epochs, batch_pairs,
+    /// learning_rate, weight_decay, patience, penalty, seed); a flag given wins over the file.
     #[arg(long)]
     pub(crate) config: Option<PathBuf>,
-    /// Tree depth.
-    #[arg(long)]
-    pub(crate) depth: Option<usize>,
-    /// Leaf kind.
-    #[arg(long, value_enum)]
-    pub(crate) leaves: Option<LeavesArg>,
-    /// IL: smallest reward.
-    #[arg(long)]
-    pub(crate) r_min: Option<f32>,
-    /// IL: largest reward.
-    #[arg(long)]
-    pub(crate) r_max: Option<f32>,
-    /// CRL: the reward values, comma separated.
-    #[arg(long, value_delimiter = ',')]
-    pub(crate) rewards: Option<Vec<f32>>,
-    /// Inverse temperature of the nodes.
-    #[arg(long)]
-    pub(crate) beta: Option<f32>,
-    /// Train beta as well.
-    #[arg(long)]
-    pub(crate) train_beta: bool,
-    /// Epochs (early stopping may end sooner).
-    #[arg(long)]
-    pub(crate) epochs: Option<usize>,
-    /// Pairs per gradient step.
-    #[arg(long)]
-    pub(crate) batch_pairs: Option<usize>,
-    /// Adam learning rate.
-    #[arg(long)]
-    pub(crate) learning_rate: Option<f64>,
-    /// Adam weight decay (L2).
-    #[arg(long)]
-    pub(crate) weight_decay: Option<f32>,
-    /// Early-stopping patience in epochs.
-    #[arg(long)]
-    pub(crate) patience: Option<usize>,
-    /// Routing penalty lambda (0 = off).
-    #[arg(long)]
-    pub(crate) penalty: Option<f32>,
-    /// Seed of initialisation and shuffling.
-    #[arg(long)]
-    pub(crate) seed: Option<u64>,
+    /// The settings a flag or the --config file gives.
+    #[command(flatten)]
+    pub(crate) settings: TrainSettings,
     /// Parent of the run directory.
     #[arg(long, default_value = "runs")]
     pub(crate) runs: PathBuf,
@@ -675,4 +682,36 @@ pub(crate) struct CreateArgs {
     /// Where downloads are cached (default $DDT_CACHE, else ~/.cache/ddt).
     #[arg(long)]
     pub(crate) cache: Option<PathBuf>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(args: &[&str]) -> TrainSettings {
+        #[derive(Parser)]
+        struct Flags {
+            #[command(flatten)]
+            settings: TrainSettings,
+        }
+        Flags::parse_from(std::iter::once("train").chain(args.iter().copied())).settings
+    }
+
+    #[test]
+    fn a_flag_wins_over_the_file_and_the_file_fills_the_rest() {
+        let file: TrainSettings =
+            toml::from_str("depth = 4\nseed = 9\ntrain_beta = true\nrewards = [0.5, 1.0]\n")
+                .unwrap();
+        let merged = settings(&["--depth", "2", "--epochs", "7"]).over(&file);
+        assert_eq!(merged.depth, Some(2), "the flag");
+        assert_eq!(merged.epochs, Some(7), "a flag the file lacks");
+        assert_eq!(merged.seed, Some(9), "the file where no flag is given");
+        assert!(merged.train_beta, "the file's switch stays on without the flag");
+        assert_eq!(merged.rewards, Some(vec![0.5, 1.0]));
+        assert_eq!(merged.learning_rate, None, "neither: the preset decides");
+        let Err(e) = toml::from_str::<TrainSettings>("dept = 4\n") else {
+            panic!("an unknown key is refused");
+        };
+        assert!(e.to_string().contains("dept"), "{e}");
+    }
 }

@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use ddt_learn::run_dir::RunDir;
 
 use ddt_learn::dataset::file::{read_dataset_with_record, write_dataset};
 use ddt_learn::distill::{fidelity, read_teacher_rewards, Fidelity};
@@ -37,7 +38,7 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
     );
     let regress = a.objective == ObjectiveArg::Regress;
     anyhow::ensure!(
-        !regress || !matches!(train.model, Some(ModelArg::Mlp | ModelArg::Cnn)),
+        !regress || !matches!(train.settings.model, Some(ModelArg::Mlp | ModelArg::Cnn)),
         "--objective regress trains a tree (its leaves' reward range receives the teacher's \
          rewards): leave out --model or give --model ddt"
     );
@@ -62,7 +63,7 @@ pub(crate) fn run_distill(a: DistillArgs) -> Result<()> {
     let fresh = a.fresh_pairs.map(|pairs| FreshPairs {
         pairs,
         episodes_per_start: a.fresh_episodes,
-        seed: train.seed.unwrap_or(0),
+        seed: train.settings.seed.unwrap_or(0),
     });
     let name = teacher_path.display().to_string();
     let taught = taught_dataset(&dataset, teacher, fresh, &features, &name)
@@ -121,10 +122,11 @@ pub(crate) fn fidelity_line(f: &Fidelity) -> String {
 /// `fidelity.json` in the run, and the teacher and fidelity in the metadata of the run's tree
 /// (or model.json) and of its `--out` copy.
 fn write_fidelity(run: &Path, teacher: &serde_json::Value, out: Option<&Path>) -> Result<()> {
-    let path = run.join("fidelity.json");
+    let run = RunDir::new(run);
+    let path = run.fidelity();
     ddt_core::io::write_atomic(&path, serde_json::to_string_pretty(teacher)?.as_bytes())
         .with_context(|| format!("writing {}", path.display()))?;
-    let tree_path = run.join("tree.json");
+    let tree_path = run.tree();
     let copies: Vec<PathBuf> = std::iter::once(tree_path.clone())
         .chain(out.map(Path::to_path_buf))
         .collect();
@@ -136,7 +138,7 @@ fn write_fidelity(run: &Path, teacher: &serde_json::Value, out: Option<&Path>) -
             ddt_core::io::write_tree_file(&p, &tree)?;
         }
     } else if let Some(out) = out {
-        std::fs::copy(run.join("model.json"), out)
+        std::fs::copy(run.model(), out)
             .with_context(|| format!("copying the model to {}", out.display()))?;
     }
     Ok(())
@@ -146,7 +148,7 @@ fn write_fidelity(run: &Path, teacher: &serde_json::Value, out: Option<&Path>) -
 /// `distilled_from` metadata of a tree file; `None` for models that were not distilled.
 pub(crate) fn recorded_fidelity(path: &Path) -> Option<(String, Fidelity)> {
     let record: serde_json::Value = if path.is_dir() {
-        serde_json::from_slice(&std::fs::read(path.join("fidelity.json")).ok()?).ok()?
+        serde_json::from_slice(&std::fs::read(RunDir::new(path).fidelity()).ok()?).ok()?
     } else {
         let tree = ddt_core::io::read_tree_file(path).ok()?;
         tree.spec().metadata.get("distilled_from")?.clone()

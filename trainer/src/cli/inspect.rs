@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use ddt_learn::run_dir::RunDir;
 
 use ddt_learn::dataset::file::read_dataset;
 use ddt_learn::dataset::Split;
@@ -60,7 +61,7 @@ pub(crate) fn explain(path: PathBuf, data: Option<PathBuf>, out: Option<PathBuf>
     let out = out.unwrap_or_else(|| {
         path.parent()
             .unwrap_or(std::path::Path::new("."))
-            .join("explain")
+            .join(RunDir::EXPLAIN)
     });
     let files =
         ddt_train::figures::explain(&tree, dataset.as_ref(), &out, &path.display().to_string())?;
@@ -73,7 +74,7 @@ pub(crate) fn explain(path: PathBuf, data: Option<PathBuf>, out: Option<PathBuf>
 /// `export`: a run's tree to a standalone file.
 pub(crate) fn export(from: PathBuf, out: PathBuf) -> Result<()> {
     let src = if from.is_dir() {
-        from.join("tree.json")
+        RunDir::new(&from).tree()
     } else {
         from
     };

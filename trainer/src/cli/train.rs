@@ -11,67 +11,31 @@ use ddt_learn::dataset::file::read_dataset_with_record;
 use ddt_learn::dataset::merge::{choose_labels, LabelChoice};
 use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::distill::regression_targets;
+use ddt_learn::metrics::TrainOutcome;
 use ddt_learn::presets;
+use ddt_learn::run_dir::RunDir;
 use ddt_learn::train_config::Objective;
 use ddt_learn::train_config::{GradientEngine, TrainConfig};
 use ddt_train::error::TrainerError;
 use ddt_train::progress::{ProgressMode, Reporter};
 use ddt_train::recipes::{self, GridworldDataConfig};
-use ddt_train::run_files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
+use ddt_train::run::files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
+use ddt_train::run::request::{created_now, new_run_dir, RunRequest};
 use ddt_train::train::{train, TrainRequest};
 
 use super::args::*;
 use super::data::load_mnist;
 
-fn utc_stamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    let (days, rem) = (secs / 86_400, secs % 86_400);
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
-        rem / 3600,
-        (rem % 3600) / 60,
-        rem % 60
-    )
-}
-
-/// What `config.json` in a run directory holds: enough to resume the run.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct RunConfig {
-    dataset: PathBuf,
-    model: ModelConfig,
-    train: TrainConfig,
-    #[serde(default)]
-    resample_train_pairs: Option<usize>,
-    #[serde(default)]
-    mnist_dir: Option<PathBuf>,
-    /// Which labels of a merged label file train (`--labels`).
-    #[serde(default)]
-    labels: Option<LabelChoice>,
-}
-
-fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &presets::PresetValues) -> LeafConfig {
-    match a.leaves.or(file.leaves) {
+fn leaves_from_settings(s: &TrainSettings, p: &presets::PresetValues) -> LeafConfig {
+    match s.leaves {
         None => p.leaves.clone(),
         Some(LeavesArg::Il) => {
             let LeafConfig::Interpolation { r_min, r_max } = p.leaves.as_interpolation() else {
                 unreachable!("as_interpolation gives IL leaves")
             };
             LeafConfig::Interpolation {
-                r_min: a.r_min.or(file.r_min).unwrap_or(r_min),
-                r_max: a.r_max.or(file.r_max).unwrap_or(r_max),
+                r_min: s.r_min.unwrap_or(r_min),
+                r_max: s.r_max.unwrap_or(r_max),
             }
         }
         Some(LeavesArg::Crl) => {
@@ -79,21 +43,17 @@ fn leaves_from_args(a: &TrainArgs, file: &TrainFile, p: &presets::PresetValues) 
                 unreachable!("as_classes gives CRL leaves")
             };
             LeafConfig::Classes {
-                rewards: a
-                    .rewards
-                    .clone()
-                    .or(file.rewards.clone())
-                    .unwrap_or(rewards),
+                rewards: s.rewards.clone().unwrap_or(rewards),
             }
         }
     }
 }
 
-/// The model of a new run: the flags, then the TOML file, then the kind's default
+/// The model of a new run: the settings (flags over the TOML file), then the kind's default
 /// ([`presets::default_model`]).
-fn model_from_args(
+fn model_from_settings(
     a: &TrainArgs,
-    file: &TrainFile,
+    s: &TrainSettings,
     p: &presets::PresetValues,
     kind: presets::ModelKind,
     data: &std::path::Path,
@@ -103,27 +63,26 @@ fn model_from_args(
         .with_context(|| format!("{}: the model", data.display()))?;
     match &mut model {
         ModelConfig::Ddt(tree) => {
-            tree.depth = a.depth.or(file.depth).unwrap_or(tree.depth);
-            tree.beta = a.beta.or(file.beta).unwrap_or(tree.beta);
-            tree.train_beta = a.train_beta || file.train_beta.unwrap_or(tree.train_beta);
-            let node = a.node.or(file.node);
+            tree.depth = s.depth.unwrap_or(tree.depth);
+            tree.beta = s.beta.unwrap_or(tree.beta);
+            tree.train_beta = s.train_beta || tree.train_beta;
             let sophisticated = matches!(tree.node, NodeConfig::Sophisticated { .. });
-            tree.node = match node {
+            tree.node = match s.node {
                 Some(NodeArg::Simple) => NodeConfig::Simple,
                 None if !sophisticated => NodeConfig::Simple,
                 Some(NodeArg::Sophisticated) | None => {
                     presets::sophisticated_node(a.conv_channels, a.conv_kernel, a.conv_stride)
                 }
             };
-            tree.leaves = leaves_from_args(a, file, p);
+            tree.leaves = leaves_from_settings(s, p);
         }
         ModelConfig::Mlp(mlp) => {
-            if let Some(hidden) = a.hidden.clone().or(file.hidden.clone()) {
+            if let Some(hidden) = s.hidden.clone() {
                 mlp.hidden = hidden;
             }
         }
         ModelConfig::Cnn(cnn) => {
-            if let Some(arch) = a.cnn.or(file.cnn) {
+            if let Some(arch) = s.cnn {
                 let mut chosen = match arch {
                     CnnArg::Mnist => CnnRewardConfig::mnist(),
                     CnnArg::Trex => CnnRewardConfig::trex(),
@@ -141,8 +100,7 @@ fn model_from_args(
 /// `--classify`: class leaves with one value per class of the dataset (0 .. K-1) unless the
 /// flags or the file give the leaves; the model must be a tree.
 fn classifier_leaves(
-    a: &TrainArgs,
-    file: &TrainFile,
+    s: &TrainSettings,
     model: &mut ModelConfig,
     data: &std::path::Path,
     dataset: &PreferenceDataset,
@@ -155,8 +113,7 @@ fn classifier_leaves(
             model.short_name()
         );
     };
-    let given = a.leaves.or(file.leaves).is_some() || a.rewards.is_some() || file.rewards.is_some();
-    if !given {
+    if s.leaves.is_none() && s.rewards.is_none() {
         tree.leaves = LeafConfig::Classes {
             rewards: (0..rows.classes).map(|k| k as f32).collect(),
         };
@@ -166,19 +123,20 @@ fn classifier_leaves(
 }
 
 /// The model and training settings of a new run, from the preset, the TOML file and the flags.
-fn new_run_config(
+fn new_run_request(
     a: &TrainArgs,
     data: &std::path::Path,
     dataset: &PreferenceDataset,
-) -> Result<RunConfig> {
-    let file: TrainFile = match &a.config {
+) -> Result<RunRequest> {
+    let file: TrainSettings = match &a.config {
         Some(p) => toml::from_str(
             &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
         )
         .with_context(|| format!("{}: not a valid training config", p.display()))?,
-        None => TrainFile::default(),
+        None => TrainSettings::default(),
     };
-    let kind = match a.model.or(file.model).unwrap_or(ModelArg::Ddt) {
+    let s = &a.settings.over(&file);
+    let kind = match s.model.unwrap_or(ModelArg::Ddt) {
         ModelArg::Ddt => presets::ModelKind::Ddt,
         ModelArg::Mlp => presets::ModelKind::Mlp,
         ModelArg::Cnn => presets::ModelKind::Cnn,
@@ -188,25 +146,19 @@ fn new_run_config(
         Preset::Paper => presets::Preset::Paper,
     };
     let p = presets::preset_values(&dataset.meta.environment, preset, kind);
-    let mut model = model_from_args(a, &file, &p, kind, data, dataset)?;
+    let mut model = model_from_settings(a, s, &p, kind, data, dataset)?;
     if a.classify {
-        classifier_leaves(a, &file, &mut model, data, dataset)?;
+        classifier_leaves(s, &mut model, data, dataset)?;
     }
     let d = presets::default_train(&p);
     let train = TrainConfig {
-        epochs: a.epochs.or(file.epochs).unwrap_or(d.epochs),
-        batch_pairs: a.batch_pairs.or(file.batch_pairs).unwrap_or(d.batch_pairs),
-        learning_rate: a
-            .learning_rate
-            .or(file.learning_rate)
-            .unwrap_or(d.learning_rate),
-        weight_decay: a
-            .weight_decay
-            .or(file.weight_decay)
-            .unwrap_or(d.weight_decay),
-        patience: a.patience.or(file.patience).unwrap_or(d.patience),
-        penalty_lambda: a.penalty.or(file.penalty).unwrap_or(d.penalty_lambda),
-        seed: a.seed.or(file.seed).unwrap_or(d.seed),
+        epochs: s.epochs.unwrap_or(d.epochs),
+        batch_pairs: s.batch_pairs.unwrap_or(d.batch_pairs),
+        learning_rate: s.learning_rate.unwrap_or(d.learning_rate),
+        weight_decay: s.weight_decay.unwrap_or(d.weight_decay),
+        patience: s.patience.unwrap_or(d.patience),
+        penalty_lambda: s.penalty.unwrap_or(d.penalty_lambda),
+        seed: s.seed.unwrap_or(d.seed),
         gradient: match a.gradient {
             GradientArg::Auto => GradientEngine::Auto,
             GradientArg::Autodiff => GradientEngine::Autodiff,
@@ -217,13 +169,14 @@ fn new_run_config(
             Objective::Preference
         },
     };
-    Ok(RunConfig {
+    Ok(RunRequest {
         dataset: data.to_path_buf(),
         model,
         train,
         resample_train_pairs: a.resample_train_pairs,
         mnist_dir: a.mnist_dir.clone(),
         labels: a.labels.clone(),
+        out: a.out.clone(),
     })
 }
 
@@ -262,41 +215,37 @@ fn chosen_labels(
     Ok((chosen, record))
 }
 
-/// The run's config, directory and (resuming) checkpoint; a new run also returns its dataset,
-/// read once.
-fn run_config(
+/// The run's request, directory and (resuming) checkpoint; a new run also returns its dataset,
+/// read once. A resumed run keeps its whole request (`--out` included); `--epochs` and `--out`
+/// given with `--resume` replace the request's.
+fn run_request(
     a: &TrainArgs,
-) -> Result<(RunConfig, PathBuf, Option<Checkpoint>, Option<ReadDataset>)> {
+) -> Result<(RunRequest, RunDir, Option<Checkpoint>, Option<ReadDataset>)> {
     Ok(match &a.resume {
         Some(dir) => {
-            let path = dir.join("config.json");
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            let mut cfg: RunConfig = serde_json::from_str(&text).with_context(|| {
-                format!(
-                    "{}: not a run config written by `ddt-train train`",
-                    path.display()
-                )
-            })?;
-            let checkpoint = Checkpoint::read(&dir.join("checkpoint.json"))?;
-            if let Some(e) = a.epochs {
-                cfg.train.epochs = e;
+            let run = RunDir::new(dir);
+            let mut request = RunRequest::read(&run)?;
+            let checkpoint = Checkpoint::read(&run.checkpoint())?;
+            if let Some(e) = a.settings.epochs {
+                request.train.epochs = e;
             }
-            (cfg, dir.clone(), Some(checkpoint), None)
+            if a.out.is_some() {
+                request.out.clone_from(&a.out);
+            }
+            (request, run, Some(checkpoint), None)
         }
         None => {
             let data = a.data.clone().context("--data is required")?;
             let read = read_dataset_with_record(&data)?;
             let (dataset, record) = chosen_labels(read, &data, a.labels.as_ref())?;
-            let cfg = new_run_config(a, &data, &dataset)?;
-            let run = a.runs.join(format!(
-                "{}__{}__{}__{}",
-                dataset.meta.environment,
-                cfg.model.short_name(),
-                cfg.train.seed,
-                utc_stamp()
-            ));
-            (cfg, run, None, Some((dataset, record)))
+            let request = new_run_request(a, &data, &dataset)?;
+            let run = new_run_dir(
+                &a.runs,
+                &dataset.meta.environment,
+                &request.model.short_name(),
+                request.train.seed,
+            );
+            (request, run, None, Some((dataset, record)))
         }
     })
 }
@@ -304,7 +253,7 @@ fn run_config(
 /// The metadata every exported tree of the run carries: environment, dataset (by name, size and
 /// fingerprint), training settings, creation time.
 fn run_metadata(
-    cfg: &RunConfig,
+    cfg: &RunRequest,
     dataset: &PreferenceDataset,
     mut record: serde_json::Value,
 ) -> Result<serde_json::Map<String, serde_json::Value>> {
@@ -317,7 +266,7 @@ fn run_metadata(
     record["seed"] = serde_json::json!(dataset.meta.seed);
     metadata.insert("dataset".into(), record);
     metadata.insert("training".into(), serde_json::to_value(&cfg.train)?);
-    metadata.insert("created".into(), utc_stamp().into());
+    metadata.insert("created".into(), created_now().into());
     Ok(metadata)
 }
 
@@ -326,7 +275,7 @@ type EpochPairs = Box<dyn Fn(usize) -> Result<PreferenceDataset, ddt_train::erro
 
 /// The resampler of `--resample-train-pairs`, checked before the run directory is made, so a
 /// bad request leaves nothing behind.
-fn resampler(cfg: &RunConfig, dataset: &PreferenceDataset) -> Result<Option<EpochPairs>> {
+fn resampler(cfg: &RunRequest, dataset: &PreferenceDataset) -> Result<Option<EpochPairs>> {
     Ok(match cfg.resample_train_pairs {
         None => None,
         Some(n) => {
@@ -353,7 +302,7 @@ fn resampler(cfg: &RunConfig, dataset: &PreferenceDataset) -> Result<Option<Epoc
 /// rewards mapped onto its leaves' reward range), switching `cfg` to that objective; `None`
 /// (and a check that the run does not need them) without a teacher.
 fn regression_targets_for(
-    cfg: &mut RunConfig,
+    cfg: &mut RunRequest,
     teacher_rewards: Option<&[f32]>,
 ) -> Result<Option<Vec<f32>>> {
     let Some(rewards) = teacher_rewards else {
@@ -377,7 +326,7 @@ fn regression_targets_for(
 }
 
 /// The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
-fn check_device(a: &TrainArgs, cfg: &RunConfig) -> Result<()> {
+fn check_device(a: &TrainArgs, cfg: &RunRequest) -> Result<()> {
     anyhow::ensure!(
         a.device == DeviceArg::Cpu
             || cfg.train.gradient == GradientEngine::Autodiff
@@ -390,7 +339,7 @@ fn check_device(a: &TrainArgs, cfg: &RunConfig) -> Result<()> {
 
 /// The line a run with a progress bar starts with: what trains on what, and where.
 fn banner(
-    cfg: &RunConfig,
+    cfg: &RunRequest,
     dataset: &PreferenceDataset,
     run: &std::path::Path,
     resuming: bool,
@@ -414,10 +363,82 @@ fn banner(
     ))
 }
 
+/// What a build without burn cannot train, refused before anything is written.
+#[cfg(not(feature = "burn"))]
+fn check_without_burn(a: &TrainArgs, cfg: &RunRequest) -> Result<()> {
+    anyhow::ensure!(
+        a.device == DeviceArg::Cpu,
+        "--device wgpu: this ddt-train was built without burn; rebuild with `--features wgpu`"
+    );
+    anyhow::ensure!(
+        cfg.train.gradient == GradientEngine::Auto,
+        "{}: --gradient autodiff trains on burn, and this ddt-train was built without the `burn` feature; rebuild with `cargo build --release -p ddt-train --features burn`",
+        cfg.model.short_name()
+    );
+    Ok(())
+}
+
+/// What export would refuse at the end is refused before the run directory exists.
+fn check_exportable(cfg: &RunRequest) -> Result<()> {
+    if let ModelConfig::Ddt(c) = &cfg.model {
+        c.check().with_context(|| {
+            format!(
+                "{}: refusing to train a tree that could not be exported",
+                cfg.dataset.display()
+            )
+        })?;
+    }
+    Ok(())
+}
+
+/// Writes a finished run: its metrics, its best model (and figures), the `--out` copy.
+fn save_run(
+    run: &RunDir,
+    cfg: &RunRequest,
+    outcome: &TrainOutcome,
+    dataset: &PreferenceDataset,
+    metadata: serde_json::Map<String, serde_json::Value>,
+    seconds: f64,
+) -> Result<()> {
+    write_metrics(run.path(), &outcome.history)?;
+    let output = BestModelOutput {
+        dir: run.path(),
+        figures: &run.explain(),
+        metadata,
+        metrics: best_metrics(outcome, seconds),
+    };
+    let (saved, _) = write_best_model(outcome, dataset, output)?;
+    if let Some(out) = &cfg.out {
+        saved.write(out)?;
+    }
+    Ok(())
+}
+
+/// The line a finished run ends with: its best epoch and validation accuracy.
+fn summary(outcome: &TrainOutcome, classify: bool, seconds: f64, run: &RunDir) -> String {
+    let (best_epoch, epochs) = (outcome.best_epoch, outcome.history.len());
+    let best = &outcome.history[best_epoch - 1];
+    format!(
+        "best epoch {} of {}: validation {}accuracy soft {:.2}%{}{}; {:.1} s; run {}",
+        best_epoch,
+        epochs,
+        if classify { "classification " } else { "" },
+        100.0 * best.accuracy_soft,
+        best.accuracy_argmax
+            .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a)),
+        best.tie_rate_argmax.map_or(String::new(), |t| format!(
+            " (argmax ties {:.1}%)",
+            100.0 * t
+        )),
+        seconds,
+        run.path().display()
+    )
+}
+
 /// Trains as `a` says; `teacher_rewards` (one per observation row of the dataset) switches to
 /// the regression objective (`distill --objective regress`). Returns the run directory.
 pub(crate) fn run_train(a: TrainArgs, teacher_rewards: Option<&[f32]>) -> Result<PathBuf> {
-    let (mut cfg, run, resume, read) = run_config(&a)?;
+    let (mut cfg, run, resume, read) = run_request(&a)?;
     let targets = regression_targets_for(&mut cfg, teacher_rewards)?;
     check_device(&a, &cfg)?;
     let (dataset, record) = match read {
@@ -431,33 +452,13 @@ pub(crate) fn run_train(a: TrainArgs, teacher_rewards: Option<&[f32]>) -> Result
     #[cfg(feature = "burn")]
     let device = device(a.device)?;
     #[cfg(not(feature = "burn"))]
-    {
-        anyhow::ensure!(
-            a.device == DeviceArg::Cpu,
-            "--device wgpu: this ddt-train was built without burn; rebuild with `--features wgpu`"
-        );
-        anyhow::ensure!(
-            cfg.train.gradient == GradientEngine::Auto && !matches!(cfg.model, ModelConfig::Mlp(_)),
-            "{}: the MLP baseline and --gradient autodiff train on burn, and this ddt-train was built without the `burn` feature; rebuild with default features (`cargo build --release -p ddt-train`)",
-            cfg.model.short_name()
-        );
-    }
+    check_without_burn(&a, &cfg)?;
     let resampler = resampler(&cfg, &dataset)?;
-    // What export would refuse at the end is refused before the run directory exists.
-    if let ModelConfig::Ddt(c) = &cfg.model {
-        c.check().with_context(|| {
-            format!(
-                "{}: refusing to train a tree that could not be exported",
-                cfg.dataset.display()
-            )
-        })?;
-    }
-    std::fs::create_dir_all(&run).with_context(|| format!("creating {}", run.display()))?;
+    check_exportable(&cfg)?;
+    std::fs::create_dir_all(run.path())
+        .with_context(|| format!("creating {}", run.path().display()))?;
     if resume.is_none() {
-        ddt_core::io::write_atomic(
-            &run.join("config.json"),
-            serde_json::to_string_pretty(&cfg)?.as_bytes(),
-        )?;
+        cfg.write(&run)?;
     }
     let metadata = run_metadata(&cfg, &dataset, record)?;
     let mode = match a.progress {
@@ -465,16 +466,13 @@ pub(crate) fn run_train(a: TrainArgs, teacher_rewards: Option<&[f32]>) -> Result
         ProgressArg::Json => ProgressMode::Json,
         ProgressArg::None => ProgressMode::Silent,
     };
-    let name = cfg.model.short_name();
-    let classify = cfg.train.objective == Objective::Classification;
     if mode == ProgressMode::Bar {
-        eprintln!("{}", banner(&cfg, &dataset, &run, resume.is_some())?);
+        eprintln!("{}", banner(&cfg, &dataset, run.path(), resume.is_some())?);
     }
     let t0 = Instant::now();
-    let checkpoint_path = run.join("checkpoint.json");
     let mut request = TrainRequest::new(&dataset, &cfg.model, &cfg.train);
     request.metadata = metadata.clone();
-    request.checkpoint = Some(checkpoint_path.clone());
+    request.checkpoint = Some(run.checkpoint());
     request.resume = resume;
     request.state_targets = targets.as_deref();
     #[cfg(feature = "burn")]
@@ -482,35 +480,12 @@ pub(crate) fn run_train(a: TrainArgs, teacher_rewards: Option<&[f32]>) -> Result
         request.device = device;
     }
     request.resample = resampler.as_deref();
+    let name = cfg.model.short_name();
     let outcome = train(request, &mut Reporter::new(mode))
-        .with_context(|| format!("training {name} (run directory {})", run.display()))?;
-    write_metrics(&run, &outcome.history)?;
-    let output = BestModelOutput {
-        dir: &run,
-        figures: &run.join("explain"),
-        metadata,
-        metrics: best_metrics(&outcome, t0.elapsed().as_secs_f64()),
-    };
-    let (saved, _) = write_best_model(&outcome, &dataset, output)?;
-    if let Some(out) = &a.out {
-        saved.write(out)?;
-    }
-    let (best_epoch, epochs) = (outcome.best_epoch, outcome.history.len());
-    let best = &outcome.history[best_epoch - 1];
-    println!(
-        "best epoch {} of {}: validation {}accuracy soft {:.2}%{}{}; {:.1} s; run {}",
-        best_epoch,
-        epochs,
-        if classify { "classification " } else { "" },
-        100.0 * best.accuracy_soft,
-        best.accuracy_argmax
-            .map_or(String::new(), |a| format!(", argmax {:.2}%", 100.0 * a)),
-        best.tie_rate_argmax.map_or(String::new(), |t| format!(
-            " (argmax ties {:.1}%)",
-            100.0 * t
-        )),
-        t0.elapsed().as_secs_f64(),
-        run.display()
-    );
-    Ok(run)
+        .with_context(|| format!("training {name} (run directory {})", run.path().display()))?;
+    let seconds = t0.elapsed().as_secs_f64();
+    save_run(&run, &cfg, &outcome, &dataset, metadata, seconds)?;
+    let classify = cfg.train.objective == Objective::Classification;
+    println!("{}", summary(&outcome, classify, seconds, &run));
+    Ok(run.path().to_path_buf())
 }

@@ -38,7 +38,7 @@ use crate::plot::{line_chart, line_chart_png, Series};
 use crate::recipes::{self, CartPoleDataConfig, GridworldDataConfig, MnistTask};
 use crate::rl::gridworld_score::{gridworld_scores, GridworldRlConfig, GridworldScores};
 use crate::rl::ppo::{run_seeds, PpoConfig, ReturnStats, RewardSource};
-use crate::run_files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
+use crate::run::files::{best_metrics, write_best_model, write_metrics, BestModelOutput};
 use crate::sources::mnist::DigitImages;
 use crate::train::{train, TrainRequest};
 use appendix_study::appendix_study;
@@ -51,6 +51,7 @@ use ddt_learn::metrics::{EpochMetrics, Progress, Silent};
 use ddt_learn::pairs::{evaluate_rewards, StateRewards};
 use ddt_learn::parallel::threads;
 use ddt_learn::presets::{default_model, default_train, preset_values, ModelKind, Preset};
+use ddt_learn::run_dir::RunDir;
 use ddt_learn::train_config::{model_features, TrainConfig};
 use distill_study::{cartpole_distill_study, mnist_distill_study};
 use edge_study::edge_study;
@@ -490,9 +491,10 @@ impl Run<'_> {
         distilled: Option<(&str, Option<&[f32]>)>,
     ) -> Result<TrainedCell, TrainerError> {
         let mut metadata = serde_json::Map::new();
-        let dir = self.out.join("runs").join(name);
-        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-        let checkpoint = dir.join("checkpoint.json");
+        let run = RunDir::new(self.out.join("runs").join(name));
+        let dir = run.path();
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let checkpoint = run.checkpoint();
         let mut request = TrainRequest::new(dataset, model, config);
         request.checkpoint = Some(checkpoint.clone());
         request.resume = Checkpoint::read(&checkpoint).ok();
@@ -510,9 +512,9 @@ impl Run<'_> {
             .map_or(0.0, |c| c.history.iter().map(|m| m.seconds).sum());
         let t0 = Instant::now();
         let out = train(request, &mut Silent as &mut dyn Progress)?;
-        write_metrics(&dir, &out.history)?;
+        write_metrics(dir, &out.history)?;
         let output = BestModelOutput {
-            dir: &dir,
+            dir,
             figures: &self.out.join("figures").join(name),
             metadata,
             metrics: best_metrics(&out, t0.elapsed().as_secs_f64()),

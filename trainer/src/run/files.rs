@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use ddt_core::RewardTree;
+use ddt_learn::run_dir::RunDir;
 use ddt_learn::snapshot::{ModelFile, MODEL_FORMAT};
 
 use crate::error::TrainerError;
@@ -36,8 +37,8 @@ impl SavedModel {
     /// The file name a run directory gives it.
     pub fn file_name(&self) -> &'static str {
         match self {
-            Self::Tree(_) => "tree.json",
-            Self::Baseline(_) => "model.json",
+            Self::Tree(_) => RunDir::TREE,
+            Self::Baseline(_) => RunDir::MODEL,
         }
     }
 }
@@ -63,7 +64,7 @@ pub fn write_metrics(dir: &Path, history: &[EpochMetrics]) -> Result<(), Trainer
     for m in history {
         let line = serde_json::to_string(m).map_err(|e| {
             TrainerError::invalid(
-                dir.join("metrics.jsonl"),
+                dir.join(RunDir::METRICS_JSONL),
                 "epoch metrics",
                 "serialisable",
                 e,
@@ -83,7 +84,7 @@ pub fn write_metrics(dir: &Path, history: &[EpochMetrics]) -> Result<(), Trainer
             m.seconds
         ));
     }
-    for (name, text) in [("metrics.jsonl", jsonl), ("metrics.csv", csv)] {
+    for (name, text) in [(RunDir::METRICS_JSONL, jsonl), (RunDir::METRICS_CSV, csv)] {
         let path = dir.join(name);
         ddt_core::io::write_atomic(&path, text.as_bytes()).map_err(TrainerError::io(&path))?;
     }
