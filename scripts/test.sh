@@ -54,11 +54,13 @@ step() { # name, then the command
 
 step "fmt" cargo fmt --all -- --check
 step "docs: every relative link and cited source path exists" python3 scripts/check_docs.py
-step "clippy" cargo clippy --workspace --all-targets --locked -- -D warnings
-step "native tests" cargo test --workspace --locked
+# burn is an opt-in feature of ddt-train: the tests build it (the autodiff references every
+# hand-derived gradient is checked against), and the default build is linted on its own.
+step "clippy (with burn)" cargo clippy --workspace --all-targets --features ddt-train/burn --locked -- -D warnings
+step "clippy: ddt-train's default build (no burn)" cargo clippy -p ddt-train --all-targets --locked -- -D warnings
+step "native tests (ddt-train with burn)" cargo test --workspace --features ddt-train/burn --locked
 step "python package (pytest; the ddt-train of the native tests is the reference)" \
   env DDT_TRAIN="$target/debug/ddt-train" "$DDT_TOOLS/venv/bin/python" -m pytest -q -rs -p no:cacheprovider shared/python/tests
-step "ddt-train without burn (the demo's build)" cargo check -p ddt-train --no-default-features --locked
 step "ddt-train with burn's wgpu backend (type check; no GPU needed)" cargo check -p ddt-train --features wgpu --locked
 step "wasm32 check of ddt-core and ddt-learn" cargo check -p ddt-core -p ddt-learn --target wasm32-unknown-unknown --locked
 step "wasm tests ddt-core (headless Chromium, release: the Atari shared-convolution guard)" cargo test --release -p ddt-core --target wasm32-unknown-unknown --locked -- --nocapture

@@ -36,7 +36,6 @@ pub mod plot;
 pub mod prefs;
 pub mod progress;
 pub mod recipes;
-#[cfg(feature = "burn")]
 pub mod reproduce;
 pub mod rl;
 pub mod run;

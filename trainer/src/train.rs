@@ -1,7 +1,7 @@
 //! Training reward models: ddt-learn's one training loop ([`ddt_learn::TrainSession`]) with a
 //! checkpoint written atomically after every epoch, on ddt-learn's hand-derived models (trees,
-//! CNNs) or, with the `burn` feature, on burn's autodiff (the MLP, and every model under
-//! `--gradient autodiff`).
+//! MLPs, CNNs) or, with the `burn` feature and `--gradient autodiff`, on burn's autodiff (the
+//! reference the hand-derived gradients are tested against).
 //!
 //! [`TrainRequest::resume`] continues from a checkpoint and reaches the same result as an
 //! uninterrupted run (per-epoch randomness is derived from the seed and the epoch number alone).
@@ -236,8 +236,8 @@ impl AnyLearner {
                 config.short_name(),
                 request.config.gradient
             ),
-            "a model that trains without burn (trees and CNNs on the hand-derived gradient); \
-             this ddt-train was built without the `burn` feature: rebuild with default features",
+            "the hand-derived gradient (--gradient auto, every model); burn's autodiff needs \
+             the `burn` feature: rebuild with `cargo build --release -p ddt-train --features burn`",
             "one that trains on burn's autodiff",
         ))
     }

@@ -1,4 +1,4 @@
-//! The hand-derived gradients of simple- and sophisticated-node trees and of the CNN baselines
+//! The hand-derived gradients of simple- and sophisticated-node trees and of the MLP and CNN baselines
 //! against burn's autodiff (the preference, and the classification objective's loss), and the
 //! project's Adam against burn's, on the same parameters and batches.
 #![allow(missing_docs, clippy::unwrap_used)]
@@ -7,7 +7,8 @@ use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsParams};
 use ddt_core::format::InputSpec;
 use ddt_learn::adam::{Adam, AdamSettings};
-use ddt_learn::baselines::NativeCnn;
+use ddt_learn::baselines::{NativeCnn, NativeMlp};
+use ddt_learn::config::MlpRewardConfig;
 use ddt_learn::pairs::PairStates;
 use ddt_learn::rng::Rng;
 use ddt_learn::tree::{PairBatch, SimpleTree, SophisticatedTree};
@@ -448,6 +449,93 @@ fn check_cnn(config: &CnnRewardConfig, seed: u64) {
             "parameter {k} has a gradient"
         );
     }
+}
+
+/// The hand-derived MLP gradient against burn's autodiff: rewards, loss and every parameter's
+/// gradient (in burn's visiting order), for the paper's 2-16-16-1 network and a deeper one.
+fn check_mlp(config: &MlpRewardConfig, seed: u64) {
+    let device = cpu_device().autodiff();
+    let model = config.init(&device, &mut Rng::new(seed)).unwrap();
+    let native = NativeMlp::new(config, params::flatten(&model)).unwrap();
+    assert_eq!(
+        native.params(),
+        NativeMlp::init(config, &mut Rng::new(seed))
+            .unwrap()
+            .params(),
+        "both draw the same initial weights"
+    );
+    let mut rng = Rng::new(seed + 50);
+    let mut ranges = Vec::new();
+    let mut at = 0;
+    for k in 0..6 {
+        let (la, lb) = (1 + k % 3, 2 + k % 2);
+        ranges.push((at..at + la, at + la..at + la + lb));
+        at += la + lb;
+    }
+    let b = PairStates {
+        states: Array2::from_shape_fn((at, config.input), |_| rng.range(-3.0, 3.0) as f32),
+        ranges,
+        labels: (0..6).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
+        targets: None,
+        classes: None,
+    };
+    let batch = PairBatch {
+        states: b.states.view(),
+        ranges: &b.ranges,
+        labels: &b.labels,
+        targets: None,
+        classes: None,
+    };
+    let (ours, grads) = native.loss_and_grads(&batch).unwrap();
+    let (x, sel, y) = b.tensors(&device);
+    let rewards = model.forward(x);
+    close(
+        "rewards",
+        &native.forward(b.states.view()).unwrap(),
+        &values(rewards.clone()),
+    );
+    let loss = bradley_terry_loss(rewards, sel, y);
+    let burn_loss = f64::from(values(loss.clone())[0]);
+    assert!(
+        (ours.preference - burn_loss).abs() < 1e-5,
+        "{ours:?} vs {burn_loss}"
+    );
+    let g = loss.backward();
+    let mut theirs: Vec<Vec<f32>> = Vec::new();
+    for layer in &model.layers {
+        theirs.push(values(layer.weight.val().grad(&g).unwrap()));
+        theirs.push(values(layer.bias.val().grad(&g).unwrap()));
+    }
+    assert_eq!(grads.len(), theirs.len());
+    for (k, (a, b)) in grads.iter().zip(&theirs).enumerate() {
+        close(&format!("parameter {k}"), a, b);
+        assert!(
+            b.iter().any(|v| v.abs() > 1e-6),
+            "parameter {k} has a gradient"
+        );
+    }
+}
+
+#[test]
+fn paper_mlp_matches_autodiff() {
+    check_mlp(
+        &MlpRewardConfig {
+            input: 2,
+            hidden: vec![16, 16],
+        },
+        41,
+    );
+}
+
+#[test]
+fn deeper_mlp_matches_autodiff() {
+    check_mlp(
+        &MlpRewardConfig {
+            input: 5,
+            hidden: vec![7, 3, 4],
+        },
+        42,
+    );
 }
 
 #[test]

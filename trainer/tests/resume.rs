@@ -126,13 +126,21 @@ fn autodiff_tree_resumes_to_the_same_result() {
     same_result("autodiff", tree_model(), GradientEngine::Autodiff);
 }
 
-#[test]
-fn mlp_baseline_resumes_to_the_same_result() {
-    let mlp = ModelConfig::Mlp(MlpRewardConfig {
+fn paper_mlp() -> ModelConfig {
+    ModelConfig::Mlp(MlpRewardConfig {
         input: 2,
         hidden: vec![16, 16],
-    });
-    same_result("mlp", mlp, GradientEngine::Auto);
+    })
+}
+
+#[test]
+fn mlp_baseline_resumes_to_the_same_result() {
+    same_result("mlp", paper_mlp(), GradientEngine::Auto);
+}
+
+#[test]
+fn autodiff_mlp_resumes_to_the_same_result() {
+    same_result("mlp-autodiff", paper_mlp(), GradientEngine::Autodiff);
 }
 
 /// A CNN on CartPole's (x, theta) as a 1 x 1 x 2 image: a 1x1 convolution to 3 channels, a
@@ -160,7 +168,7 @@ fn hand_derived_cnn_resumes_to_the_same_result() {
 #[test]
 fn hand_derived_and_autodiff_training_agree() {
     // Same init, same batches: the two engines follow the same trajectory (to rounding).
-    for model in [tree_model(), tiny_cnn()] {
+    for model in [tree_model(), tiny_cnn(), paper_mlp()] {
         engines_agree(&model);
     }
 }

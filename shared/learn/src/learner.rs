@@ -3,7 +3,7 @@
 //! other learners.
 
 use crate::adam::Adam;
-use crate::baselines::NativeCnn;
+use crate::baselines::{NativeCnn, NativeMlp};
 use crate::config::{ModelConfig, NodeConfig};
 use crate::error::LearnError;
 use crate::pairs::PairStates;
@@ -34,11 +34,13 @@ pub enum NativeLearner {
     Sophisticated(SophisticatedTree),
     /// A CNN baseline.
     Cnn(NativeCnn),
+    /// An MLP baseline.
+    Mlp(NativeMlp),
 }
 
 impl NativeLearner {
-    /// A freshly initialised model, or `None` when `model` trains on burn (the MLP, or any model
-    /// under [`GradientEngine::Autodiff`]).
+    /// A freshly initialised model, or `None` when `model` trains on burn (any model under
+    /// [`GradientEngine::Autodiff`]).
     pub fn init(
         model: &ModelConfig,
         gradient: GradientEngine,
@@ -53,7 +55,7 @@ impl NativeLearner {
             }
             ModelConfig::Ddt(c) => Self::Sophisticated(SophisticatedTree::init(c, rng)?),
             ModelConfig::Cnn(c) => Self::Cnn(NativeCnn::init(c, rng)?),
-            ModelConfig::Mlp(_) => return Ok(None),
+            ModelConfig::Mlp(c) => Self::Mlp(NativeMlp::init(c, rng)?),
         }))
     }
 
@@ -71,6 +73,12 @@ impl NativeLearner {
             } if gradient == GradientEngine::Auto => {
                 Some(Self::Cnn(NativeCnn::new(c, params.clone())?))
             }
+            Snapshot::Burn {
+                config: ModelConfig::Mlp(c),
+                params,
+            } if gradient == GradientEngine::Auto => {
+                Some(Self::Mlp(NativeMlp::new(c, params.clone())?))
+            }
             Snapshot::Burn { .. } => None,
         })
     }
@@ -82,6 +90,7 @@ impl Learner for NativeLearner {
             Self::Simple(t) => t.slot_lengths(),
             Self::Sophisticated(t) => t.slot_lengths(),
             Self::Cnn(t) => t.slot_lengths(),
+            Self::Mlp(t) => t.slot_lengths(),
         }
     }
 
@@ -123,6 +132,14 @@ impl Learner for NativeLearner {
                 }
                 total
             }
+            Self::Mlp(t) => {
+                let (loss, grads) = t.loss_and_grads(&batch)?;
+                let total = loss.total();
+                if total.is_finite() {
+                    t.apply(adam, &grads);
+                }
+                total
+            }
         };
         Ok(total)
     }
@@ -133,6 +150,10 @@ impl Learner for NativeLearner {
             Self::Sophisticated(t) => Snapshot::SophisticatedTree(t.clone()),
             Self::Cnn(t) => Snapshot::Burn {
                 config: ModelConfig::Cnn(t.config().clone()),
+                params: t.params().to_vec(),
+            },
+            Self::Mlp(t) => Snapshot::Burn {
+                config: ModelConfig::Mlp(t.config().clone()),
                 params: t.params().to_vec(),
             },
         }

@@ -10,8 +10,8 @@ use crate::error::LearnError;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GradientEngine {
-    /// The hand-derived gradients for trees (simple and sophisticated nodes) and the CNN
-    /// baselines, burn's autodiff for the MLP (ddt-train only).
+    /// The hand-derived gradients of every model: trees (simple and sophisticated nodes), the
+    /// MLP and the CNN baselines.
     #[default]
     Auto,
     /// burn's autodiff for every model (ddt-train only; the reference for tests).

@@ -395,10 +395,10 @@ pub(crate) enum BenchCase {
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
 pub(crate) enum GradientArg {
-    /// Hand-derived gradients for trees (simple and sophisticated nodes) and the CNN baselines,
-    /// burn's autodiff for the MLP.
+    /// Hand-derived gradients for every model: trees (simple and sophisticated nodes), the MLP
+    /// and the CNN baselines.
     Auto,
-    /// burn's autodiff for everything.
+    /// burn's autodiff for everything (the reference; needs the `burn` feature).
     Autodiff,
 }
 
@@ -464,7 +464,7 @@ pub(crate) struct TrainArgs {
     /// Sophisticated nodes: convolution stride.
     #[arg(long, default_value_t = ddt_learn::presets::CONV_STRIDE)]
     pub(crate) conv_stride: usize,
-    /// Where burn models run (trees and CNNs are burn models only with --gradient autodiff).
+    /// Where burn models run (a model is a burn model only with --gradient autodiff).
     #[arg(long, value_enum, default_value = "cpu")]
     pub(crate) device: DeviceArg,
     /// How gradients are computed.
@@ -706,7 +706,10 @@ mod tests {
         assert_eq!(merged.depth, Some(2), "the flag");
         assert_eq!(merged.epochs, Some(7), "a flag the file lacks");
         assert_eq!(merged.seed, Some(9), "the file where no flag is given");
-        assert!(merged.train_beta, "the file's switch stays on without the flag");
+        assert!(
+            merged.train_beta,
+            "the file's switch stays on without the flag"
+        );
         assert_eq!(merged.rewards, Some(vec![0.5, 1.0]));
         assert_eq!(merged.learning_rate, None, "neither: the preset decides");
         let Err(e) = toml::from_str::<TrainSettings>("dept = 4\n") else {

@@ -23,7 +23,6 @@ pub(crate) fn run(command: Command) -> Result<()> {
         Command::Label(args::LabelCommand::Simulate(a)) => label::simulate(a),
         Command::Data(c) => data::run(c),
         Command::Rl(c) => rl::run(c),
-        #[cfg(feature = "burn")]
         Command::Reproduce {
             preset,
             out,
@@ -42,10 +41,10 @@ pub(crate) fn run(command: Command) -> Result<()> {
             case,
         } => bench::run(seconds, ppo_steps, case),
         #[cfg(not(feature = "burn"))]
-        Command::Reproduce { .. } | Command::Bench { .. } => anyhow::bail!(
-            "`reproduce` and `bench` run burn's reference models: this ddt-train \
+        Command::Bench { .. } => anyhow::bail!(
+            "`bench` times the hand-derived gradients against burn's autodiff: this ddt-train \
              was built without the `burn` feature; rebuild with `cargo build --release -p \
-             ddt-train` (default features)"
+             ddt-train --features burn`"
         ),
     }
 }

@@ -112,7 +112,7 @@ fn ppo_gradient(arg: GradientArg) -> Result<ddt_train::rl::ppo::PpoGradient> {
         #[cfg(not(feature = "burn"))]
         GradientArg::Autodiff => anyhow::bail!(
             "--gradient autodiff: burn's autodiff is not in this build (built without the \
-             `burn` feature); rebuild with default features"
+             `burn` feature); rebuild with `--features burn`"
         ),
     }
 }
@@ -165,7 +165,6 @@ fn gridworld(command: RlCommand) -> Result<()> {
     Ok(())
 }
 
-#[cfg(feature = "burn")]
 /// `reproduce`: the paper's experiments into a report directory.
 pub(crate) fn reproduce(
     preset: ReproduceArg,

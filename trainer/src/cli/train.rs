@@ -325,13 +325,11 @@ fn regression_targets_for(
     Ok(Some(regression_targets(rewards, lo, hi)))
 }
 
-/// The hand-derived gradients (trees, CNNs) run on the CPU: a GPU would silently go unused.
+/// The hand-derived gradients run on the CPU: a GPU would silently go unused.
 fn check_device(a: &TrainArgs, cfg: &RunRequest) -> Result<()> {
     anyhow::ensure!(
-        a.device == DeviceArg::Cpu
-            || cfg.train.gradient == GradientEngine::Autodiff
-            || matches!(cfg.model, ModelConfig::Mlp(_)),
-        "--device wgpu: trees and CNNs train on hand-derived CPU gradients by default; add --gradient autodiff to train this {} on burn's GPU backend",
+        a.device == DeviceArg::Cpu || cfg.train.gradient == GradientEngine::Autodiff,
+        "--device wgpu: every model trains on hand-derived CPU gradients by default; add --gradient autodiff to train this {} on burn's GPU backend (a build with `--features wgpu`)",
         cfg.model.short_name()
     );
     Ok(())

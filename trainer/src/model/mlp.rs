@@ -1,5 +1,6 @@
 //! The paper's CartPole neural baseline, an MLP reward 2-16-16-1 (LeakyReLU), as a burn module:
-//! it trains on burn's autodiff; ddt-learn's `NativeMlp` evaluates it everywhere else.
+//! the autodiff reference for ddt-learn's `NativeMlp` (which trains it by default and
+//! evaluates it everywhere).
 
 use burn::module::Module;
 use burn::tensor::activation::leaky_relu;

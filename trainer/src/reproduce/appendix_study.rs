@@ -15,8 +15,8 @@ use serde::{Deserialize, Serialize};
 use super::tree_look::{look, TreeLook};
 use super::{pct, Kind, Run, Task, TrainedCell};
 use crate::error::TrainerError;
-use crate::model::ModelConfig;
 use crate::recipes::{self, GridworldDataConfig, MnistTask};
+use ddt_learn::config::ModelConfig;
 use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::train_config::{model_features, TrainConfig};
 

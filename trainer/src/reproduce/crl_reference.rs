@@ -7,10 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{io, paper, pct, Kind, Run, Task, TrainedCell};
 use crate::error::TrainerError;
-use crate::model::ModelConfig;
 use crate::recipes::MnistTask;
 use crate::rl::gridworld_score::GridworldScores;
 use crate::train::{train, TrainRequest};
+use ddt_learn::config::ModelConfig;
 use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::dataset::Split;
 use ddt_learn::metrics::Silent;
