@@ -12,8 +12,9 @@ use ddt_learn::pairs::evaluate_rewards;
 use ddt_learn::train_config::Objective;
 use serde::{Deserialize, Serialize};
 
+use super::cells::{Kind, Run, Task, TrainedCell};
+use super::tables::pct;
 use super::tree_look::{look, TreeLook};
-use super::{pct, Kind, Run, Task, TrainedCell};
 use crate::error::TrainerError;
 use crate::recipes::{self, GridworldDataConfig, MnistTask};
 use ddt_learn::config::ModelConfig;

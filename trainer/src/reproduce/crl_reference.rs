@@ -5,7 +5,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{io, paper, pct, Kind, Run, Task, TrainedCell};
+use super::cells::{io, Kind, Run, Task, TrainedCell};
+use super::paper;
+use super::tables::pct;
 use crate::error::TrainerError;
 use crate::recipes::MnistTask;
 use crate::rl::gridworld_score::GridworldScores;

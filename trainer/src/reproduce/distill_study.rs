@@ -8,8 +8,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use super::cells::{data_stem, Kind, Run, Task, TrainedCell};
 use super::datasets_study::{out_of_distribution_cell, trees_and_mlps};
-use super::{data_stem, pct, Kind, Run, Task, TrainedCell};
+use super::tables::pct;
 use crate::distill::{taught_dataset, Teacher};
 use crate::env::cartpole::X_THRESHOLD;
 use crate::error::TrainerError;

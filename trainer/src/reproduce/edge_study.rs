@@ -5,7 +5,8 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{pct, Kind, PpoReward, Run, Task, TrainedCell};
+use super::cells::{Kind, PpoReward, Run, Task, TrainedCell};
+use super::tables::pct;
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::TrainerError;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};

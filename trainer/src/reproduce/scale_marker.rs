@@ -6,7 +6,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::{io, Scale};
+use super::cells::io;
+use super::scale::Scale;
 use crate::error::TrainerError;
 
 const FILE: &str = "scale.json";

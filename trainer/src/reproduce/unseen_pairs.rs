@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{data_stem, pct, Kind, Run, Task};
+use super::cells::{data_stem, Kind, Run, Task};
+use super::tables::pct;
 use crate::error::TrainerError;
 use crate::recipes::GridworldDataConfig;
 use ddt_learn::dataset::{PreferenceDataset, Split};
