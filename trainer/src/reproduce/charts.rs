@@ -3,12 +3,36 @@
 
 use std::path::Path;
 
+use ddt_learn::metrics::EpochMetrics;
+
 use crate::error::TrainerError;
 use crate::plot::{line_chart, line_chart_png, Series};
 
 use super::cells::{io, Kind, Run, Task};
 use super::scale::Experiments;
-use super::tables::{accuracy_series, NamedCurve};
+
+/// A named learning curve: (environment steps, return) points.
+pub(super) type NamedCurve = (String, Vec<(f64, f64)>);
+
+/// Validation accuracy per epoch, soft and (for trees) argmax, in percent.
+pub(super) fn accuracy_series(history: &[EpochMetrics]) -> [Series<'static>; 2] {
+    [
+        Series {
+            name: "soft",
+            points: history
+                .iter()
+                .map(|m| (m.epoch as f64, 100.0 * m.accuracy_soft))
+                .collect(),
+        },
+        Series {
+            name: "argmax",
+            points: history
+                .iter()
+                .filter_map(|m| m.accuracy_argmax.map(|a| (m.epoch as f64, 100.0 * a)))
+                .collect(),
+        },
+    ]
+}
 
 /// The figures section: training and PPO curves, links to every tree's explanation.
 pub(super) fn figures_section(

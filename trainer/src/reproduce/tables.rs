@@ -3,43 +3,17 @@
 
 use std::path::Path;
 
-use ddt_learn::metrics::EpochMetrics;
-
 use crate::env::cartpole::StartDistribution;
 use crate::error::TrainerError;
 use crate::escape::code_span;
-use crate::plot::Series;
 
 use super::cells::{Kind, PpoReward, Run, Task};
-use super::charts::write_chart;
+use super::charts::{accuracy_series, write_chart, NamedCurve};
 use super::paper;
-
-/// Validation accuracy per epoch, soft and (for trees) argmax, in percent.
-pub(super) fn accuracy_series(history: &[EpochMetrics]) -> [Series<'static>; 2] {
-    [
-        Series {
-            name: "soft",
-            points: history
-                .iter()
-                .map(|m| (m.epoch as f64, 100.0 * m.accuracy_soft))
-                .collect(),
-        },
-        Series {
-            name: "argmax",
-            points: history
-                .iter()
-                .filter_map(|m| m.accuracy_argmax.map(|a| (m.epoch as f64, 100.0 * a)))
-                .collect(),
-        },
-    ]
-}
 
 pub(super) fn pct(v: Option<f64>) -> String {
     v.map_or("—".into(), |v| format!("{:.2}", 100.0 * v))
 }
-
-/// A named learning curve: (environment steps, return) points.
-pub(super) type NamedCurve = (String, Vec<(f64, f64)>);
 
 /// The CartPole RL table (the paper's Table 1); returns each column's PPO curve (seed 0).
 pub(super) fn cartpole_table(
