@@ -8,18 +8,21 @@
 
 use ddt_core::RewardTree;
 use ddt_learn::classify::{evaluate_classifier, labelled_split, ClassScores};
-use ddt_learn::pairs::evaluate_rewards;
-use ddt_learn::train_config::Objective;
-use serde::{Deserialize, Serialize};
-
-use super::cells::{Kind, Run, Task, TrainedCell};
-use super::tables::pct;
-use super::tree_look::{look, TreeLook};
-use crate::error::TrainerError;
-use crate::recipes::{self, GridworldDataConfig, MnistTask};
 use ddt_learn::config::ModelConfig;
 use ddt_learn::dataset::{PreferenceDataset, Split};
+use ddt_learn::pairs::evaluate_rewards;
+use ddt_learn::train_config::Objective;
 use ddt_learn::train_config::{model_features, TrainConfig};
+use minijinja::context;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainerError;
+use crate::recipes::{self, GridworldDataConfig, MnistTask};
+
+use super::cells::{Kind, Run, Task, TrainedCell};
+use super::prose::passage;
+use super::tables::pct;
+use super::tree_look::{look, TreeLook};
 
 /// The routing penalty's strengths for the window comparison: the paper gives lambda only for
 /// its Atari trees (0.05); 1 is a strong one (the penalty then weighs about as much as the
@@ -59,7 +62,7 @@ struct Shown {
 /// Writes the appendix section (MNIST 0-3; its cells are trained here unless done).
 pub(super) fn appendix_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     let dataset = run.dataset(ENV)?;
-    md.push_str("## The appendix's comparisons on MNIST 0-3\n\nThe paper's Appendix C shows these as figures only. Each table puts the trees' node heatmaps side by side (node 0 = A, the root; 1 = B; 2 = C: p(left) of the black image with one pixel on minus that of the black image, red = towards left); the numbers are read off each tree on the task's held-out images: *digit → leaf* is each digit's most common argmax leaf and its share, *smooth* the mean neighbour correlation of the node heatmaps (1 = strokes, 0 = speckle), *leaf values* the leaves' argmax rewards. Traces and leaf usage are in each tree's figures directory.\n\n");
+    md.push_str(&passage("appendix_intro", context! {})?);
     let reward_tree = shown_trained(
         run,
         &dataset,
@@ -242,23 +245,31 @@ fn classification_vs_reward(
         ),
         seconds: cell.seconds,
     };
-    md.push_str(&format!("### Classification tree vs reward tree (Appendix C.1)\n\nThe classification tree is Frosst & Hinton's: the same depth-2 tree with simple nodes, its 4 leaves holding distributions over the digits 0-3, trained on the labels of single training images by the cross-entropy of the path-weighted mixture (`ddt-train train --classify`; batches of 50 images, the reward trees' optimiser, and as many Adam steps as their epochs over the training pairs take, with the early-stopping patience scaled alike: {} epochs over the task's {} training images); its accuracy is on the held-out images (which also chose its best epoch, as validation pairs do for the reward trees), soft = the mixture's digit, argmax = the most probable leaf's.\n\n", cell.epochs, cell.train_rows));
+    md.push_str(&passage(
+        "appendix_classifier_intro",
+        context! {
+            epochs => cell.epochs.to_string(),
+            train_images => cell.train_rows.to_string(),
+        },
+    )?);
     let agreement = reward_tree.look.heatmap_agreement(&classifier.look);
     let rows = [reward_tree.clone(), classifier];
     table(md, &rows, &[]);
     traces_table(md, &rows);
     let classifier = &rows[1];
-    md.push_str(&format!(
-        "Paper: the reward tree captures visual features without a loss of interpretability against the tree that saw the labels. Ours: the classification tree classifies {:.2}% of {} held-out images (most probable leaf {:.2}%) and gives {} of the 4 digits a leaf of their own; the reward tree, from binary preferences only, gives {} of 4. Node by node the two trees' heatmaps agree at |r| = {} (0 = unrelated, 1 = the same map up to sign); mean smoothness {:.2} (reward) and {:.2} (classification).\n\n",
-        100.0 * s.accuracy_soft,
-        s.rows,
-        100.0 * s.accuracy_argmax,
-        classifier.look.digit_leaves(),
-        rows[0].look.digit_leaves(),
-        agreement.iter().map(|a| format!("{a:.2}")).collect::<Vec<_>>().join(", "),
-        rows[0].look.mean_smoothness(),
-        classifier.look.mean_smoothness()
-    ));
+    md.push_str(&passage(
+        "appendix_classifier_verdict",
+        context! {
+            accuracy_soft => format!("{:.2}", 100.0 * s.accuracy_soft),
+            images => s.rows.to_string(),
+            accuracy_argmax => format!("{:.2}", 100.0 * s.accuracy_argmax),
+            digit_leaves_classifier => classifier.look.digit_leaves().to_string(),
+            digit_leaves_reward => rows[0].look.digit_leaves().to_string(),
+            agreement => agreement.iter().map(|a| format!("{a:.2}")).collect::<Vec<_>>().join(", "),
+            smoothness_reward => format!("{:.2}", rows[0].look.mean_smoothness()),
+            smoothness_classifier => format!("{:.2}", classifier.look.mean_smoothness()),
+        },
+    )?);
     Ok(())
 }
 
@@ -294,7 +305,7 @@ fn il_vs_crl(
     )?;
     // Scored on the tables' validation pairs (its own are the reference's 100).
     reference.accuracy = accuracy_on_tables_pairs(run, &cell, dataset)?;
-    md.push_str("### IL vs CRL leaves (Appendix C.2)\n\nSame simple nodes, same Bradley-Terry loss; the CRL trees' R = (0, 1, 2, 3). *Node similarity*: mean |r| between the heatmaps of a tree's own nodes (1 = every node looks at the same feature). The reference-settings tree is seed 0 of the CRL reference section above (1,000 training pairs, Adam lr 0.5, weight decay 0.09), scored on the tables' validation pairs.\n\n");
+    md.push_str(&passage("appendix_leaves_intro", context! {})?);
     let rows = [reward_tree.clone(), crl, reference];
     let similarity = |r: &Shown| format!("{:.2}", r.look.node_similarity());
     let distributions = |r: &Shown| leaf_distributions(&r.look);
@@ -315,12 +326,14 @@ fn il_vs_crl(
             r.look.node_similarity()
         )
     };
-    md.push_str(&format!(
-        "Paper: the CRL tree's nodes capture nearly the same feature and its leaves fail to specialise (argmax 0, 0, 3, 3), while the IL tree's nodes differ and its leaves specialise. Ours, digits with a leaf of their own out of 4: IL {}; CRL with this project's settings {}; CRL with the reference code's settings {}.\n\n",
-        specialised(&rows[0]),
-        specialised(&rows[1]),
-        specialised(&rows[2])
-    ));
+    md.push_str(&passage(
+        "appendix_leaves_verdict",
+        context! {
+            il => specialised(&rows[0]).to_string(),
+            crl => specialised(&rows[1]).to_string(),
+            crl_reference => specialised(&rows[2]).to_string(),
+        },
+    )?);
     Ok(())
 }
 
@@ -355,18 +368,20 @@ fn simple_vs_sophisticated(
         name,
         "IL, sophisticated nodes (3x3 conv)",
     )?;
-    md.push_str("### Simple vs sophisticated nodes (Appendix C.3)\n\nIL leaves; the sophisticated nodes are one 3x3 convolution filter, stride 1, no padding, LeakyReLU (slope 0.01), then a linear layer on its 26x26 outputs; otherwise the tables' IL settings. A sophisticated node's heatmap is computed exactly as a simple node's (one pixel on against the black image).\n\n");
+    md.push_str(&passage("appendix_nodes_intro", context! {})?);
     let rows = [reward_tree.clone(), conv];
     table(md, &rows, &[]);
-    md.push_str(&format!(
-        "Paper: in a medium-complexity visual task both node kinds give about the same interpretability. Ours: validation accuracy soft / argmax (%) {} (simple) and {} (sophisticated); digits with a leaf of their own {} and {}; heatmap smoothness {:.2} and {:.2}.\n\n",
-        rows[0].accuracy,
-        rows[1].accuracy,
-        rows[0].look.digit_leaves(),
-        rows[1].look.digit_leaves(),
-        rows[0].look.mean_smoothness(),
-        rows[1].look.mean_smoothness()
-    ));
+    md.push_str(&passage(
+        "appendix_nodes_verdict",
+        context! {
+            accuracy_simple => rows[0].accuracy.to_string(),
+            accuracy_sophisticated => rows[1].accuracy.to_string(),
+            digit_leaves_simple => rows[0].look.digit_leaves().to_string(),
+            digit_leaves_sophisticated => rows[1].look.digit_leaves().to_string(),
+            smoothness_simple => format!("{:.2}", rows[0].look.mean_smoothness()),
+            smoothness_sophisticated => format!("{:.2}", rows[1].look.mean_smoothness()),
+        },
+    )?);
     Ok(())
 }
 
@@ -431,7 +446,15 @@ fn penalty_windows(
             rows.push(row);
         }
     }
-    md.push_str(&format!("### CRL with the routing penalty over two temporal windows (Appendix C.4)\n\nThe penalty (Frosst & Hinton's; lambda = {} as the paper's Atari trees, which is the only value the paper gives, and a strong {}) pushes every node to send half of the batch's states each way; its average runs over the states of a batch, so the window is the snippet length: a batch of 50 pairs of single states, or of 50-state demonstrations ({} / {} training / validation pairs at most for those). Each window is also trained without the penalty, to separate the window's effect from the penalty's; accuracies are on the tables' validation pairs (5-state snippets). *Leaf shares*: the share of held-out images whose argmax leaf each leaf is.\n\n", WINDOW_PENALTIES[0], WINDOW_PENALTIES[1], LONG_WINDOW_PAIRS.0, LONG_WINDOW_PAIRS.1));
+    md.push_str(&passage(
+        "appendix_windows_intro",
+        context! {
+            penalty_low => WINDOW_PENALTIES[0].to_string(),
+            penalty_high => WINDOW_PENALTIES[1].to_string(),
+            train_pairs => LONG_WINDOW_PAIRS.0.to_string(),
+            validation_pairs => LONG_WINDOW_PAIRS.1.to_string(),
+        },
+    )?);
     let shares = |r: &Shown| {
         let v: Vec<String> = r
             .look
@@ -454,9 +477,15 @@ fn penalty_windows(
             three(&|i| values(i).to_string())
         )
     };
-    md.push_str(&format!(
-        "Paper: with the penalty over single states the heatmaps become hugely pixelated; over 50-state demonstrations a little better, still well short of the unpenalised tree. Ours, without the penalty / lambda {} / lambda {}: {}; {} (the tables' unpenalised window 5: smoothness {:.2}).\n\n",
-        WINDOW_PENALTIES[0], WINDOW_PENALTIES[1], per_window(0), per_window(1), smooth(0)
-    ));
+    md.push_str(&passage(
+        "appendix_windows_verdict",
+        context! {
+            penalty_low => WINDOW_PENALTIES[0].to_string(),
+            penalty_high => WINDOW_PENALTIES[1].to_string(),
+            windows_low => per_window(0).to_string(),
+            windows_high => per_window(1).to_string(),
+            smoothness_unpenalised => format!("{:.2}", smooth(0)),
+        },
+    )?);
     Ok(())
 }

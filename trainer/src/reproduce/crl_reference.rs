@@ -3,21 +3,24 @@
 
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
-
-use super::cells::{io, Kind, Run, Task, TrainedCell};
-use super::paper;
-use super::tables::pct;
-use crate::error::TrainerError;
-use crate::recipes::MnistTask;
-use crate::rl::gridworld_score::GridworldScores;
-use crate::train::{train, TrainRequest};
 use ddt_learn::config::ModelConfig;
 use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::dataset::Split;
 use ddt_learn::metrics::Silent;
 use ddt_learn::pairs::evaluate_rewards;
 use ddt_learn::train_config::{model_features, TrainConfig};
+use minijinja::context;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainerError;
+use crate::recipes::MnistTask;
+use crate::rl::gridworld_score::GridworldScores;
+use crate::train::{train, TrainRequest};
+
+use super::cells::{io, Kind, Run, Task, TrainedCell};
+use super::paper;
+use super::prose::passage;
+use super::tables::pct;
 
 /// The reference code's CRL training: 1,000 training and 100 validation pairs, batches of 50,
 /// 100 epochs without early stopping.
@@ -97,7 +100,16 @@ pub(super) fn crl_reference_study(run: &mut Run<'_>, md: &mut String) -> Result<
     let n = run.sizes.reference_seeds;
     let pairs = run.sizes.pairs.unwrap_or(REFERENCE_PAIRS);
     let epochs = run.sizes.epochs.unwrap_or(REFERENCE_EPOCHS);
-    md.push_str(&format!("### CRL trees with the reference code's settings\n\nThe reference trained its CRL trees on {} training and {} validation pairs, in batches of {REFERENCE_BATCH_PAIRS} for {epochs} epochs without early stopping, at Adam lr 0.5 / weight decay 0.09 (0-3) and lr 1e-3 / weight decay 1e-3 (0-9); it gives no CRL settings for 0/1 (and it never zeroed the gradients, which is not copied). The same here, initialisation seeds 0 to {}, the best epoch chosen by the small validation set's loss as in every cell; accuracy on the small set and on the tables' validation pairs, RL on the tables' grids; mean (min-max) over seeds, in %:\n\n| task | CRL trees | seeds | val. acc. soft / argmax, own {} pairs | val. acc. soft / argmax, tables' pairs | RL soft / argmax |\n|---|---|---|---|---|---|\n", pairs.0, pairs.1, n.saturating_sub(1), pairs.1));
+    md.push_str(&passage(
+        "crl_reference_intro",
+        context! {
+            train_pairs => pairs.0.to_string(),
+            validation_pairs => pairs.1.to_string(),
+            batch_pairs => format!("{REFERENCE_BATCH_PAIRS}"),
+            epochs => epochs.to_string(),
+            last_seed => n.saturating_sub(1).to_string(),
+        },
+    )?);
     let mut findings = Vec::new();
     for task in [MnistTask::ZeroThree, MnistTask::ZeroNine] {
         let (Some(optimiser), Some(paper)) = (reference_optimiser(task), paper_crl(task)) else {

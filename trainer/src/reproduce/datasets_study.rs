@@ -4,17 +4,20 @@
 
 use std::time::Instant;
 
+use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::parallel::{map_on_threads, threads};
+use minijinja::context;
 use serde::{Deserialize, Serialize};
 
-use super::cells::{Kind, PpoReward, Run, Task, TrainedCell};
-use super::tables::pct;
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::TrainerError;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::{angle_by_position, preferred_pole_angle};
-use ddt_learn::dataset::PreferenceDataset;
-use ddt_learn::pairs::StateRewards;
-use ddt_learn::parallel::{map_on_threads, threads};
+
+use super::cells::{Kind, PpoReward, Run, Task, TrainedCell};
+use super::prose::passage;
+use super::tables::pct;
 
 /// The rewards trained per dataset, in the order their PPO runs are stored.
 const SOURCES: [(Kind, bool); 3] = [(Kind::Crl, false), (Kind::Crl, true), (Kind::Mlp, false)];
@@ -72,10 +75,15 @@ pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), T
     let truth = run.ppo(PpoReward::Truth, StartDistribution::OutOfDistribution)?;
     let cell = out_of_distribution_cell(run, &trees, &mlps)?;
     let in_cell = in_distribution_cell(run, &trees)?;
-    md.push_str(&format!("## CartPole out of distribution across datasets
-
-The tables above use one dataset (data seed 0), as the paper used one. Here the same recipe draws {n} datasets (data seeds 0 to {}: different random-play episodes, the same sizes), a CRL tree and an MLP are trained on each as above, and PPO ({} steps, one seed, {} episodes) runs from the out-of-distribution start on each reward, and from the usual start on each tree's soft reward. theta* is the pole angle the reward prefers at the track's edge (x = 2.4, read off the model before RL): theta* > 0 asks the policy to hold the pole leaning outwards, which an inverted pendulum does only while the cart accelerates off the track. The last column is the dataset's mean pole angle over its in-bounds states with the cart in (+0.1, +0.5].\n\n| data seed (tree) | tree val. acc. soft / argmax (%) | tree theta* at x = 2.4 | MLP theta* at x = 2.4 | in-distribution return: CRL soft | OOD return: CRL soft | CRL argmax | MLP | data: pole angle right of centre |\n|---|---|---|---|---|---|---|---|---|\n",
-        n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
+    md.push_str(&passage(
+        "datasets_intro",
+        context! {
+            n => n.to_string(),
+            last_seed => n.saturating_sub(1).to_string(),
+            steps => run.sizes.ppo_steps.to_string(),
+            episodes => run.sizes.episodes.to_string(),
+        },
+    )?);
     let tally = table_rows(run, md, &trees, &mlps, &cell, &in_cell)?;
     let Tally {
         outwards,
@@ -100,26 +108,38 @@ The tables above use one dataset (data seed 0), as the paper used one. Here the 
             format!("{:.1}", v.iter().sum::<f64>() / v.len() as f64)
         }
     };
-    md.push_str(&format!(
-        "The ground truth's out-of-distribution return is {:.1} (IQM {:.1}; the first table). {} {} of {n} trees prefer an outward-leaning pole at the edge (mean CRL soft return of those: {}); {} lean inwards (mean: {}). {} {}\n\n",
-        truth.stats.mean,
-        truth.stats.iqm,
-        in_distribution_sentence(&in_means),
-        outwards.len(),
-        mean(&outwards),
-        inwards.len(),
-        mean(&inwards),
-        verdict(&outwards, &inwards),
-        if 2 * agree > n as usize {
-            format!("On {agree} of {n} datasets the tree's theta* has the sign of the data's mean pole angle right of centre.")
-        } else {
-            format!("The data's mean pole angle right of centre does not explain the lean: it has the sign of the tree's theta* on only {agree} of {n} datasets.")
+    let agreeing = context! { agree => agree.to_string(), n => n.to_string() };
+    let mean_angle = if 2 * agree > n as usize {
+        passage("datasets_angle_agrees", agreeing)?
+    } else {
+        passage("datasets_angle_disagrees", agreeing)?
+    };
+    md.push_str(&passage(
+        "datasets_verdict",
+        context! {
+            truth_mean => format!("{:.1}", truth.stats.mean),
+            truth_iqm => format!("{:.1}", truth.stats.iqm),
+            in_distribution => in_distribution_sentence(&in_means),
+            outward_count => outwards.len().to_string(),
+            n => n.to_string(),
+            outward_mean => mean(&outwards),
+            inward_count => inwards.len().to_string(),
+            inward_mean => mean(&inwards),
+            verdict => verdict(&outwards, &inwards),
+            mean_angle => mean_angle,
         },
-    ));
+    )?);
     if let Some(first) = trees.first() {
         let (edge, _) = preferred_pole_angle(run.scorer(first)?.as_ref(), X_THRESHOLD)?;
         if edge <= 0.0 && !outwards.is_empty() {
-            md.push_str(&format!("The tables' dataset (data seed 0) gives one of the {} trees that lean inwards, which is why its out-of-distribution row above does not show the paper's failure; {} of {n} datasets do.\n\n", inwards.len(), outwards.len()));
+            md.push_str(&passage(
+                "datasets_seed0_inward",
+                context! {
+                    inward_count => inwards.len().to_string(),
+                    outward_count => outwards.len().to_string(),
+                    n => n.to_string(),
+                },
+            )?);
         }
     }
     Ok(())

@@ -6,11 +6,14 @@
 
 use std::time::Instant;
 
+use ddt_learn::config::ModelConfig;
+use ddt_learn::dataset::{PreferenceDataset, Split};
+use ddt_learn::distill::{fidelity, regression_targets, spearman, Fidelity};
+use ddt_learn::train_config::model_features;
+use ddt_learn::train_config::Objective;
+use minijinja::context;
 use serde::{Deserialize, Serialize};
 
-use super::cells::{data_stem, Kind, Run, Task, TrainedCell};
-use super::datasets_study::{out_of_distribution_cell, trees_and_mlps};
-use super::tables::pct;
 use crate::distill::{taught_dataset, Teacher};
 use crate::env::cartpole::X_THRESHOLD;
 use crate::error::TrainerError;
@@ -18,11 +21,11 @@ use crate::fresh_pairs::FreshPairs;
 use crate::recipes::MnistTask;
 use crate::rl::ppo::ReturnStats;
 use crate::rl::reward_probe::{preferred_pole_angle, rewards_by_pole_angle};
-use ddt_learn::config::ModelConfig;
-use ddt_learn::dataset::{PreferenceDataset, Split};
-use ddt_learn::distill::{fidelity, regression_targets, spearman, Fidelity};
-use ddt_learn::train_config::model_features;
-use ddt_learn::train_config::Objective;
+
+use super::cells::{data_stem, Kind, Run, Task, TrainedCell};
+use super::datasets_study::{out_of_distribution_cell, trees_and_mlps};
+use super::prose::passage;
+use super::tables::pct;
 
 /// A tree distilled from a teacher, and its fidelity on the dataset's validation pairs.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -118,13 +121,10 @@ pub(super) fn cartpole_distill_study(
     let n = run.sizes.data_seeds;
     let (trees, mlps) = trees_and_mlps(run)?;
     let ood = out_of_distribution_cell(run, &trees, &mlps)?;
-    md.push_str(&format!("## What the MLP rewards reward: CartPole MLPs distilled into trees
-
-Each of the {n} datasets' MLP reward (the section before last) teaches a CRL tree of the tables' settings (`ddt-train distill`). *Pairs*: the MLP's preference probability sigmoid(R_b - R_a) of each pair's summed rewards replaces the pair's label and the tree trains on those labels as any tree does, on the dataset's training pairs. *+ fresh*: as many pairs again of snippets from fresh random-policy episodes ({} per start, half started as usual and half at the track's edge), labelled by the MLP, so the tree also sees what the MLP rewards where the dataset has no states. *Regress*: the same states, but each state's reward is fit to the MLP's (mapped affinely onto the leaves' range [0, 1]) by squared error (`--objective regress`). Each cell: agreement (% of the dataset's validation pairs the tree orders as the MLP does) / Spearman correlation of per-state rewards on them / the tree's theta* (the pole angle it prefers at x = 2.4) / edge rho (Spearman correlation of the tree's and the MLP's rewards over the pole angles at x = 2.4). The tree figures are linked.
-
-| data seed | MLP val. acc. (%) | MLP theta* | MLP OOD return | pairs | + fresh | + fresh, regress |
-|---|---|---|---|---|---|---|
-", run.sizes.fresh_episodes));
+    md.push_str(&passage(
+        "cartpole_distill_intro",
+        context! { n => n.to_string(), fresh_episodes => run.sizes.fresh_episodes.to_string() },
+    )?);
     let mut tally = LeanTally::default();
     for (d, mlp) in (0..n).zip(&mlps) {
         let stem = data_stem(Task::CartPole, d);
@@ -163,7 +163,7 @@ Each of the {n} datasets' MLP reward (the section before last) teaches a CRL tre
         md.push_str(&row);
         md.push('\n');
     }
-    md.push_str(&tally.reading(n));
+    md.push_str(&tally.reading(n)?);
     Ok(())
 }
 
@@ -184,7 +184,7 @@ struct LeanTally {
 
 impl LeanTally {
     /// The closing sentences.
-    fn reading(&self, n: u64) -> String {
+    fn reading(&self, n: u64) -> Result<String, TrainerError> {
         let best = self.mlps.iter().map(|m| m.1).fold(f64::NAN, f64::max);
         let mean_rho = |k: usize| self.rho_sums[k] / n.max(1) as f64;
         let range = |k: usize| {
@@ -209,21 +209,42 @@ impl LeanTally {
             100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64
         };
         let objective = if agreement(2) < agreement(1) {
-            format!("Regression agrees with the MLP on fewer pairs than training on the MLP's pair labels does (mean {:.2}% against {:.2}%, both with fresh pairs): the affine map puts the extreme rewards of the edge states at the ends of the leaves' range and squeezes the rest, and squared error spends the tree's few leaves on those states, so `distill` trains on pairs unless told otherwise.", agreement(2), agreement(1))
+            passage(
+                "cartpole_distill_regress_fewer",
+                context! {
+                    regress => format!("{:.2}", agreement(2)),
+                    labels => format!("{:.2}", agreement(1)),
+                },
+            )?
         } else {
-            format!("Regression agrees with the MLP on as many pairs as training on its pair labels, or more (mean {:.2}% against {:.2}%, both with fresh pairs).", agreement(2), agreement(1))
+            passage(
+                "cartpole_distill_regress_as_many",
+                context! {
+                    regress => format!("{:.2}", agreement(2)),
+                    labels => format!("{:.2}", agreement(1)),
+                },
+            )?
         };
-        format!(
-            "\nThe tree's theta* leans as the MLP's does on {} of {n} datasets from the dataset's pairs (Spearman {}, mean edge rho {:.3}), on {} of {n} with fresh pairs from both starts (Spearman {}, mean edge rho {:.3}), and on {} of {n} regressing the same states (Spearman {}, mean edge rho {:.3}). The dataset's states come from the usual start only, so what an MLP rewards at the edge is an extrapolation that a tree fit to those states need not share; fresh snippets from the edge put those states into the teacher's labels. The best MLP return from the edge is {best:.1}: the {n_in} MLPs whose theta* leans inwards average {mean_in:.1}, the {n_out} leaning outwards {mean_out:.1}, so for the MLPs the lean does not separate the outcomes as it does for the trees trained on the labels. {objective}\n\n",
-            self.same[0],
-            range(0),
-            mean_rho(0),
-            self.same[1],
-            range(1),
-            mean_rho(1),
-            self.same[2],
-            range(2),
-            mean_rho(2),
+        passage(
+            "cartpole_distill_leans",
+            context! {
+                same_pairs => self.same[0].to_string(),
+                n => n.to_string(),
+                spearman_pairs => range(0).to_string(),
+                rho_pairs => format!("{:.3}", mean_rho(0)),
+                same_fresh => self.same[1].to_string(),
+                spearman_fresh => range(1).to_string(),
+                rho_fresh => format!("{:.3}", mean_rho(1)),
+                same_regress => self.same[2].to_string(),
+                spearman_regress => range(2).to_string(),
+                rho_regress => format!("{:.3}", mean_rho(2)),
+                best => format!("{best:.1}"),
+                n_in => n_in.to_string(),
+                mean_in => format!("{mean_in:.1}"),
+                n_out => n_out.to_string(),
+                mean_out => format!("{mean_out:.1}"),
+                objective => objective.to_string(),
+            },
         )
     }
 }
@@ -231,7 +252,7 @@ impl LeanTally {
 /// MNIST 0-3 and 0-9: the CNN baseline distilled into an IL tree of the task's settings,
 /// beside the IL tree trained on the true labels.
 pub(super) fn mnist_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
-    md.push_str("## What the CNN rewards reward: MNIST CNNs distilled into trees\n\nThe CNN baseline of each task teaches an IL tree of the task's settings on the dataset's pairs (as above, the CNN's preference probability is the label). Fidelity on the validation pairs: agreement with the CNN, Spearman rank correlation of per-state rewards, and the tree's accuracy on the dataset's own (true-reward) labels, beside the CNN's and the true-label IL tree's.\n\n| task | CNN: epochs, val. acc. (%) | distilled tree: agreement (%) | Spearman | accuracy on true labels (%) | IL tree on true labels: val. acc. (%) |\n|---|---|---|---|---|---|\n");
+    md.push_str(&passage("mnist_distill_intro", context! {})?);
     let mut figures = String::new();
     for task in [MnistTask::ZeroThree, MnistTask::ZeroNine] {
         let env = Task::Mnist(task);
@@ -252,7 +273,7 @@ pub(super) fn mnist_distill_study(run: &mut Run<'_>, md: &mut String) -> Result<
         ));
         figures.push_str(&side_by_side(env, &format!("train__{env}__il"), &name));
     }
-    md.push_str("\nNode heatmaps and traces, the tree trained on the true labels beside the tree distilled from the CNN (the first three nodes; every node in the linked tree figures). A node's left and right may be swapped between two trees: a heatmap's sign, not its position, says which digits it sends left.\n\n");
+    md.push_str(&passage("mnist_distill_figures_intro", context! {})?);
     md.push_str(&figures);
     Ok(())
 }

@@ -3,16 +3,19 @@
 
 use std::time::Instant;
 
+use ddt_learn::pairs::StateRewards;
+use ddt_learn::parallel::{map_on_threads, threads};
+use minijinja::context;
 use serde::{Deserialize, Serialize};
 
-use super::cells::{Kind, PpoReward, Run, Task, TrainedCell};
-use super::tables::pct;
 use crate::env::cartpole::{StartDistribution, X_THRESHOLD};
 use crate::error::TrainerError;
 use crate::rl::ppo::{evaluate_policy, train_ppo, PpoConfig, ReturnStats, RewardSource};
 use crate::rl::reward_probe::preferred_pole_angle;
-use ddt_learn::pairs::StateRewards;
-use ddt_learn::parallel::{map_on_threads, threads};
+
+use super::cells::{Kind, PpoReward, Run, Task, TrainedCell};
+use super::prose::passage;
+use super::tables::pct;
 
 /// Out-of-distribution PPO (seed 0) on the soft reward of each CartPole tree seed.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -29,9 +32,15 @@ struct EdgeCell {
 pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     let deg = |rad: f64| rad.to_degrees();
     let n = run.sizes.tree_seeds;
-    md.push_str(&format!("## CartPole out of distribution: what each reward asks of the pole at the track's edge
-
-A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the policy to hold the pole tilted, and an inverted pendulum is held tilted only by accelerating the cart towards the tilt. At the out-of-distribution start (x = 2.4) theta* < 0 therefore pulls the cart back onto the track and theta* > 0 pushes it off. theta* is the argmax of the soft reward over [-12, 12] degrees (0.01 degree grid), read off the model before any RL. {n} CartPole trees trained on the same data with initialisation seeds 0 to {}, each with one PPO run ({} steps, {} episodes) from the out-of-distribution start on its soft reward:\n\n| reward model | validation acc. soft / argmax (%) | theta* at x = 0 | theta* at x = 2.4 | out-of-distribution return mean (std) |\n|---|---|---|---|---|\n", n.saturating_sub(1), run.sizes.ppo_steps, run.sizes.episodes));
+    md.push_str(&passage(
+        "edge_intro",
+        context! {
+            n => n.to_string(),
+            last_seed => n.saturating_sub(1).to_string(),
+            steps => run.sizes.ppo_steps.to_string(),
+            episodes => run.sizes.episodes.to_string(),
+        },
+    )?);
     let trees: Vec<TrainedCell> = (0..n)
         .map(|seed| run.trained_with_seed(Task::CartPole, Kind::Crl, seed))
         .collect::<Result<_, _>>()?;
@@ -120,7 +129,11 @@ A reward on (x, theta) that is largest at a pole angle theta* != 0 asks the poli
         run.sizes.ppo_seeds
     ));
     let mean_left = returns_left.iter().sum::<f64>() / returns_left.len().max(1) as f64;
-    md.push_str(&format!("{leaning_left} of {n} trees prefer a left-leaning pole at x = 2.4 (mean out-of-distribution return of those: {}). The last row is the causal check: the seed-0 tree with every cart-position weight negated keeps its pole-angle splits and mirrors the tilt. On one dataset the initialisation seed hardly changes which way the trees lean; the dataset does (the section above).\n", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }));
+    md.push_str(&passage("edge_verdict", context! {
+        leaning_left => leaning_left.to_string(),
+        n => n.to_string(),
+        left_mean => format!("{}", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }),
+    })?);
     md.push('\n');
     Ok(())
 }

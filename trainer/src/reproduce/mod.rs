@@ -23,6 +23,7 @@ mod datasets_study;
 mod distill_study;
 mod edge_study;
 mod paper;
+mod prose;
 mod scale;
 mod scale_marker;
 mod tables;
@@ -31,6 +32,8 @@ mod unseen_pairs;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+use minijinja::context;
 
 use crate::error::TrainerError;
 use crate::sources::mnist::DigitImages;
@@ -42,6 +45,7 @@ use crl_reference::crl_reference_study;
 use datasets_study::datasets_study;
 use distill_study::{cartpole_distill_study, mnist_distill_study};
 use edge_study::edge_study;
+use prose::passage;
 use scale::sizes;
 pub use scale::{Experiments, Scale};
 pub use scale_marker::ensure_scale;
@@ -67,7 +71,7 @@ pub fn reproduce(
         log,
         timings: Vec::new(),
     };
-    let mut md = format!("# Reproduction of Kalra & Brown (RLC 2024), scale `{scale:?}`\n\nWritten by `ddt-train reproduce`. Each number is ours beside the paper's (in parentheses). Cells are in `cells/`, trained models in `runs/`, figures in `figures/`, curves in `curves/` (PNG and SVG).\n\n");
+    let mut md = passage("report_intro", context! { scale => format!("{scale:?}") })?;
 
     let mut ppo_curves = Vec::new();
     if experiments.cartpole() {
@@ -81,7 +85,7 @@ pub fn reproduce(
         let (acc_rows, files) = mnist_rl_table(&mut run, &mut md, out)?;
         curve_files = files;
         crl_reference_study(&mut run, &mut md)?;
-        mnist_accuracy_table(&acc_rows, &mut md);
+        mnist_accuracy_table(&acc_rows, &mut md)?;
         unseen_pairs_table(&mut run, &mut md)?;
         mnist_distill_study(&mut run, &mut md)?;
         appendix_study(&mut run, &mut md)?;
@@ -94,8 +98,11 @@ pub fn reproduce(
         &ppo_curves,
         &curve_files,
     )?;
-    timings_section(&run, &mut md);
-    md.push_str(&format!("\nTotal wall time of this invocation: {:.1} s (cells done earlier are loaded, not rerun).\n", t0.elapsed().as_secs_f64()));
+    timings_section(&run, &mut md)?;
+    md.push_str(&passage(
+        "report_total_time",
+        context! { seconds => format!("{:.1}", t0.elapsed().as_secs_f64()) },
+    )?);
     let report = out.join("report.md");
     write_text(&report, &md)?;
     Ok(report)

@@ -6,9 +6,10 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::TrainerError;
+
 use super::cells::io;
 use super::scale::Scale;
-use crate::error::TrainerError;
 
 const FILE: &str = "scale.json";
 /// The first line `report.md` has had since before `scale.json` existed.

@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+use minijinja::context;
+
 use crate::env::cartpole::StartDistribution;
 use crate::error::TrainerError;
 use crate::escape::code_span;
@@ -10,6 +12,7 @@ use crate::escape::code_span;
 use super::cells::{Kind, PpoReward, Run, Task};
 use super::charts::{accuracy_series, write_chart, NamedCurve};
 use super::paper;
+use super::prose::passage;
 
 pub(super) fn pct(v: Option<f64>) -> String {
     v.map_or("—".into(), |v| format!("{:.2}", 100.0 * v))
@@ -33,7 +36,14 @@ pub(super) fn cartpole_table(
             paper::CARTPOLE_OUT_OF_DISTRIBUTION,
         ),
     ];
-    md.push_str(&format!("## CartPole: RL return under the true reward (max 200; PPO {} steps, {} seeds x {} episodes)\n\n| start | | CRL soft | CRL argmax | Neural network | Ground truth |\n|---|---|---|---|---|---|\n", run.sizes.ppo_steps, run.sizes.ppo_seeds, run.sizes.episodes));
+    md.push_str(&passage(
+        "cartpole_rl_intro",
+        context! {
+            steps => run.sizes.ppo_steps.to_string(),
+            seeds => run.sizes.ppo_seeds.to_string(),
+            episodes => run.sizes.episodes.to_string(),
+        },
+    )?);
     for (start, label, paper) in starts {
         let cells = [
             run.ppo(
@@ -101,7 +111,7 @@ pub(super) fn cartpole_table(
             }
         }
     }
-    md.push_str("\nThe CartPole tree's explanation (routing decided by pole angle, no boundary on cart position): [figures/train__cartpole__crl/tree.svg](figures/train__cartpole__crl/tree.svg), numerically in [routing-variation.txt](figures/train__cartpole__crl/routing-variation.txt).\n\n");
+    md.push_str(&passage("cartpole_tree_note", context! {})?);
     Ok(ppo_curves)
 }
 
@@ -116,7 +126,10 @@ pub(super) fn mnist_rl_table(
     out: &Path,
 ) -> Result<(Vec<AccuracyRow>, Vec<String>), TrainerError> {
     let mut curve_files = Vec::new();
-    md.push_str(&format!("## MNIST gridworlds: RL return as % of optimal ({} random grids of held-out digits)\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN | random |\n|---|---|---|---|---|---|---|\n", run.sizes.grids));
+    md.push_str(&passage(
+        "mnist_rl_intro",
+        context! { grids => run.sizes.grids.to_string() },
+    )?);
     let mut acc_rows = Vec::new();
     let mut cnn_epochs = Vec::new();
     for (task, paper) in paper::MNIST_RL {
@@ -170,8 +183,11 @@ pub(super) fn mnist_rl_table(
             curve_files.push(format!("{file}.png"));
         }
     }
-    md.push_str("\nThe random policy's score is computed the same way (mean_s V^rand / mean_s V*), and under that definition it cannot be near the paper's 7.38-7.9%: moving at random, each direction is taken with probability (0.8 + 0.1 + 0.1) / 4 = 1/4, so the transition matrix is symmetric and mean_s V^rand = mean(r) / (1 - gamma) exactly, while V* <= max(r) / (1 - gamma). The score is therefore at least mean(r) / max(r), 50% in expectation for digits drawn uniformly (`trainer/src/rl/value_iteration.rs` tests both). The paper's random baseline must be defined otherwise.\n\nThe CRL trees are trained exactly as the IL trees (same pairs and settings, R = the task's digits); only the leaves differ. The reference trained its CRL trees on 1,000 pairs with Adam lr 0.5 and weight decay 0.09 (0-3) and never zeroed their gradients, a bug this project does not copy; the section after this table trains them with those settings. At depth 1 (0/1) CRL with R = (0, 1) and IL on (0, 1) have the same soft reward (the argmax reward only rounds each leaf to 0 or 1), so those two columns agree.\n\nThe CNN baselines train as the reference trained them, for up to 100 epochs at Adam lr 1e-4 and weight decay 1e-3 (on the hand-derived CNN gradient, `shared/learn/src/baselines/cnn.rs`), stopping early when the validation loss has not improved for the task's patience (5 epochs), on the fixed training pairs; the reference's epochs each drew 150,000 fresh pairs, many times the distinct pairs ours see (see their curves).");
-    md.push_str(&format!(" Epochs the CNN cells of this report ran: {} (a cell finished under an earlier preset is kept until its cell file is deleted; the rerun resumes from the run's checkpoint).\n\n", cnn_epochs.join(", ")));
+    md.push_str(&passage("mnist_rl_notes", context! {})?);
+    md.push_str(&passage(
+        "mnist_cnn_epochs",
+        context! { epochs => format!("{}", cnn_epochs.join(", ")) },
+    )?);
     Ok((acc_rows, curve_files))
 }
 
@@ -181,13 +197,16 @@ pub(super) fn beside_paper(ours: Option<f64>, paper: Option<f64>) -> String {
     format!(
         "{} ({})",
         pct(ours),
-        paper.map_or("—".into(), |p| format!("{p}"))
+        paper.map_or("—".into(), |p| p.to_string())
     )
 }
 
 /// The MNIST validation accuracy table.
-pub(super) fn mnist_accuracy_table(acc_rows: &[AccuracyRow], md: &mut String) {
-    md.push_str("## MNIST: validation preference accuracy (%)\n\nOn each task's validation pairs, which also picked each model's best epoch (the paper's protocol); the paper's numbers are on its 25,000 held-out pairs. The next table scores the same models on pairs nothing chose.\n\n| task | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|\n");
+pub(super) fn mnist_accuracy_table(
+    acc_rows: &[AccuracyRow],
+    md: &mut String,
+) -> Result<(), TrainerError> {
+    md.push_str(&passage("mnist_accuracy_intro", context! {})?);
     for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper::MNIST_ACCURACY) {
         let cells: Vec<String> = ours
             .iter()
@@ -196,11 +215,12 @@ pub(super) fn mnist_accuracy_table(acc_rows: &[AccuracyRow], md: &mut String) {
             .collect();
         md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
     }
+    Ok(())
 }
 
 /// The compute time of every cell.
-pub(super) fn timings_section(run: &Run<'_>, md: &mut String) {
-    md.push_str("\n## Compute time per cell\n\nAs measured when each cell ran (a cell loaded from an earlier run keeps the time it took then; a training resumed from its checkpoint counts the epochs of every invocation), on the machine that ran it. Cells under 1 s are left out.\n\n| cell | seconds |\n|---|---|\n");
+pub(super) fn timings_section(run: &Run<'_>, md: &mut String) -> Result<(), TrainerError> {
+    md.push_str(&passage("timings_intro", context! {})?);
     let mut total = 0.0;
     for (name, seconds) in &run.timings {
         total += seconds;
@@ -212,4 +232,5 @@ pub(super) fn timings_section(run: &Run<'_>, md: &mut String) {
         "| all cells | {total:.1} ({:.1} min) |\n",
         total / 60.0
     ));
+    Ok(())
 }

@@ -5,10 +5,10 @@
 
 use ddt_core::RewardTree;
 use ddt_learn::classify::{gather_labelled, labelled_split};
-
-use crate::error::TrainerError;
 use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::train_config::model_features;
+
+use crate::error::TrainerError;
 
 /// A tree as the appendix compares it.
 #[derive(Debug, Clone)]

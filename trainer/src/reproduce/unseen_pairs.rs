@@ -6,15 +6,18 @@
 
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
-
-use super::cells::{data_stem, Kind, Run, Task};
-use super::tables::pct;
-use crate::error::TrainerError;
-use crate::recipes::GridworldDataConfig;
 use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::pairs::evaluate_rewards;
 use ddt_learn::train_config::model_features;
+use minijinja::context;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainerError;
+use crate::recipes::GridworldDataConfig;
+
+use super::cells::{data_stem, Kind, Run, Task};
+use super::prose::passage;
+use super::tables::pct;
 
 /// Data seed of the unseen pairs (the tables' dataset is seed 0; the CartPole datasets study
 /// draws seeds 0 to 9).
@@ -76,7 +79,10 @@ impl Run<'_> {
 /// The MNIST accuracy table's models scored on unseen pairs, each beside its accuracy on the
 /// validation pairs that picked its epoch.
 pub(super) fn unseen_pairs_table(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
-    md.push_str(&format!("\n### On pairs nothing chose\n\nThe table above scores each model on the validation pairs whose loss also picked its best epoch (the paper's protocol, so it leans optimistic); the RL table's grids were never seen by training or selection. Here the same models on validation pairs drawn afresh (data seed {UNSEEN_SEED}: new grids and walks over the same held-out digits), unseen pairs (selection pairs in parentheses), in %:\n\n| task | pairs | CRL soft | CRL argmax | IL soft | IL argmax | CNN |\n|---|---|---|---|---|---|---|\n"));
+    md.push_str(&passage(
+        "unseen_pairs_intro",
+        context! { unseen_seed => format!("{UNSEEN_SEED}") },
+    )?);
     for env in Task::MNIST {
         let mut cells = Vec::new();
         let mut pairs = 0;
