@@ -25,28 +25,12 @@ struct EdgeCell {
     seconds: f64,
 }
 
-/// The CartPole section on why a learned reward does or does not drive the cart off the track:
-/// the pole angle each model's reward prefers at the centre and at the edge (read off the model,
-/// before RL), the out-of-distribution return PPO reaches on it, and the data's angle by cart
-/// position.
-pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
-    let deg = |rad: f64| rad.to_degrees();
-    let n = run.sizes.tree_seeds;
-    md.push_str(&passage(
-        "edge_intro",
-        context! {
-            n => n.to_string(),
-            last_seed => n.saturating_sub(1).to_string(),
-            steps => run.sizes.ppo_steps.to_string(),
-            episodes => run.sizes.episodes.to_string(),
-        },
-    )?);
-    let trees: Vec<TrainedCell> = (0..n)
-        .map(|seed| run.trained_with_seed(Task::CartPole, Kind::Crl, seed))
-        .collect::<Result<_, _>>()?;
+/// PPO from the edge of the track on each tree's soft reward (one PPO seed each): one cell for
+/// all trees, so their PPO runs share the cores.
+fn edge_cell(run: &mut Run<'_>, trees: &[TrainedCell]) -> Result<EdgeCell, TrainerError> {
+    let n = trees.len();
     let out = StartDistribution::OutOfDistribution;
-    // One cell for all trees, so their PPO runs share the cores.
-    let edge: EdgeCell = run.cell(&format!("edge__crl__soft__out__{n}trees"), |run| {
+    run.cell(&format!("edge__crl__soft__out__{n}trees"), |run| {
         let t0 = Instant::now();
         let scorers: Vec<Box<dyn StateRewards>> = trees
             .iter()
@@ -71,7 +55,29 @@ pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), Train
             stats,
             seconds: t0.elapsed().as_secs_f64(),
         })
-    })?;
+    })
+}
+
+/// The CartPole section on why a learned reward does or does not drive the cart off the track:
+/// the pole angle each model's reward prefers at the centre and at the edge (read off the model,
+/// before RL), the out-of-distribution return PPO reaches on it, and the data's angle by cart
+/// position.
+pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
+    let deg = |rad: f64| rad.to_degrees();
+    let n = run.sizes.tree_seeds;
+    md.push_str(&passage(
+        "edge_intro",
+        context! {
+            n => n.to_string(),
+            last_seed => n.saturating_sub(1).to_string(),
+            steps => run.sizes.ppo_steps.to_string(),
+            episodes => run.sizes.episodes.to_string(),
+        },
+    )?);
+    let trees: Vec<TrainedCell> = (0..n)
+        .map(|seed| run.trained_with_seed(Task::CartPole, Kind::Crl, seed))
+        .collect::<Result<_, _>>()?;
+    let edge = edge_cell(run, &trees)?;
     let (mut leaning_left, mut returns_left) = (0usize, Vec::new());
     for ((seed, trained), stats) in (0..n).zip(&trees).zip(&edge.stats) {
         let scorer = run.scorer(trained)?;
@@ -129,11 +135,15 @@ pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), Train
         run.sizes.ppo_seeds
     ));
     let mean_left = returns_left.iter().sum::<f64>() / returns_left.len().max(1) as f64;
-    md.push_str(&passage("edge_verdict", context! {
-        leaning_left => leaning_left.to_string(),
-        n => n.to_string(),
-        left_mean => format!("{}", if returns_left.is_empty() { "—".to_string() } else { format!("{mean_left:.1}") }),
-    })?);
+    let left_mean = if returns_left.is_empty() {
+        "—".to_string()
+    } else {
+        format!("{mean_left:.1}")
+    };
+    md.push_str(&passage(
+        "edge_verdict",
+        context! { leaning_left => leaning_left.to_string(), n => n.to_string(), left_mean },
+    )?);
     md.push('\n');
     Ok(())
 }
