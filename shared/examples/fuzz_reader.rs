@@ -2,13 +2,21 @@
 //!
 //! ```text
 //! cargo run --release -p ddt-core --example fuzz_reader -- [SECONDS] [CORPUS_DIR]
+//! cargo run --release -p ddt-core --example fuzz_reader -- minimise [CORPUS_DIR]
 //! ```
-//! Starts from the golden fixtures and the corpus (default `shared/fuzz/corpus`), applies
+//! The working corpus lives outside git (default `$DDT_CACHE/fuzz-corpus`, else
+//! `~/.cache/ddt/fuzz-corpus`); the repository keeps a small regression set,
+//! `shared/fuzz/regressions` (read by `shared/tests/format_errors.rs`), which `minimise`
+//! rewrites from a working corpus: the smallest input per distinct error (variant and JSON path),
+//! as `cargo fuzz cmin` keeps the smallest input per coverage.
+//!
+//! Fuzzing starts from the golden fixtures, the regression set and the working corpus, applies
 //! byte-level and JSON-aware mutations (truncation, byte flips, splices, number swaps with huge,
 //! negative, fractional and overflowing values, array growth and shrinkage, depth changes), and
 //! keeps in the corpus every input that produced an error signature (variant + JSON path with
 //! indices removed) not seen before. A panic is saved under `shared/fuzz/crashes/` and the
 //! fuzzer exits with status 1. Runs single-threaded; prints a summary line every 30 s.
+//! `FUZZ_SHOW=1` prints each new signature (with `minimise`: each input's).
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::collections::HashSet;
@@ -219,20 +227,93 @@ fn signature(e: &FormatError) -> String {
     }
 }
 
+/// The distinct error the regression set keeps one input of: the variant and the JSON path's
+/// first two fields (all of `metadata`, free JSON, is one).
+fn coarse_signature(e: &FormatError) -> String {
+    let fine = signature(e);
+    let mut parts = fine.split(' ');
+    let variant = parts.next().unwrap_or("");
+    let path: Vec<&str> = parts.next().unwrap_or("").split('.').take(2).collect();
+    let path = if path.first() == Some(&"metadata") {
+        "metadata".to_string()
+    } else {
+        path.join(".")
+    };
+    format!("{variant} {path}")
+}
+
+/// The working corpus outside git.
+fn default_corpus() -> PathBuf {
+    let cache = std::env::var_os("DDT_CACHE")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/ddt")))
+        .unwrap_or_else(|| PathBuf::from("."));
+    cache.join("fuzz-corpus")
+}
+
+/// Every file's bytes in `dir`, in name order (an absent directory is empty).
+fn read_inputs(dir: &std::path::Path) -> std::io::Result<Vec<(PathBuf, Vec<u8>)>> {
+    let mut paths: Vec<PathBuf> = match std::fs::read_dir(dir) {
+        Ok(entries) => entries.map(|e| e.map(|e| e.path())).collect::<Result<_, _>>()?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(e),
+    };
+    paths.sort();
+    paths
+        .into_iter()
+        .map(|p| Ok((p.clone(), std::fs::read(&p)?)))
+        .collect()
+}
+
+/// Rewrites the regression set from the working corpus and the set itself: the smallest input
+/// per coarse signature.
+fn minimise(root: &std::path::Path, corpus_dir: &std::path::Path) -> std::io::Result<()> {
+    let set = root.join("fuzz/regressions");
+    let mut inputs = read_inputs(corpus_dir)?;
+    inputs.extend(read_inputs(&set)?);
+    let total = inputs.len();
+    let mut kept: std::collections::BTreeMap<String, Vec<u8>> = Default::default();
+    for (_, bytes) in inputs {
+        if let Err(e) = RewardTree::from_json(&String::from_utf8_lossy(&bytes)) {
+            if std::env::var_os("FUZZ_SHOW").is_some() {
+                eprintln!("{}", coarse_signature(&e));
+            }
+            let slot = kept.entry(coarse_signature(&e)).or_default();
+            if slot.is_empty() || bytes.len() < slot.len() {
+                *slot = bytes;
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&set);
+    std::fs::create_dir_all(&set)?;
+    for (k, bytes) in kept.values().enumerate() {
+        std::fs::write(set.join(format!("error-{:03}.json", k + 1)), bytes)?;
+    }
+    println!(
+        "minimise: {total} inputs, {} distinct errors kept in {}",
+        kept.len(),
+        set.display()
+    );
+    Ok(())
+}
+
 fn main() -> std::io::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let seconds: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(60);
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let corpus_dir = args
-        .get(2)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("fuzz/corpus"));
+    if args.get(1).map(String::as_str) == Some("minimise") {
+        let dir = args.get(2).map_or_else(default_corpus, PathBuf::from);
+        return minimise(&root, &dir);
+    }
+    let seconds: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(60);
+    let corpus_dir = args.get(2).map_or_else(default_corpus, PathBuf::from);
     std::fs::create_dir_all(&corpus_dir)?;
     let mut corpus: Vec<Vec<u8>> = Vec::new();
-    for entry in
-        std::fs::read_dir(root.join("tests/fixtures"))?.chain(std::fs::read_dir(&corpus_dir)?)
-    {
-        corpus.push(std::fs::read(entry?.path())?);
+    for dir in [
+        root.join("tests/fixtures"),
+        root.join("fuzz/regressions"),
+        corpus_dir.clone(),
+    ] {
+        corpus.extend(read_inputs(&dir)?.into_iter().map(|(_, b)| b));
     }
     let mut seen = HashSet::new();
     for c in &corpus {

@@ -321,10 +321,11 @@ fn every_prefix_and_byte_flip_of_a_golden_file_is_handled() {
 }
 
 #[test]
-fn the_fuzz_corpus_is_rejected_or_read_without_panicking() {
-    // shared/fuzz/corpus holds one input per distinct error the fuzzer found (see
-    // shared/examples/fuzz_reader.rs); each must still produce an error or a valid tree.
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus");
+fn the_fuzz_regressions_are_rejected_or_read_without_panicking() {
+    // shared/fuzz/regressions holds the smallest input of each distinct error (variant and JSON
+    // path) the fuzzer found (shared/examples/fuzz_reader.rs `minimise`); each must still
+    // produce an error or a valid tree.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions");
     let mut n = 0;
     for entry in std::fs::read_dir(&dir).expect("corpus directory") {
         let bytes = std::fs::read(entry.expect("entry").path()).expect("readable");
@@ -335,5 +336,5 @@ fn the_fuzz_corpus_is_rejected_or_read_without_panicking() {
         }
         n += 1;
     }
-    assert!(n > 100, "the corpus has only {n} files");
+    assert!(n > 100, "the regression set has only {n} files");
 }
