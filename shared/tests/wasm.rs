@@ -102,7 +102,7 @@ fn median(v: &[f64]) -> f64 {
 /// it replaced, in the same run: 20 batches of 10 calls each after 20 warm-up calls, the median
 /// batch per call of each (printed with the fastest and slowest). A regression guard on the
 /// ratio, not on the clock: the shared path must stay at least twice as fast as the per-node
-/// one (a ratio of 1 is the shared path gone; `scripts/bench-wasm.sh` and the README give the
+/// one (a ratio of 1 is the shared path gone; `scripts/bench-wasm.sh` and docs/performance.md give the
 /// measured spread). Both give the same rewards within float rounding.
 #[wasm_bindgen_test]
 fn single_stack_depth2_atari_shared_convolution_beats_per_node() {

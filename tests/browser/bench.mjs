@@ -1,5 +1,5 @@
 // The explorer's speed in headless Debian Chromium (release wasm, www/dist): a benchmark, not a
-// test. It prints what it measured and how, with the spread over rounds; the README quotes it.
+// test. It prints what it measured and how, with the spread over rounds; docs/performance.md quotes it.
 // The test command's browser tests keep only regression guards, far above these numbers.
 //
 //   node tests/browser/bench.mjs [DIST_DIR] [ROUNDS] [OUT_JSON]

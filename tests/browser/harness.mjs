@@ -129,7 +129,7 @@ export function tensor(bytes, name) {
 
 // A regression guard: a timing bound set well above the spread that tests/browser/bench.mjs
 // measures on an idle 2-core machine, which still fails when the behaviour it names is removed
-// (the README's performance section gives both measurements). It is not a speed claim: the
+// (docs/performance.md gives both measurements). It is not a speed claim: the
 // bench is.
 export function guard(check, what, value, bound, unit = "ms") {
   check(`regression guard: ${what} (bound ${bound} ${unit})`, value <= bound, `${value.toFixed(1)} ${unit}`);

@@ -219,7 +219,7 @@ try {
   const stackTimes = await stackTimesOf(page, 20);
   console.log(`Atari stack -> display (depth-2 sophisticated tree, 20 loads): median ${stackTimes[10].toFixed(2)} ms, max ${stackTimes[19].toFixed(2)} ms`);
   // Node thumbnails are made once per tree, not on every redraw: without that cache this
-  // median read 27.8-28.5 ms (README, Tests).
+  // median read 27.8-28.5 ms (docs/testing.md).
   check("each of 20 stack loads updates the display", stackTimes[19] < 1000, `slowest ${stackTimes[19].toFixed(1)} ms`);
   guard(check, "Atari stack -> display median on the bundled Breakout tree", stackTimes[10], STACK_GUARD_MS);
   await page.screenshot({ path: join(shots, "smoke-atari.png"), fullPage: true });

@@ -9,7 +9,7 @@
 //!
 //! Models have no backend type parameter (burn 0.22): a [`burn::tensor::Device`] picks the
 //! backend: `Device::ndarray()` (default, CPU) or a GPU device when ddt-train is built with the
-//! `wgpu` feature (see the README's Training section); `.autodiff()` for training.
+//! `wgpu` feature (see docs/training.md); `.autodiff()` for training.
 
 pub mod cnn;
 pub mod ddt;
