@@ -18,7 +18,7 @@ epochs="${EPOCHS:-6}"
 mkdir -p data/atari
 for game in breakout beamrider; do
   data="data/atari/$game.safetensors"
-  [ -f "$data" ] || "$DDT_TOOLS/venv/bin/python" trainer/scripts/record_atari.py "$game" --out "$data"
+  [ -f "$data" ] || "$DDT_TOOLS/venv/bin/python" -m ddt.record_atari "$game" --out "$data"
   "$bin" data samples --from "$data" --count 8 --out "www/samples/atari-$game.json"
   for penalty in 0.05 0; do
     name="atari-$game"

@@ -25,7 +25,7 @@ out=docs/reproduction/atari-trex
 runs=runs/atari-trex
 data=data/atari/breakout.safetensors
 mkdir -p data/atari "$out" "$runs"
-[ -f "$data" ] || "$DDT_TOOLS/venv/bin/python" trainer/scripts/record_atari.py breakout --out "$data"
+[ -f "$data" ] || "$DDT_TOOLS/venv/bin/python" -m ddt.record_atari breakout --out "$data"
 
 if [ ! -f "$out/trex-cnn.json" ]; then
   "$bin" train --data "$data" --model cnn --cnn trex --epochs "$passes" --seed 0 \
@@ -48,6 +48,6 @@ for penalty in 0.05 0; do
 done
 cp "$out/distilled.json" www/trees/atari-breakout-trex.json
 "$bin" eval "$out/distilled.json" --data "$data"
-"$DDT_TOOLS/venv/bin/python" trainer/scripts/trex_bricks.py "$data" "$out/trex-cnn.json" \
+"$DDT_TOOLS/venv/bin/python" shared/python/examples/trex_bricks.py "$data" "$out/trex-cnn.json" \
   "$out/distilled.json" "$out/distilled-nopenalty.json" www/trees/atari-breakout.json \
   www/trees/atari-breakout-nopenalty.json --json "$out/bricks.json"

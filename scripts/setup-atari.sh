@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Installs what the Atari recorder (trainer/scripts/record_atari.py) needs into the project's
+# Installs what the Atari recorder (shared/python/python/ddt/record_atari.py) needs into the project's
 # venv ($DDT_TOOLS/venv, made by scripts/setup.sh): PyPI's ale-py, which bundles the ROMs, and
 # gymnasium. Idempotent: does nothing when the pinned versions are there. `./ddt test` runs it
 # (the test command records a small Breakout pool for the label tab's browser test; it downloads

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs Stable-Baselines3 into the project's venv ($DDT_TOOLS/venv, made by scripts/setup.sh)
-# for ddt.sb3, the Atari A2C runner (trainer/scripts/atari_rl.py), their tests and the outside
+# for ddt.sb3, the Atari A2C runner (shared/python/python/ddt/atari_rl.py), their tests and the outside
 # check of the CartPole RL results (shared/python/examples/sb3_cartpole.py). `./ddt test` runs
 # it, so those tests run in the test command; `./ddt demo` does not. SB3 pulls in torch; PyPI's
 # Linux wheel is the CUDA build (about 5 GB installed: 2.8 GB downloaded). Idempotent: does
@@ -10,7 +10,7 @@ repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$repo/scripts/env.sh"
 SB3_VERSION="2.9.2"
 TORCH_VERSION="2.15.0"
-# SB3's AtariWrapper resizes frames with OpenCV (trainer/scripts/atari_rl.py); 4.12 would
+# SB3's AtariWrapper resizes frames with OpenCV (shared/python/python/ddt/atari_rl.py); 4.12 would
 # downgrade numpy.
 OPENCV_VERSION="4.14.0.94"
 # atari_rl.py caps numpy's BLAS threads with it (--threads).

@@ -78,7 +78,7 @@ atari_pool="$target/label-pools/breakout-48.safetensors"
 atari_pool_made() {
   [ -f "$atari_pool" ] && return 0
   mkdir -p "$(dirname "$atari_pool")"
-  "$DDT_TOOLS/venv/bin/python" trainer/scripts/record_atari.py breakout --pairs 48 --demos 8 --max-steps 200 \
+  "$DDT_TOOLS/venv/bin/python" -m ddt.record_atari breakout --pairs 48 --demos 8 --max-steps 200 \
     --out "$atari_pool.full.safetensors" &&
     "$target/debug/ddt-train" data compact "$atari_pool.full.safetensors" --out "$atari_pool" &&
     rm -f "$atari_pool.full.safetensors"

@@ -2,11 +2,13 @@
 //!
 //! The native half of the `ddt` Python package (`ddt._ddt`): ddt-core's reader and inference
 //! for trees, ddt-learn's forward passes for the baselines' `model.json`, so a reward computed
-//! in Python is the number `ddt-train` and the browser compute. The pure-Python half
+//! in Python is the number `ddt-train` and the browser compute; ddt-learn's dataset reader and
+//! writer. The pure-Python half
 //! (`python/ddt/`) adds the gymnasium and Stable-Baselines3 wrappers and the Atari
 //! preprocessing.
 
 mod bench;
+mod dataset;
 mod json;
 mod model;
 mod observations;
@@ -29,6 +31,8 @@ pub(crate) fn os_error(kind: std::io::ErrorKind, message: String) -> PyErr {
 mod _ddt {
     #[pymodule_export]
     use super::bench::{native_batch_seconds, native_state_seconds};
+    #[pymodule_export]
+    use super::dataset::{read_dataset_tensors, write_dataset_tensors};
     #[pymodule_export]
     use super::model::{load, PyRewardModel};
     #[pymodule_export]

@@ -21,6 +21,15 @@ def ddt_train_path():
 
 
 @pytest.fixture(scope="session")
+def ddt_train():
+    """The ddt-train binary's path, as a string for subprocess."""
+    exe = ddt_train_path()
+    if not exe.is_file():
+        pytest.fail(f"{exe} not found: build it with `cargo build -p ddt-train` or set DDT_TRAIN")
+    return str(exe)
+
+
+@pytest.fixture(scope="session")
 def inspect(tmp_path_factory):
     """``inspect(model_path, states)``: ddt-train's per-state outputs (a list of dicts) for a list
     of raw states (lists of floats)."""

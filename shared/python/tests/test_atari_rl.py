@@ -1,7 +1,6 @@
-"""trainer/scripts/atari_rl.py (A2C on Atari with ddt rewards): its reward wrappers and a tiny
+"""ddt.atari_rl (A2C on Atari with ddt rewards): its reward wrappers and a tiny
 run that checkpoints, resumes and writes its cell. Needs the optional ale-py (setup-atari.sh)
 and Stable-Baselines3 with OpenCV (setup-sb3.sh)."""
-import importlib.util
 import json
 
 import numpy as np
@@ -19,10 +18,8 @@ TREE = REPO / "www" / "trees" / "atari-breakout.json"
 
 
 def load_script():
-    spec = importlib.util.spec_from_file_location("atari_rl", REPO / "trainer" / "scripts" / "atari_rl.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    from ddt import atari_rl  # python -m ddt.atari_rl
+    return atari_rl
 
 
 def test_stacks_are_the_recorders_frames_and_continue_across_lost_lives():
@@ -94,7 +91,7 @@ def test_learned_rewards_are_the_trees_of_the_reached_stacks():
 
 def test_a_tiny_run_checkpoints_resumes_and_writes_its_cell(tmp_path, monkeypatch, capsys):
     rl = load_script()
-    base = ["atari_rl.py", "run", "--reward", "argmax", "--model", str(TREE), "--out", str(tmp_path),
+    base = ["ddt.atari_rl", "run", "--reward", "argmax", "--model", str(TREE), "--out", str(tmp_path),
             "--eval-episodes", "1", "--checkpoint-every", "80", "--threads", "1"]
     monkeypatch.setattr("sys.argv", base + ["--steps", "80"])
     rl.main()

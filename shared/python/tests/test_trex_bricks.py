@@ -1,4 +1,4 @@
-"""trainer/scripts/trex_bricks.py (what Breakout rewards follow: bricks gone or a hit): its
+"""shared/python/examples/trex_bricks.py (what Breakout rewards follow: bricks gone or a hit): its
 measures on hand-made frame stacks and a whole run on a tiny dataset file."""
 import importlib.util
 import json
@@ -11,7 +11,7 @@ import pytest
 
 from conftest import REPO
 
-SCRIPT = REPO / "trainer" / "scripts" / "trex_bricks.py"
+SCRIPT = REPO / "shared" / "python" / "examples" / "trex_bricks.py"
 TREE = REPO / "www" / "trees" / "atari-breakout.json"
 
 

@@ -12,6 +12,8 @@ the ``ddt-train`` command line and the browser explorer run (ddt-core and ddt-le
     tree.path_probabilities(obs)        # (N, leaves), rows sum to 1
     tree.leaf(obs)                      # argmax leaf, int64 (N,)
     model = ddt.load("runs/cartpole-mlp")   # a tree, a baseline's model.json, or a run dir
+    ddt.write_dataset("mine.safetensors", tensors, meta)   # a preference dataset, checked
+    ddt.read_dataset("mine.safetensors").tensors["labels"]
 
 Feature trees take (N, F) float32 or float64; image trees (N, C, H, W) uint8 (levels 0..255
 mapped onto the input spec's ``value_range``) or floats already in that range; one state without
@@ -24,5 +26,6 @@ the paper's fixed-horizon CartPole, the Atari preprocessing of the project's rec
 ``ddt.bench`` (``python -m ddt.bench``).
 """
 from ._ddt import RewardModel, RewardTree, load
+from .dataset import Dataset, read_dataset, write_dataset
 
-__all__ = ["RewardModel", "RewardTree", "load"]
+__all__ = ["Dataset", "RewardModel", "RewardTree", "load", "read_dataset", "write_dataset"]

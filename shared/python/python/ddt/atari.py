@@ -1,5 +1,5 @@
 """The Atari preprocessing of the ddt project, in one definition: the recorder
-(``trainer/scripts/record_atari.py``) writes datasets with it and ``ddt.gym.AtariPreprocessing``
+(``shared/python/python/ddt/record_atari.py``) writes datasets with it and ``ddt.gym.AtariPreprocessing``
 feeds reward models with it, so a T-REX CNN or a sophisticated tree sees in RL the frames it was
 trained on.
 

@@ -165,7 +165,7 @@ class AtariPreprocessing(gymnasium.Wrapper):
 
     The resize is two float32 matrix products in numpy's BLAS. With many environments on few
     cores, cap that pool (``threadpoolctl.threadpool_limits(1)`` or ``OPENBLAS_NUM_THREADS=1``):
-    an uncapped OpenBLAS spins against the other work (``trainer/scripts/atari_rl.py``'s A2C ran
+    an uncapped OpenBLAS spins against the other work (``shared/python/python/ddt/atari_rl.py``'s A2C ran
     at under 57 steps/s beside one busy core, 303 capped)."""
 
     def __init__(self, env, game):

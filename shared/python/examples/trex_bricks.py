@@ -1,6 +1,6 @@
 """What do Breakout reward models follow: the bricks already gone, or the moment one is hit?
 
-    $DDT_TOOLS/venv/bin/python trainer/scripts/trex_bricks.py data/atari/breakout.safetensors \
+    $DDT_TOOLS/venv/bin/python shared/python/examples/trex_bricks.py data/atari/breakout.safetensors \
         MODEL [MODEL ...] [--json OUT]
 
 Scores every recorded frame stack of a Breakout dataset (``record_atari.py``) with each reward

@@ -1,9 +1,8 @@
-#!/usr/bin/env python3
 """Record real Atari play (Breakout, BeamRider) with the emulator and write a ddt preference
 dataset (trainer/DATASETS.md) of T-REX-style snippet pairs.
 
     bash scripts/setup-atari.sh        # ale-py 0.12.1 (bundles the ROMs) + gymnasium, once
-    $DDT_TOOLS/venv/bin/python trainer/scripts/record_atari.py breakout --out data/breakout.safetensors
+    $DDT_TOOLS/venv/bin/python -m ddt.record_atari breakout --out data/breakout.safetensors
 
 Demonstrations: 12 per game from a noise-injected controller, epsilon from 1.0 down to 0.05
 (with probability epsilon a uniformly random action, else the controller's), sorted by true
@@ -21,19 +20,14 @@ different returns, keeping every 2nd frame (25 stacks); the better demo's snippe
 earlier than the worse one's. Label: the better demo is preferred. True demo returns are kept
 (`snippet_returns`, metadata) for evaluation only.
 
-Your own frames: write the same tensors (see write_dataset.py) with 4x84x84 u8 observations.
+Your own frames: write the same tensors with ``ddt.write_dataset``, 4x84x84 u8 observations.
 """
 import argparse, json, os, sys, time
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples"))
-from write_dataset import save  # the project's one safetensors writer (atomic: temp file, rename)
-
-try:  # the preprocessing ddt.gym applies in RL too: one definition (shared/python/python/ddt/atari.py)
-    from ddt.atari import GAMES, preprocess_frame, stack_frames
-except ImportError as e:
-    sys.exit(f"record_atari: the ddt Python package is missing ({e}); run scripts/setup.sh, which "
-             "installs it into $DDT_TOOLS/venv, and run this script with that venv's python")
+# The preprocessing ddt.gym applies in RL too (one definition), and ddt-learn's dataset writer.
+from ddt.atari import GAMES, preprocess_frame, stack_frames
+from ddt.dataset import write_dataset
 
 
 def controller(game, ram, frame, t):
@@ -141,13 +135,13 @@ def main():
     split = np.zeros(a.pairs, np.uint8)
     split[rng.permutation(a.pairs)[: a.pairs // 2]] = 1
     meta = {
-        "format": "ddt-preferences", "version": 1, "environment": f"atari-{a.game}",
+        "environment": f"atari-{a.game}",
         "source": f"ale-py emulator, {GAMES[a.game]['id']}, frameskip 4, sticky actions off, 84x84, score masked",
         "labeler": "true demo return (T-REX)", "seed": a.seed,
         "extra": {"demo_returns": [d[0] for d in demos], "demo_epsilons": [d[2] for d in demos],
                   "demo_steps": [len(d[1]) for d in demos], "record_seconds": record_s},
     }
-    save(a.out, {
+    write_dataset(a.out, {
         "observations": observations,
         "steps": np.array(steps, np.int64),
         "snippets": np.array(snippets, np.int64),

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """BeamRider stacks at three kinds of moments, as JSON states for `ddt-train inspect --state`:
 
-    $DDT_TOOLS/venv/bin/python trainer/scripts/beamrider_events.py OUT_DIR
+    $DDT_TOOLS/venv/bin/python shared/python/examples/beamrider_events.py OUT_DIR
     ddt-train inspect www/trees/atari-beamrider-nopenalty.json --state OUT_DIR/kill-0.json
 
 - kill: the playfield flashes for 1-2 steps right after a +44 reward (an enemy destroyed);

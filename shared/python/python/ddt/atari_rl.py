@@ -4,11 +4,11 @@ game's own reward, at rl-baselines3-zoo's Atari settings; policies evaluated on 
 
     bash scripts/setup-atari.sh && bash scripts/setup-sb3.sh     # ale-py, SB3 + torch, once
     PY=$DDT_TOOLS/venv/bin/python
-    $PY trainer/scripts/atari_rl.py run --reward true --seed 0 --steps 1000000 --out docs/reproduction/atari-rl
-    $PY trainer/scripts/atari_rl.py run --reward soft --model www/trees/atari-breakout.json --seed 0 ...
-    $PY trainer/scripts/atari_rl.py run --reward argmax --model www/trees/atari-breakout.json ...
-    $PY trainer/scripts/atari_rl.py run --reward soft --model docs/reproduction/atari-trex/trex-cnn.json ...
-    $PY trainer/scripts/atari_rl.py report --out docs/reproduction/atari-rl   # report.md + curves
+    $PY -m ddt.atari_rl run --reward true --seed 0 --steps 1000000 --out docs/reproduction/atari-rl
+    $PY -m ddt.atari_rl run --reward soft --model www/trees/atari-breakout.json --seed 0 ...
+    $PY -m ddt.atari_rl run --reward argmax --model www/trees/atari-breakout.json ...
+    $PY -m ddt.atari_rl run --reward soft --model docs/reproduction/atari-trex/trex-cnn.json ...
+    $PY -m ddt.atari_rl report --out docs/reproduction/atari-rl   # report.md + curves
 
 Training (the zoo's A2C for Atari): SB3's AtariWrapper (no-op starts, frame skip 4 with max
 pooling, a lost life ends the agent's episode, FIRE on reset, 84x84 grayscale), 4 stacked
@@ -414,7 +414,7 @@ def report(args):
         per_interval.append(f"| {cell_label(c)}, seed {c['seed']} | {' | '.join(scores + ['-'] * (intervals - len(scores)))} |")
     curve_png(cells, out / "learning-curves.png")
     text = "\n".join([
-        "# Atari RL at CPU scale: A2C on Breakout (`trainer/scripts/atari_rl.py report`)", "",
+        "# Atari RL at CPU scale: A2C on Breakout (`python -m ddt.atari_rl report`)", "",
         "The paper ran A2C for 10M steps and evaluated 10 seeds x 100 episodes; these cells ran the",
         "steps shown on 2 CPU cores and evaluated 30 full games of the final policy (actions sampled).", "",
         *rows, "", *pooled_rows(cells),
