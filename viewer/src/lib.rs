@@ -6,47 +6,23 @@
 //! watch every node's routing probability, the path, the chosen leaf and the soft and argmax
 //! rewards change.
 //!
-//! Layout: [`state`] holds the signals; [`loading`] gets trees in and keeps the URL hash
-//! ([`url_state`]) in step; [`tree_view`] draws the SVG tree, as much of it as [`navigation`]
-//! says (focus mode, collapsed subtrees, zoom and pan); [`input_panel`] and [`atari`] edit
-//! the input; [`traces`] shows each node's synthetic trace over the sample states; thumbnails,
-//! traces and the label tab's snippet rewards are made in pieces between frames
-//! ([`background`]), so a tree that changes every quarter second never blocks the page; pure logic
-//! ([`brush`], [`evaluation`], [`url_state`], [`traces::trace_strips`]; the colour scales, thumbnails and tree layout
-//! live in `ddt_core::explain`, shared with the CLI's figures) is tested natively. `main.rs` only mounts [`App`].
-//!
-//! The label tab ([`label_view`], `?label=URL`): a person labels a pool's pairs
-//! ([`label_session`], [`snippet_view`], [`cartpole_drawing`]), the session persists
-//! ([`label_storage`]), and a tree learns from the answers in a Web Worker ([`label_worker`];
-//! in slices between frames where none starts) ([`label_training`], on ddt-learn, the code
-//! `ddt-train` trains with; [`label_actions`]).
+//! Rooms by feature, as the data flows: [`load`] gets trees in (bundled examples, `?tree=URL`,
+//! the file picker, drag and drop; large files read by a worker) and keeps the URL hash in step;
+//! [`explore`] draws the tree live and edits the input it runs on; [`label`] is the label tab,
+//! where a person labels a pool's pairs and a tree learns from the answers. Shared by them:
+//! [`state`] (the explorer's signals), [`background`] (work made in pieces between frames, so a
+//! tree that changes every quarter second never blocks the page), [`images`] (thumbnails and
+//! frame stacks as pictures) and [`tree_wire`] (a tree as it crosses from a worker). Pure logic
+//! is tested natively (the colour scales, thumbnails and tree layout live in
+//! `ddt_core::explain`, shared with the CLI's figures); `main.rs` only mounts [`App`].
 
-pub mod atari;
 pub mod background;
-pub mod brush;
-pub mod cartpole_drawing;
-pub mod early_tree;
-pub mod edge_probe;
-pub mod evaluation;
-pub mod fetching;
+pub mod explore;
 pub mod images;
-pub mod input_panel;
-pub mod label_actions;
-pub mod label_session;
-pub mod label_state;
-pub mod label_storage;
-pub mod label_training;
-pub mod label_view;
-pub mod label_worker;
-pub mod loading;
-pub mod navigation;
-pub mod snippet_view;
+pub mod label;
+pub mod load;
 pub mod state;
-pub mod traces;
-pub mod tree_camera;
-pub mod tree_view;
-pub mod tree_worker;
-pub mod url_state;
+pub mod tree_wire;
 
 use leptos::prelude::*;
 
@@ -100,12 +76,12 @@ pub const BUNDLED_TREES: [(&str, &str); 10] = [
 pub fn App() -> impl IntoView {
     let state = AppState::new();
     provide_context(state);
-    let labels = label_state::LabelState::new();
+    let labels = label::state::LabelState::new();
     provide_context(labels);
-    loading::load_initial_tree(state);
-    if let Some(url) = loading::query_param("label") {
+    load::loading::load_initial_tree(state);
+    if let Some(url) = load::loading::query_param("label") {
         labels.active.set(true);
-        label_actions::open_url(labels, state, url);
+        crate::label::actions::open_url(labels, state, url);
     }
 
     let rewards = move || {
@@ -127,7 +103,7 @@ pub fn App() -> impl IntoView {
     view! {
         <main id="ddt-app"
             on:dragover=move |ev: web_sys::DragEvent| ev.prevent_default()
-            on:drop=move |ev: web_sys::DragEvent| { ev.prevent_default(); loading::load_dropped(state, &ev); }>
+            on:drop=move |ev: web_sys::DragEvent| { ev.prevent_default(); load::loading::load_dropped(state, &ev); }>
             <header>
                 <h1>"ddt explorer"</h1>
                 <nav class="tabs">
@@ -137,25 +113,25 @@ pub fn App() -> impl IntoView {
                 <span class="tree-name" id="tree-name">{move || state.tree.get().map(|t| t.name.clone()).unwrap_or_else(|| "no tree loaded".into())}</span>
                 <select id="bundled-trees" on:change=move |ev| {
                     let url = event_target_value(&ev);
-                    if !url.is_empty() { loading::load_url(state, url); }
+                    if !url.is_empty() { load::loading::load_url(state, url); }
                 }>
                     <option value="">"example trees…"</option>
                     {BUNDLED_TREES.iter().map(|(name, url)| view! { <option value=*url>{*name}</option> }).collect_view()}
                 </select>
                 <label class="button">"open tree file…"
                     <input type="file" id="tree-file" accept=".json,application/json"
-                        on:change=move |ev| loading::load_picked(state, &ev) />
+                        on:change=move |ev| load::loading::load_picked(state, &ev) />
                 </label>
             </header>
             {move || state.error.get().map(|e| view! { <div class="error" id="load-error">{e}</div> })}
             {move || state.loading.get().map(|m| view! { <div class="loading" id="loading">{m}</div> })}
-            {move || labels.active.get().then(|| view! { <label_view::LabelView /> })}
+            {move || labels.active.get().then(|| view! { <label::view::LabelView /> })}
             <section class="summary">{rewards}</section>
             <div class="panels">
-                <section class="input"><input_panel::InputPanel /><atari::AtariPanel /></section>
-                <section class="tree"><tree_view::TreeView /></section>
+                <section class="input"><explore::input_panel::InputPanel /><explore::atari::AtariPanel /></section>
+                <section class="tree"><explore::tree_view::TreeView /></section>
             </div>
-            <traces::TracesView />
+            <explore::traces::TracesView />
             <footer><TextTree /></footer>
         </main>
     }

@@ -6,9 +6,9 @@ use ddt_core::RewardTree;
 use leptos::prelude::*;
 
 use crate::background::Same;
-use crate::evaluation::{evaluate, initial_state, Evaluation};
-use crate::navigation::{Camera, Navigation};
-use crate::url_state::{decode_input, encode_input, ViewState};
+use crate::explore::evaluation::{evaluate, initial_state, Evaluation};
+use crate::explore::navigation::{Camera, Navigation};
+use crate::load::url_state::{decode_input, encode_input, ViewState};
 use ddt_core::samples::SampleSet;
 
 /// Which bundled sample a new image tree starts on (the MNIST set's 4th is a 3: a digit every

@@ -13,8 +13,8 @@ use ddt_learn::dataset::{
 use ddt_learn::pairs::StateRewards;
 use ddt_learn::query::QueryStrategy;
 use ddt_learn::rng::Rng;
-use ddt_viewer::label_session::{predicted_preference, Choice, LabelSession, Shown, FIRST_RANDOM};
-use ddt_viewer::label_training::{agreement_with_file, LeafChoice, LiveTrainer, TreeChoice};
+use ddt_viewer::label::session::{predicted_preference, Choice, LabelSession, Shown, FIRST_RANDOM};
+use ddt_viewer::label::training::{agreement_with_file, LeafChoice, LiveTrainer, TreeChoice};
 
 /// `train` training pairs and 4 validation pairs of one-state snippets; reward = x0, labels by
 /// it. Snippet 2k and 2k+1 form pair k.
@@ -359,7 +359,7 @@ fn the_trees_depth_is_editable_within_bounds() {
         depth(&LiveTrainer::for_pool_with(&d, with_depth(Some(4))).unwrap()),
         4
     );
-    for bad in [0, ddt_viewer::label_training::MAX_DEPTH + 1] {
+    for bad in [0, ddt_viewer::label::training::MAX_DEPTH + 1] {
         let e = LiveTrainer::for_pool_with(&d, with_depth(Some(bad)))
             .err()
             .unwrap()
@@ -429,4 +429,59 @@ fn the_leaves_and_the_penalty_are_editable_over_the_presets_rewards() {
         assert_eq!(LeafChoice::from_name(c.name()), Some(c));
     }
     assert_eq!(LeafChoice::from_name(""), None);
+}
+
+/// The one showing policy (page and worker alike) on a real trainer: nothing before a tree has
+/// trained, a new best tree as soon as it exists, nothing again within the post interval while
+/// training runs, and the best tree once more when training ends after a mid-epoch one.
+#[test]
+fn the_shared_policy_shows_best_trees_no_faster_than_its_interval() {
+    use ddt_viewer::label::schedule::{Post, Shown, POST_EVERY_MS};
+    let d = pool(60);
+    let mut s = LabelSession::new("sha256:x", "toy", 4);
+    let mut trainer = LiveTrainer::for_pool(&d).unwrap();
+    let mut shown = Shown::default();
+    assert_eq!(
+        shown.next(&trainer, 1.0, 0.0).0,
+        Post::Nothing,
+        "nothing trained yet"
+    );
+    while let Some(pair) = s.next(&d, None, &[0, 1]).unwrap() {
+        s.answer(truthful(&d, pair), 0.0, None);
+    }
+    trainer.labels_changed(&d, &s.labels, &info()).unwrap();
+    let mut now = 1_000.0;
+    let mut best_at = Vec::new();
+    while trainer.is_running() {
+        let mut budget = 3;
+        trainer
+            .work(|| {
+                budget -= 1;
+                budget > 0
+            })
+            .unwrap();
+        now += 40.0; // a slice and a rest
+        let (post, tree, status) = shown.next(&trainer, 10.0, now);
+        match post {
+            Post::Best => {
+                assert!(tree.is_some() && status.is_some());
+                if trainer.is_running() {
+                    best_at.push(now);
+                }
+            }
+            Post::Live => assert!(tree.is_some() && status.unwrap().live),
+            Post::Status => assert!(tree.is_none() && status.is_some()),
+            Post::Nothing => assert!(tree.is_none()),
+        }
+    }
+    assert!(!best_at.is_empty(), "a best tree was shown");
+    assert!(
+        best_at.windows(2).all(|w| w[1] - w[0] >= POST_EVERY_MS),
+        "best trees at most every {POST_EVERY_MS} ms while training runs: {best_at:?}"
+    );
+    // Stopped: a new best tree, if any, goes at once; then only the numbers.
+    let (post, _, _) = shown.next(&trainer, 10.0, now + 1.0);
+    assert_ne!(post, Post::Live);
+    let (post, tree, _) = shown.next(&trainer, 10.0, now + 2.0);
+    assert_eq!((post, tree.is_some()), (Post::Status, false));
 }

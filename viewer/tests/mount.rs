@@ -74,8 +74,8 @@ fn hostile_names_are_shown_as_text_never_as_markup() {
         );
         view! {
             <span id="hostile-name">{move || state.tree.get().map(|t| t.name.clone())}</span>
-            <ddt_viewer::input_panel::InputPanel />
-            <ddt_viewer::tree_view::TreeView />
+            <ddt_viewer::explore::input_panel::InputPanel />
+            <ddt_viewer::explore::tree_view::TreeView />
         }
     });
     let html = container.inner_html();
@@ -93,8 +93,8 @@ fn hostile_names_are_shown_as_text_never_as_markup() {
 #[wasm_bindgen_test]
 fn a_stored_session_comes_back_whole_and_old_json_text_still_loads() {
     use ddt_learn::dataset::human::HumanLabel;
-    use ddt_viewer::label_session::{LabelSession, Shown};
-    use ddt_viewer::label_storage::{clear, load, save, storage_key};
+    use ddt_viewer::label::session::{LabelSession, Shown};
+    use ddt_viewer::label::storage::{clear, load, save, storage_key};
     let mut s = LabelSession::new("sha256:storage-test", "pool.safetensors", 1_765_000_000_123);
     s.draws = 4;
     s.labels = vec![

@@ -3,9 +3,9 @@
 
 use ddt_core::samples::SampleSet;
 use ddt_core::RewardTree;
-use ddt_viewer::atari::{atari_status, parse_stack, samples_url_for};
+use ddt_viewer::explore::atari::{atari_status, parse_stack, samples_url_for};
+use ddt_viewer::explore::traces::trace_strips;
 use ddt_viewer::images::frames_picture;
-use ddt_viewer::traces::trace_strips;
 
 const IMAGE_TREE: &str =
     include_str!("../../shared/tests/fixtures/image_depth1_il_normalized.json");
@@ -108,7 +108,7 @@ fn frames_are_drawn_side_by_side_black_to_white() {
 #[test]
 fn tree_layouts_keep_nodes_and_leaves_apart_at_every_depth() {
     use ddt_core::explain::layout::TreeLayout;
-    use ddt_viewer::tree_view::{leaf_gap, LEAF_R, NODE_W};
+    use ddt_viewer::explore::tree_view::{leaf_gap, LEAF_R, NODE_W};
     // Depth 4 is packed (72 units between leaves), shallower trees keep 118.
     assert_eq!(leaf_gap(2), 118.0);
     assert_eq!(leaf_gap(4), 72.0);
@@ -155,7 +155,7 @@ fn window_tree(k: f32) -> RewardTree {
 
 #[test]
 fn the_edge_probe_finds_the_window_centre_and_says_which_way_it_pushes() {
-    use ddt_viewer::edge_probe::{cartpole_probes, THETA_LIMIT};
+    use ddt_viewer::explore::edge_probe::{cartpole_probes, THETA_LIMIT};
     let step = 2.0 * THETA_LIMIT / 2400.0;
     // theta* = 0.05 x: at x = +-2.4 the pole should lean outwards by 0.12 rad (6.9 degrees).
     let probes = cartpole_probes(&window_tree(0.05), 1.0).unwrap();

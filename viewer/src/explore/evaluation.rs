@@ -65,7 +65,7 @@ pub fn initial_state(tree: &RewardTree) -> Vec<f32> {
 mod tests {
     use super::*;
 
-    const CARTPOLE: &str = include_str!("../../shared/tests/fixtures/cartpole_depth2_crl.json");
+    const CARTPOLE: &str = include_str!("../../../shared/tests/fixtures/cartpole_depth2_crl.json");
 
     #[test]
     fn evaluation_matches_the_golden_numbers() {

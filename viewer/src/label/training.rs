@@ -5,7 +5,7 @@
 //! Each new answer restarts training on all answers, warm-started from the best tree so far;
 //! the held-out answers are the validation pairs, so the best epoch's validation accuracy is
 //! the tree's agreement with the person (picked on those answers, so it leans optimistic; the
-//! session's foresight, `crate::label_session`, is the unbiased figure).
+//! session's foresight, `crate::label::session`, is the unbiased figure).
 
 use ddt_core::RewardTree;
 use ddt_learn::config::{LeafConfig, ModelConfig, NodeConfig, RewardDdtConfig};
@@ -20,7 +20,7 @@ use ddt_learn::train_config::{model_features, TrainConfig};
 use ddt_learn::{LearnError, TrainSession};
 use serde::{Deserialize, Serialize};
 
-use crate::label_session::FIRST_RANDOM;
+use crate::label::session::FIRST_RANDOM;
 
 /// Answers before the first tree (two of them held out).
 pub const TRAIN_FROM: usize = FIRST_RANDOM;

@@ -13,18 +13,15 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 
 use crate::background::now_ms;
-use crate::label_session::{predicted_preference, Choice, LabelSession};
-use crate::label_state::{LabelState, Pool};
-use crate::label_storage;
-use crate::label_training::{agreement_with_file, LiveTrainer, TreeChoice};
+use crate::label::schedule::PAGE;
+use crate::label::session::{predicted_preference, Choice, LabelSession};
+use crate::label::state::{LabelState, Pool};
+use crate::label::storage;
+use crate::label::training::{agreement_with_file, LiveTrainer, TreeChoice};
 use crate::state::AppState;
 
 /// Largest pool the page reads (a browser tab's memory, not the format's bound).
 pub const MAX_POOL_BYTES: f64 = 256.0 * 1024.0 * 1024.0;
-/// Milliseconds of training per slice: well inside a 60 Hz frame's budget with drawing.
-pub const SLICE_MS: f64 = 8.0;
-/// The explorer's tree is replaced at most this often while training (ms).
-pub const PUBLISH_EVERY_MS: f64 = 250.0;
 
 /// The pools bundled with the page (`scripts/bundle-pools.sh`).
 pub const BUNDLED_POOLS: [(&str, &str); 2] = [
@@ -46,7 +43,7 @@ pub enum Action {
 /// Fetches a pool from `url` and opens it.
 pub fn open_url(ls: LabelState, app: AppState, url: String) {
     spawn_local(async move {
-        match crate::loading::fetch_bytes(&url, MAX_POOL_BYTES).await {
+        match crate::load::loading::fetch_bytes(&url, MAX_POOL_BYTES).await {
             Ok(bytes) => open_bytes(ls, app, &url, &bytes),
             Err(e) => ls.message.set(Some(format!("{url}: {e}"))),
         }
@@ -57,7 +54,7 @@ pub fn open_url(ls: LabelState, app: AppState, url: String) {
 pub fn open_file(ls: LabelState, app: AppState, file: web_sys::File) {
     spawn_local(async move {
         let name = file.name();
-        match crate::loading::file_bytes(&file, MAX_POOL_BYTES).await {
+        match crate::load::loading::file_bytes(&file, MAX_POOL_BYTES).await {
             Ok(bytes) => open_bytes(ls, app, &name, &bytes),
             Err(e) => ls.message.set(Some(format!("{name}: {e}"))),
         }
@@ -76,13 +73,13 @@ pub fn open_bytes(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
         Err(e) => return ls.message.set(Some(e.to_string())),
     };
     let pool = Arc::new(Pool::new(name, fingerprint(bytes), dataset));
-    let session = label_storage::load(&pool.fingerprint)
+    let session = storage::load(&pool.fingerprint)
         .and_then(|s| s.checked(&pool.dataset))
         .unwrap_or_else(|| LabelSession::new(&pool.fingerprint, name, js_sys::Date::now() as u64));
-    ls.trainer.set_value(Some(trainer));
-    ls.status.set(None);
-    ls.tree.set(None);
-    ls.file_agreement.set(None);
+    ls.training.trainer.set_value(Some(trainer));
+    ls.training.status.set(None);
+    ls.training.tree.set(None);
+    ls.training.file_agreement.set(None);
     ls.message.set(None);
     ls.pool.set(Some(pool));
     ls.session.set(Some(session));
@@ -96,11 +93,11 @@ pub fn open_bytes(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
 /// trains in its own time slices).
 #[cfg(target_arch = "wasm32")]
 fn open_in_worker(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
-    if ls.worker.with_value(Option::is_none) {
-        let started = crate::label_worker::LabelWorker::start(move |r| worker_reply(ls, app, r));
-        ls.worker.set_value(started);
+    if ls.training.worker.with_value(Option::is_none) {
+        let started = crate::label::worker::LabelWorker::start(move |r| worker_reply(ls, app, r));
+        ls.training.worker.set_value(started);
     }
-    ls.worker.with_value(|w| {
+    ls.training.worker.with_value(|w| {
         if let Some(w) = w {
             w.open(name, bytes, ls.tree_choice.get_untracked());
         }
@@ -109,18 +106,18 @@ fn open_in_worker(ls: LabelState, app: AppState, name: &str, bytes: &[u8]) {
 
 /// What the label worker says.
 #[cfg(target_arch = "wasm32")]
-fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply) {
-    use crate::label_worker::Reply;
+fn worker_reply(ls: LabelState, app: AppState, reply: crate::label::wire::Reply) {
+    use crate::label::wire::Reply;
     match reply {
         Reply::Ready => {}
         Reply::Error { message } => ls.message.set(Some(message)),
-        Reply::Status { status } => ls.status.set(Some(status.status())),
+        Reply::Status { status } => ls.training.status.set(Some(status.status())),
         Reply::Tree {
             header,
             weights,
             status,
         } => {
-            ls.status.set(Some(status.status()));
+            ls.training.status.set(Some(status.status()));
             let t0 = now_ms();
             // A tree of the previous pool, posted before the worker read the new one, is dropped.
             let fits = |t: &RewardTree| {
@@ -129,14 +126,14 @@ fn worker_reply(ls: LabelState, app: AppState, reply: crate::label_worker::Reply
                         .is_some_and(|p| p.features.len() == t.input_len())
                 })
             };
-            match crate::tree_worker::decode(&header, &weights) {
+            match crate::tree_wire::decode(&header, &weights) {
                 Ok(t) if fits(&t) => show_tree(ls, app, Arc::new(t)),
                 Ok(_) => {}
                 Err(e) => ls.message.set(Some(format!("label worker's tree: {e}"))),
             }
             let took = now_ms() - t0;
-            if took > ls.longest.get_untracked().1 {
-                ls.longest.update(|l| l.1 = took);
+            if took > ls.timing.longest.get_untracked().1 {
+                ls.timing.longest.update(|l| l.1 = took);
             }
         }
     }
@@ -156,7 +153,7 @@ pub fn clear(ls: LabelState, app: AppState) {
     if !sure {
         return;
     }
-    label_storage::clear(&pool.fingerprint);
+    storage::clear(&pool.fingerprint);
     ls.session.set(Some(LabelSession::new(
         &pool.fingerprint,
         &pool.name,
@@ -172,15 +169,16 @@ pub fn clear(ls: LabelState, app: AppState) {
 /// until it has trained.
 fn restart_tree(ls: LabelState, pool: &Pool, choice: TreeChoice) -> Result<(), String> {
     let trainer = LiveTrainer::for_pool_with(&pool.dataset, choice).map_err(|e| e.to_string())?;
-    ls.trainer.set_value(Some(trainer));
+    ls.training.trainer.set_value(Some(trainer));
+    ls.training.shown.update_value(|s| s.restart());
     #[cfg(target_arch = "wasm32")]
-    ls.worker.with_value(|w| {
+    ls.training.worker.with_value(|w| {
         if let Some(w) = w {
             w.model(choice);
         }
     });
-    ls.status.set(None);
-    ls.tree.set(None);
+    ls.training.status.set(None);
+    ls.training.tree.set(None);
     Ok(())
 }
 
@@ -217,12 +215,12 @@ pub fn act(ls: LabelState, app: AppState, action: Action) {
         };
     });
     if let Some(s) = ls.session.get_untracked() {
-        if let Err(e) = label_storage::save(&s) {
+        if let Err(e) = storage::save(&s) {
             ls.message.set(Some(e));
         }
     }
     if labels_changed {
-        ls.answered_at.set_value(Some(now_ms()));
+        ls.timing.answered_at.set_value(Some(now_ms()));
         retrain(ls, app);
     }
     show_next(ls, app);
@@ -231,7 +229,7 @@ pub fn act(ls: LabelState, app: AppState, action: Action) {
 /// What the tree on screen predicts for the pair on screen (P(b better)), before the answer
 /// reaches its training: the session's foresight.
 fn predicted_now(ls: LabelState) -> Option<f32> {
-    let tree = ls.tree.get_untracked()?;
+    let tree = ls.training.tree.get_untracked()?;
     let pool = ls.pool.get_untracked()?;
     let pair = ls
         .session
@@ -260,13 +258,14 @@ fn retrain(ls: LabelState, app: AppState) {
     let info = labelling_info(ls, &session);
     #[cfg(target_arch = "wasm32")]
     if ls
+        .training
         .worker
         .with_value(|w| w.as_ref().map(|w| w.labels(&session.labels, &info)))
         .is_some()
     {
         return;
     }
-    let result = ls.trainer.try_update_value(|t| {
+    let result = ls.training.trainer.try_update_value(|t| {
         t.as_mut()
             .map(|t| t.labels_changed(&pool.dataset, &session.labels, &info))
     });
@@ -282,7 +281,7 @@ fn show_next(ls: LabelState, app: AppState) {
     let Some(pool) = ls.pool.get_untracked() else {
         return;
     };
-    let tree = ls.tree.get_untracked();
+    let tree = ls.training.tree.get_untracked();
     let model = tree.as_deref().map(|t| t as &dyn StateRewards);
     let mut shown = None;
     ls.session.update(|s| {
@@ -293,7 +292,7 @@ fn show_next(ls: LabelState, app: AppState) {
             }
         }
     });
-    ls.frame.set(0.0);
+    ls.playback.frame.set(0.0);
     let Some(shown) = shown else {
         return;
     };
@@ -312,45 +311,50 @@ fn show_next(ls: LabelState, app: AppState) {
 
 /// Schedules a training slice after the current task, unless one is scheduled.
 fn schedule_training(ls: LabelState, app: AppState) {
-    if ls.training_scheduled.get_value() {
+    if ls.training.scheduled.get_value() {
         return;
     }
-    ls.training_scheduled.set_value(true);
-    set_timeout(move || training_slice(ls, app), std::time::Duration::ZERO);
+    ls.training.scheduled.set_value(true);
+    let rest = std::time::Duration::from_millis(PAGE.rest_ms.max(0) as u64);
+    set_timeout(move || training_slice(ls, app), rest);
 }
 
-/// Trains for [`SLICE_MS`], publishes a changed tree (at most every [`PUBLISH_EVERY_MS`], and
-/// always when training stops) and schedules the next slice while there is work.
+/// Trains for [`PAGE`]'s slice, shows what the label tab's one policy says to show
+/// ([`crate::label::schedule::Shown`], as the worker does) and schedules the next slice while
+/// there is work.
 fn training_slice(ls: LabelState, app: AppState) {
-    ls.training_scheduled.set_value(false);
-    let deadline = now_ms() + SLICE_MS;
-    let outcome = ls.trainer.try_update_value(|t| {
+    ls.training.scheduled.set_value(false);
+    let start = now_ms();
+    let deadline = start + PAGE.slice_ms;
+    let outcome = ls.training.trainer.try_update_value(|t| {
         let t = t.as_mut()?;
         let changed = t.work(|| now_ms() < deadline);
-        Some((changed, t.is_running(), t.status().cloned()))
+        let (now, running) = (now_ms(), t.is_running());
+        let shown = ls
+            .training
+            .shown
+            .try_update_value(|s| s.next(t, now - start, now));
+        Some((changed, running, shown))
     });
-    let Some(Some((changed, running, status))) = outcome else {
+    let Some(Some((changed, running, Some((_, tree, status))))) = outcome else {
         return;
     };
-    let took = now_ms() - (deadline - SLICE_MS);
-    if took > ls.longest.get_untracked().0 {
-        ls.longest.update(|l| l.0 = took);
+    let took = now_ms() - start;
+    if took > ls.timing.longest.get_untracked().0 {
+        ls.timing.longest.update(|l| l.0 = took);
     }
-    match changed {
-        Err(e) => return ls.message.set(Some(format!("training: {e}"))),
-        Ok(true) => ls.publish_pending.set_value(true),
-        Ok(false) => {}
+    if let Err(e) = changed {
+        return ls.message.set(Some(format!("training: {e}")));
     }
     if status.is_some() {
-        ls.status.set(status);
+        ls.training.status.set(status);
     }
-    let due = now_ms() - ls.published_at.get_value() >= PUBLISH_EVERY_MS;
-    if ls.publish_pending.get_value() && (due || !running) {
+    if let Some(tree) = tree {
         let t0 = now_ms();
-        publish_tree(ls, app);
+        show_tree(ls, app, Arc::new(tree));
         let took = now_ms() - t0;
-        if took > ls.longest.get_untracked().1 {
-            ls.longest.update(|l| l.1 = took);
+        if took > ls.timing.longest.get_untracked().1 {
+            ls.timing.longest.update(|l| l.1 = took);
         }
     }
     if running {
@@ -358,31 +362,19 @@ fn training_slice(ls: LabelState, app: AppState) {
     }
 }
 
-/// Shows the trainer's best tree under the snippets and in the explorer.
-fn publish_tree(ls: LabelState, app: AppState) {
-    ls.publish_pending.set_value(false);
-    ls.published_at.set_value(now_ms());
-    let tree = ls
-        .trainer
-        .with_value(|t| t.as_ref().and_then(|t| t.tree().cloned()));
-    if let Some(tree) = tree {
-        show_tree(ls, app, Arc::new(tree));
-    }
-}
-
 /// Shows `tree` (trained here or in the worker) under the snippets and in the explorer.
 fn show_tree(ls: LabelState, app: AppState, tree: Arc<RewardTree>) {
-    ls.tree.set(Some(tree.clone()));
-    ls.trees_shown.update(|n| *n += 1);
+    ls.training.tree.set(Some(tree.clone()));
+    ls.timing.trees_shown.update(|n| *n += 1);
     app.show_trained("tree learnt from your labels", tree);
-    if ls.show_answers.get_untracked() {
+    if ls.playback.show_answers.get_untracked() {
         update_file_agreement(ls);
     }
-    if let Some(t0) = ls.answered_at.get_value() {
-        ls.answered_at.set_value(None);
+    if let Some(t0) = ls.timing.answered_at.get_value() {
+        ls.timing.answered_at.set_value(None);
         // After the DOM update this task queues.
         set_timeout(
-            move || ls.update_ms.set(Some(now_ms() - t0)),
+            move || ls.timing.update_ms.set(Some(now_ms() - t0)),
             std::time::Duration::ZERO,
         );
     }
@@ -392,10 +384,10 @@ fn show_tree(ls: LabelState, app: AppState, tree: Arc<RewardTree>) {
 /// it: on an Atari pool that is hundreds of frame stacks).
 pub fn update_file_agreement(ls: LabelState) {
     let agreement = ls.pool.with_untracked(|p| {
-        let (p, t) = (p.as_ref()?, ls.tree.get_untracked()?);
+        let (p, t) = (p.as_ref()?, ls.training.tree.get_untracked()?);
         agreement_with_file(&t, &p.dataset)
     });
-    ls.file_agreement.set(agreement);
+    ls.training.file_agreement.set(agreement);
 }
 
 /// Writes the session's answers as a dataset file (a download).
@@ -411,7 +403,7 @@ pub fn download_labels(ls: LabelState) {
     let written = human_dataset(&pool.dataset, &session.labels, &info)
         .and_then(|d| dataset_bytes(Path::new(&name), &d))
         .map_err(|e| e.to_string())
-        .and_then(|bytes| label_storage::download(&name, &bytes, "application/octet-stream"));
+        .and_then(|bytes| storage::download(&name, &bytes, "application/octet-stream"));
     if let Err(e) = written {
         ls.message.set(Some(format!("download: {e}")));
     }
@@ -419,8 +411,8 @@ pub fn download_labels(ls: LabelState) {
 
 /// Writes the trainer's best tree (a download).
 pub fn download_tree(ls: LabelState) {
-    if let Some(t) = ls.tree.get_untracked() {
-        if let Err(e) = label_storage::download(
+    if let Some(t) = ls.training.tree.get_untracked() {
+        if let Err(e) = storage::download(
             "label-tree.json",
             t.to_json().as_bytes(),
             "application/json",

@@ -6,11 +6,11 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 use wasm_bindgen_futures::JsFuture;
 
-use crate::early_tree::EarlyTree;
-use crate::fetching::{js_error, ok_response};
+use crate::load::early_tree::EarlyTree;
+use crate::load::fetching::{js_error, ok_response};
+use crate::load::tree_worker::{check_tree_size, text_of, TreeWorker, WORKER_FROM_BYTES};
+use crate::load::url_state::ViewState;
 use crate::state::AppState;
-use crate::tree_worker::{check_tree_size, text_of, TreeWorker, WORKER_FROM_BYTES};
-use crate::url_state::ViewState;
 use crate::{DEFAULT_TREE_URL, SAMPLES_URL};
 
 /// Fetches a text file relative to the page.
@@ -178,10 +178,10 @@ async fn load_samples(state: AppState, url: String) {
 /// stacks, the MNIST digits otherwise).
 fn keep_samples_in_step(state: AppState) {
     Effect::new(move |_| {
-        let Some(wanted) = state
-            .tree
-            .with(|t| t.as_ref().map(|t| crate::atari::samples_url_for(&t.tree)))
-        else {
+        let Some(wanted) = state.tree.with(|t| {
+            t.as_ref()
+                .map(|t| crate::explore::atari::samples_url_for(&t.tree))
+        }) else {
             return;
         };
         if state.samples_url.get_untracked().as_deref() != Some(wanted.as_str()) {

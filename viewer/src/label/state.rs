@@ -9,8 +9,9 @@ use ddt_learn::train_config::model_features;
 use leptos::prelude::*;
 
 use crate::background::{Lazy, Same};
-use crate::label_session::LabelSession;
-use crate::label_training::{LiveTrainer, TrainerStatus, TreeChoice};
+use crate::label::schedule::Shown;
+use crate::label::session::LabelSession;
+use crate::label::training::{LiveTrainer, TrainerStatus, TreeChoice};
 
 /// A dataset file opened for labelling.
 #[derive(Debug)]
@@ -46,7 +47,8 @@ fn same_pool(old: &(Same<RewardTree>, Same<Pool>), new: &(Same<RewardTree>, Same
     old.1 == new.1
 }
 
-/// Signals of the label tab.
+/// Signals of the label tab: the session's data and choices, with the playback, the training
+/// and the timing instruments each in their own part.
 #[derive(Clone, Copy)]
 pub struct LabelState {
     /// The label tab is shown (else the explorer's own input panel).
@@ -55,35 +57,59 @@ pub struct LabelState {
     pub pool: RwSignal<Option<Arc<Pool>>>,
     /// The session over it.
     pub session: RwSignal<Option<LabelSession>>,
-    /// The tree learning from the answers (not `Send`: it lives on the page's thread).
-    pub trainer: StoredValue<Option<LiveTrainer>, LocalStorage>,
-    /// The worker that trains off the page's thread (none: the page trains in time slices).
-    #[cfg(target_arch = "wasm32")]
-    pub worker: StoredValue<Option<crate::label_worker::LabelWorker>, LocalStorage>,
-    /// The trainer's latest numbers.
-    pub status: RwSignal<Option<TrainerStatus>>,
-    /// The trainer's best tree, as shown under the snippets and in the explorer.
-    pub tree: RwSignal<Option<Arc<RewardTree>>>,
-    /// Its rewards of the snippets' states.
-    pub state_rewards: StateRewardsOf,
-    /// The tree's accuracy on the pool's own validation labels (shown behind a switch).
-    pub file_agreement: RwSignal<Option<f64>>,
-    /// Show `file_agreement` (off: a person labelling is not shown the answers).
-    pub show_answers: RwSignal<bool>,
+    /// The tree to train (depth, leaves, penalty; each defaults to the environment's).
+    pub tree_choice: RwSignal<TreeChoice>,
+    /// The labeller's name written into downloads.
+    pub labeller: RwSignal<String>,
     /// The last problem (a bad file, storage refused); the session stays.
     pub message: RwSignal<Option<String>>,
+    /// How the snippets play.
+    pub playback: Playback,
+    /// The tree learning from the answers.
+    pub training: Training,
+    /// What a frame gap or a slow answer is made of.
+    pub timing: Timing,
+}
+
+/// How the snippets play, and what the page shows beside them.
+#[derive(Clone, Copy)]
+pub struct Playback {
     /// Position in the clips, in steps (both sides play in step).
     pub frame: RwSignal<f64>,
     /// Playback speed (1 = the environment's 50 steps per second).
     pub speed: RwSignal<f64>,
     /// Clips are playing.
     pub playing: RwSignal<bool>,
-    /// The tree to train (depth, leaves, penalty; each defaults to the environment's).
-    pub tree_choice: RwSignal<TreeChoice>,
-    /// The labeller's name written into downloads.
-    pub labeller: RwSignal<String>,
-    /// A training slice is scheduled.
-    pub training_scheduled: StoredValue<bool>,
+    /// Show the tree's agreement with the pool's own labels (off: a person labelling is not
+    /// shown the answers).
+    pub show_answers: RwSignal<bool>,
+}
+
+/// The tree learning from the answers: in the worker, or on the page in slices.
+#[derive(Clone, Copy)]
+pub struct Training {
+    /// The page's own trainer (not `Send`: it lives on the page's thread), where no worker runs.
+    pub trainer: StoredValue<Option<LiveTrainer>, LocalStorage>,
+    /// The worker that trains off the page's thread (none: the page trains in time slices).
+    #[cfg(target_arch = "wasm32")]
+    pub worker: StoredValue<Option<crate::label::worker::LabelWorker>, LocalStorage>,
+    /// The trainer's latest numbers.
+    pub status: RwSignal<Option<TrainerStatus>>,
+    /// The trainer's tree, as shown under the snippets and in the explorer.
+    pub tree: RwSignal<Option<Arc<RewardTree>>>,
+    /// Its rewards of the snippets' states.
+    pub state_rewards: StateRewardsOf,
+    /// The tree's accuracy on the pool's own validation labels (shown behind a switch).
+    pub file_agreement: RwSignal<Option<f64>>,
+    /// A slice of the page's own training is scheduled.
+    pub scheduled: StoredValue<bool>,
+    /// What the page's own training has shown ([`crate::label::schedule`], as the worker's).
+    pub shown: StoredValue<Shown>,
+}
+
+/// The instruments behind the label tab's timing lines and its browser tests.
+#[derive(Clone, Copy)]
+pub struct Timing {
     /// When the last answer was given (`performance.now()`, ms), until the tree shows it.
     pub answered_at: StoredValue<Option<f64>>,
     /// Milliseconds from the last answer to the tree view updated.
@@ -93,10 +119,6 @@ pub struct LabelState {
     /// The longest training slice and the longest tree update so far (ms): what a frame gap
     /// while training is made of.
     pub longest: RwSignal<(f64, f64)>,
-    /// The trainer's tree changed since it was last shown.
-    pub publish_pending: StoredValue<bool>,
-    /// When it was last shown (`performance.now()`, ms).
-    pub published_at: StoredValue<f64>,
 }
 
 impl LabelState {
@@ -106,27 +128,32 @@ impl LabelState {
             active: RwSignal::new(false),
             pool: RwSignal::new(None),
             session: RwSignal::new(None),
-            trainer: StoredValue::new_local(None),
-            #[cfg(target_arch = "wasm32")]
-            worker: StoredValue::new_local(None),
-            status: RwSignal::new(None),
-            tree: RwSignal::new(None),
-            state_rewards: Lazy::new(same_pool),
-            file_agreement: RwSignal::new(None),
-            show_answers: RwSignal::new(false),
-            message: RwSignal::new(None),
-            frame: RwSignal::new(0.0),
-            speed: RwSignal::new(1.0),
-            playing: RwSignal::new(true),
             tree_choice: RwSignal::new(TreeChoice::default()),
             labeller: RwSignal::new("anonymous".into()),
-            training_scheduled: StoredValue::new(false),
-            answered_at: StoredValue::new(None),
-            update_ms: RwSignal::new(None),
-            trees_shown: RwSignal::new(0),
-            longest: RwSignal::new((0.0, 0.0)),
-            publish_pending: StoredValue::new(false),
-            published_at: StoredValue::new(f64::NEG_INFINITY),
+            message: RwSignal::new(None),
+            playback: Playback {
+                frame: RwSignal::new(0.0),
+                speed: RwSignal::new(1.0),
+                playing: RwSignal::new(true),
+                show_answers: RwSignal::new(false),
+            },
+            training: Training {
+                trainer: StoredValue::new_local(None),
+                #[cfg(target_arch = "wasm32")]
+                worker: StoredValue::new_local(None),
+                status: RwSignal::new(None),
+                tree: RwSignal::new(None),
+                state_rewards: Lazy::new(same_pool),
+                file_agreement: RwSignal::new(None),
+                scheduled: StoredValue::new(false),
+                shown: StoredValue::new(Shown::default()),
+            },
+            timing: Timing {
+                answered_at: StoredValue::new(None),
+                update_ms: RwSignal::new(None),
+                trees_shown: RwSignal::new(0),
+                longest: RwSignal::new((0.0, 0.0)),
+            },
         }
     }
 }

@@ -4,7 +4,7 @@
 //! were in; at depth 12 (34 MB), Chromium on this machine takes 250-660 ms to deliver them and
 //! the parse about as long again. `www/index.html`'s inline script therefore starts the tree
 //! worker as the page is parsed and sends it the URL: the worker downloads the file on its own
-//! thread and parses its nodes as the bytes arrive ([`crate::tree_worker`]'s protocol: "ready",
+//! thread and parses its nodes as the bytes arrive ([`crate::load::tree_worker`]'s protocol: "ready",
 //! then the URL, then `{header, weights}` or `{error}`), and the script leaves
 //! `window.ddtEarlyTree = {url, answer, cancel}`. The explorer decides which tree to show as
 //! before (the hash, `?tree=`, the default) and takes the answer only for that same URL, else
@@ -51,18 +51,21 @@ impl EarlyTree {
         if data.is_null() || data.is_undefined() {
             return None;
         }
-        crate::tree_worker::answer_of(&data).await
+        crate::load::tree_worker::answer_of(&data).await
     }
 }
 
 #[cfg(test)]
 mod tests {
     /// The page's script, as trunk copies it into the built page.
-    const INDEX_HTML: &str = include_str!("../../www/index.html");
+    const INDEX_HTML: &str = include_str!("../../../www/index.html");
 
     #[test]
     fn the_page_script_starts_the_worker_as_the_explorer_does() {
-        let loader = format!("new Worker(\"{}\")", crate::tree_worker::WORKER_LOADER);
+        let loader = format!(
+            "new Worker(\"{}\")",
+            crate::load::tree_worker::WORKER_LOADER
+        );
         assert!(
             INDEX_HTML.contains(&loader),
             "www/index.html lacks {loader:?}"

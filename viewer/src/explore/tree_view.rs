@@ -1,8 +1,8 @@
 //! The tree as SVG: root at the top, explanation thumbnails in the nodes, edge widths by the
 //! probability of reaching the child, the argmax path highlighted, rewards in the leaves. How
-//! much of a deep tree is drawn is [`crate::navigation`]'s (whole tree or focus on the argmax
+//! much of a deep tree is drawn is [`crate::explore::navigation`]'s (whole tree or focus on the argmax
 //! path, collapsed subtrees as summary boxes); the window onto it is the camera
-//! ([`crate::tree_camera`]). Thumbnails are made only for the nodes on screen, once per tree.
+//! ([`crate::explore::tree_camera`]). Thumbnails are made only for the nodes on screen, once per tree.
 
 use std::collections::HashMap;
 
@@ -15,11 +15,13 @@ use ddt_core::explain::RoutingMapSpec;
 use ddt_core::RewardTree;
 
 use crate::background::Lazy;
-use crate::evaluation::Evaluation;
+use crate::explore::evaluation::Evaluation;
+use crate::explore::navigation::{drawing, summary, Camera, Drawn, Mode, Placed};
+use crate::explore::tree_camera::{
+    on_key, on_pointer_down, on_pointer_move, on_pointer_up, on_wheel,
+};
 use crate::images::data_url;
-use crate::navigation::{drawing, summary, Camera, Drawn, Mode, Placed};
 use crate::state::{AppState, LoadedTree, TreeGeneration};
-use crate::tree_camera::{on_key, on_pointer_down, on_pointer_move, on_pointer_up, on_wheel};
 
 /// Width of a node box in SVG units.
 pub const NODE_W: f64 = 92.0;

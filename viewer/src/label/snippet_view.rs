@@ -12,9 +12,9 @@ use leptos::prelude::*;
 use wasm_bindgen::{Clamped, JsCast};
 
 use crate::background::Same;
-use crate::cartpole_drawing::cartpole_shapes;
 use crate::images::{data_url, frames_picture};
-use crate::label_state::{LabelState, Pool};
+use crate::label::cartpole_drawing::cartpole_shapes;
+use crate::label::state::{LabelState, Pool};
 
 /// Which snippet of the pair.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -129,7 +129,8 @@ fn rewards_later(
         .iter()
         .map(|&r| {
             let (t, p) = (tree.clone(), pool.clone());
-            ls.state_rewards
+            ls.training
+                .state_rewards
                 .fresh(&g, r, move || row_reward(&t, &p, r))
                 .flatten()
         })
@@ -139,7 +140,7 @@ fn rewards_later(
     }
     steps
         .iter()
-        .map(|r| ls.state_rewards.previous(r).flatten())
+        .map(|r| ls.training.state_rewards.previous(r).flatten())
         .collect()
 }
 
@@ -212,7 +213,7 @@ fn SnippetPicture(side: Side) -> impl IntoView {
     let ls = expect_context::<LabelState>();
     let canvas = NodeRef::<leptos::html::Canvas>::new();
     Effect::new(move |_| {
-        let frame = ls.frame.get();
+        let frame = ls.playback.frame.get();
         let Some((pool, snippet)) = side_snippet(ls, side) else {
             return;
         };
@@ -273,7 +274,7 @@ pub fn SnippetView(
 ) -> impl IntoView {
     let ls = expect_context::<LabelState>();
     let rewards = move || {
-        let tree = ls.tree.get()?;
+        let tree = ls.training.tree.get()?;
         let (pool, snippet) = side_snippet(ls, side)?;
         let r = rewards_later(ls, &tree, &pool, snippet)?;
         let leaves = tree.leaf_rewards();

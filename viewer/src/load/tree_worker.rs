@@ -2,16 +2,15 @@
 //! crate, loaded by trunk) runs ddt-core's reader, with every check the command line makes, on
 //! a file's bytes (not a JavaScript string: no UTF-16 copy on either side) or on a URL it
 //! downloads itself, parsing nodes as they arrive (the page's first tree: see
-//! [`crate::early_tree`]). It sends the tree back as a small JSON header plus one
+//! [`crate::load::early_tree`]). It sends the tree back as a small JSON header plus one
 //! `Float32Array` of the nodes' weights (transferred, not copied); the page only puts the
 //! weights back and re-validates ([`RewardTree::from_file`], linear in the tree), in two tasks.
 //! A worker that fails to start leaves the main-thread reader in charge.
 //!
-//! [`encode`], [`decode`] and [`read_bytes`] are the pure halves, tested natively.
+//! The pieces cross as [`crate::tree_wire`] writes them; [`read_bytes`] is the pure half of the
+//! worker, tested natively.
 
-use ddt_core::format::{NodeSpec, TreeFile};
 use ddt_core::RewardTree;
-use serde::{Deserialize, Serialize};
 
 /// Texts at least this long go to the worker (a depth-6 image tree's 0.5 MB parse is about
 /// 60 ms; smaller ones parse here faster than a worker starts).
@@ -19,65 +18,6 @@ pub const WORKER_FROM_BYTES: usize = 256 << 10;
 
 /// The tree worker's script (trunk's loader for the `tree-worker` binary), relative to the page.
 pub const WORKER_LOADER: &str = "./tree-worker_loader.js";
-
-/// A tree with its nodes' weight vectors taken out (empty), and how many each had.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Header {
-    /// The tree, its node weights emptied.
-    pub spec: TreeFile,
-    /// Per node: its weights' length in the flat weights.
-    pub counts: Vec<usize>,
-}
-
-/// `tree` as (header JSON, the nodes' weights one after another).
-pub fn encode(tree: RewardTree) -> Result<(String, Vec<f32>), String> {
-    let mut spec = tree.into_spec();
-    let mut weights = Vec::new();
-    let mut counts = Vec::with_capacity(spec.nodes.len());
-    for node in &mut spec.nodes {
-        let w = match node {
-            NodeSpec::Simple { weights, .. } | NodeSpec::Sophisticated { weights, .. } => weights,
-        };
-        counts.push(w.len());
-        weights.append(w);
-    }
-    let header = serde_json::to_string(&Header { spec, counts }).map_err(|e| e.to_string())?;
-    Ok((header, weights))
-}
-
-/// The tree [`encode`] took apart, validated again as any tree file.
-pub fn decode(header: &str, weights: &[f32]) -> Result<RewardTree, String> {
-    assemble(read_header(header)?, weights)
-}
-
-/// [`decode`]'s first half: the header's JSON read.
-pub fn read_header(header: &str) -> Result<Header, String> {
-    serde_json::from_str(header).map_err(|e| format!("tree worker header: {e}"))
-}
-
-/// [`decode`]'s second half: the weights put back into the header's nodes, and the tree
-/// validated.
-pub fn assemble(header: Header, weights: &[f32]) -> Result<RewardTree, String> {
-    let Header { mut spec, counts } = header;
-    if counts.len() != spec.nodes.len() || counts.iter().sum::<usize>() != weights.len() {
-        return Err(format!(
-            "tree worker: {} weight counts summing to {} for {} nodes and {} weights",
-            counts.len(),
-            counts.iter().sum::<usize>(),
-            spec.nodes.len(),
-            weights.len(),
-        ));
-    }
-    let mut at = 0;
-    for (node, &n) in spec.nodes.iter_mut().zip(&counts) {
-        let w = match node {
-            NodeSpec::Simple { weights, .. } | NodeSpec::Sophisticated { weights, .. } => weights,
-        };
-        *w = weights[at..at + n].to_vec();
-        at += n;
-    }
-    RewardTree::from_file(spec).map_err(|e| e.to_string())
-}
 
 /// A tree file's bytes as text (invalid UTF-8 replaced, as a browser's `text()` does, so the
 /// reader's JSON error names the place).
@@ -103,7 +43,7 @@ pub fn read_bytes(
     check_tree_size(len)?;
     RewardTree::from_json(&text_of(copy()))
         .map_err(|e| e.to_string())
-        .and_then(encode)
+        .and_then(crate::tree_wire::encode)
 }
 
 // Browser only at run time (the calls need a page or a worker); compiled everywhere, like the
@@ -173,7 +113,7 @@ mod browser {
         scope: &web_sys::DedicatedWorkerGlobalScope,
         url: &str,
     ) -> Result<(String, Vec<f32>), String> {
-        use crate::fetching::{js_error as error, ok_response};
+        use crate::load::fetching::{js_error as error, ok_response};
         use wasm_bindgen_futures::JsFuture;
         let response = ok_response(scope.fetch_with_str(url)).await?;
         let declared = response.headers().get("content-length").ok().flatten();
@@ -197,7 +137,7 @@ mod browser {
         reader
             .finish()
             .map_err(|e| e.to_string())
-            .and_then(super::encode)
+            .and_then(crate::tree_wire::encode)
     }
 
     /// What the worker says once it listens.
@@ -262,14 +202,14 @@ mod browser {
             return Some(Err(e));
         }
         let weights: js_sys::Float32Array = get("weights")?.dyn_into().ok()?;
-        let header = match super::read_header(&get("header")?.as_string()?) {
+        let header = match crate::tree_wire::read_header(&get("header")?.as_string()?) {
             Ok(h) => h,
             Err(e) => return Some(Err(e)),
         };
         crate::background::next_task().await;
         // One copy into wasm memory (a copy per node costs two calls into JavaScript each:
         // 4095 of them at depth 12).
-        Some(super::assemble(header, &weights.to_vec()))
+        Some(crate::tree_wire::assemble(header, &weights.to_vec()))
     }
 
     impl Drop for TreeWorker {
@@ -283,36 +223,11 @@ pub use browser::{answer_of, serve, TreeWorker};
 
 #[cfg(test)]
 mod tests {
-    use super::{decode, encode, read_bytes};
+    use super::read_bytes;
+    use crate::tree_wire::decode;
     use ddt_core::RewardTree;
 
-    const CARTPOLE: &str = include_str!("../../shared/tests/fixtures/cartpole_depth2_crl.json");
-    const CONV: &str = include_str!("../../shared/tests/fixtures/image_depth1_sophisticated.json");
-
-    #[test]
-    fn a_tree_taken_apart_and_put_back_is_the_same_tree() {
-        for text in [CARTPOLE, CONV] {
-            let tree = RewardTree::from_json(text).unwrap();
-            let (header, weights) = encode(tree.clone()).unwrap();
-            let back = decode(&header, &weights).unwrap();
-            assert_eq!(back.to_json(), tree.to_json());
-        }
-    }
-
-    #[test]
-    fn a_header_that_does_not_fit_its_weights_is_refused() {
-        let tree = RewardTree::from_json(CARTPOLE).unwrap();
-        let (header, weights) = encode(tree.clone()).unwrap();
-        let e = decode(&header, &weights[1..]).unwrap_err();
-        assert!(e.contains("weight counts"), "{e}");
-        // Weights the reader would refuse are refused again (the page re-validates).
-        let mut bad = weights.clone();
-        bad[0] = f32::NAN;
-        assert!(decode(&header, &bad).is_err());
-        assert!(decode("{", &weights)
-            .unwrap_err()
-            .contains("tree worker header"));
-    }
+    const CARTPOLE: &str = include_str!("../../../shared/tests/fixtures/cartpole_depth2_crl.json");
 
     #[test]
     fn the_worker_reads_bytes_and_bounds_them_before_copying() {

@@ -9,7 +9,7 @@
 use serde::Serialize;
 use wasm_bindgen::{JsCast, JsValue};
 
-use crate::label_session::LabelSession;
+use crate::label::session::LabelSession;
 
 /// The storage key of the session over the pool with `fingerprint`.
 pub fn storage_key(fingerprint: &str) -> String {

@@ -12,11 +12,11 @@
 use ddt_learn::query::QueryStrategy;
 use leptos::prelude::*;
 
-use crate::label_actions::{self as actions, Action, BUNDLED_POOLS};
-use crate::label_session::{Choice, Progress};
-use crate::label_state::LabelState;
-use crate::label_training::{LeafChoice, TreeChoice, MAX_DEPTH, PENALTY_LAMBDA};
-use crate::snippet_view::{Side, SnippetView};
+use crate::label::actions::{self as actions, Action, BUNDLED_POOLS};
+use crate::label::session::{Choice, Progress};
+use crate::label::snippet_view::{Side, SnippetView};
+use crate::label::state::LabelState;
+use crate::label::training::{LeafChoice, TreeChoice, MAX_DEPTH, PENALTY_LAMBDA};
 use crate::state::AppState;
 
 /// The action a key stands for.
@@ -56,8 +56,10 @@ fn listen_to_keys(ls: LabelState, app: AppState) {
 fn play_clips(ls: LabelState) {
     let handle = set_interval_with_handle(
         move || {
-            if ls.active.get_untracked() && ls.playing.get_untracked() {
-                ls.frame.update(|f| *f += ls.speed.get_untracked());
+            if ls.active.get_untracked() && ls.playback.playing.get_untracked() {
+                ls.playback
+                    .frame
+                    .update(|f| *f += ls.playback.speed.get_untracked());
             }
         },
         std::time::Duration::from_millis(20),
@@ -99,7 +101,7 @@ fn PoolSources() -> impl IntoView {
             <label>"next pair "<select id="strategy" prop:value=strategy on:change=move |ev| {
                 let s = if event_target_value(&ev) == "random" { QueryStrategy::Random } else { QueryStrategy::Uncertain };
                 ls.session.update(|x| if let Some(x) = x.as_mut() { x.strategy = s });
-                if let Some(Err(e)) = ls.session.with_untracked(|x| x.as_ref().map(crate::label_storage::save)) { ls.message.set(Some(e)); }
+                if let Some(Err(e)) = ls.session.with_untracked(|x| x.as_ref().map(crate::label::storage::save)) { ls.message.set(Some(e)); }
             }>
                 <option value="uncertain">"most uncertain (after 10 random)"</option>
                 <option value="random">"random"</option>
@@ -159,16 +161,16 @@ fn Playback() -> impl IntoView {
     };
     view! {
         <div class="playback">
-            <button on:click=move |_| ls.playing.update(|p| *p = !*p)>{move || if ls.playing.get() { "pause" } else { "play" }}</button>
-            <select id="speed" on:change=move |ev| ls.speed.set(event_target_value(&ev).parse().unwrap_or(1.0))>
+            <button on:click=move |_| ls.playback.playing.update(|p| *p = !*p)>{move || if ls.playback.playing.get() { "pause" } else { "play" }}</button>
+            <select id="speed" on:change=move |ev| ls.playback.speed.set(event_target_value(&ev).parse().unwrap_or(1.0))>
                 <option value="0.5">"0.5x"</option>
                 <option value="1" selected>"1x (50 steps/s)"</option>
                 <option value="2">"2x"</option>
             </select>
             <input type="range" id="scrubber" min="0" max=move || longest().unwrap_or(1).saturating_sub(1)
-                prop:value=move || (ls.frame.get() as usize % longest().unwrap_or(1)).to_string()
-                on:input=move |ev| { ls.playing.set(false); ls.frame.set(event_target_value(&ev).parse().unwrap_or(0.0)); } />
-            <span class="num">{move || longest().map(|n| format!("step {} of {n}", ls.frame.get() as usize % n + 1))}</span>
+                prop:value=move || (ls.playback.frame.get() as usize % longest().unwrap_or(1)).to_string()
+                on:input=move |ev| { ls.playback.playing.set(false); ls.playback.frame.set(event_target_value(&ev).parse().unwrap_or(0.0)); } />
+            <span class="num">{move || longest().map(|n| format!("step {} of {n}", ls.playback.frame.get() as usize % n + 1))}</span>
         </div>
     }
 }
@@ -214,7 +216,7 @@ fn LabelProgress() -> impl IntoView {
         ))
     };
     let tree = move || {
-        let Some(s) = ls.status.get() else {
+        let Some(s) = ls.training.status.get() else {
             return "The tree trains from the 10th label on (every 5th label is held out to check it).".to_string();
         };
         let agreement = s
@@ -236,8 +238,8 @@ fn LabelProgress() -> impl IntoView {
         format!("tree {state} on {} labels ({} epochs): agrees with {agreement} of your held-out labels (they also pick its epoch){}", s.labels, s.epochs, foresight.unwrap_or_default())
     };
     let answers = move || {
-        ls.show_answers.get().then(|| {
-            ls.file_agreement.get().map_or(
+        ls.playback.show_answers.get().then(|| {
+            ls.training.file_agreement.get().map_or(
                 "the file has no labels of its own to compare with".into(),
                 |a| {
                     format!(
@@ -254,7 +256,7 @@ fn LabelProgress() -> impl IntoView {
         <label class="answers-switch"><input type="checkbox" id="show-answers"
             on:change=move |ev| {
                 let on = event_target_checked(&ev);
-                ls.show_answers.set(on);
+                ls.playback.show_answers.set(on);
                 if on { actions::update_file_agreement(ls); }
             } />
             " compare with the file's own labels (the answers)"</label>
@@ -279,7 +281,8 @@ pub fn LabelView() -> impl IntoView {
             .with(|s| s.as_ref().map_or(0, |s| s.labels.len()))
     };
     let agreement = move || {
-        ls.status
+        ls.training
+            .status
             .get()
             .and_then(|s| s.agreement)
             .map(|a| format!("{:.1}", 100.0 * a))
@@ -302,10 +305,10 @@ pub fn LabelView() -> impl IntoView {
             data-labelled=move || labelled().to_string()
             data-agreement=agreement
             data-foresight=foresight
-            data-update-ms=move || ls.update_ms.get().map(|m| format!("{m:.1}"))
-            data-trees-shown=move || ls.trees_shown.get().to_string()
-            data-longest-slice-ms=move || format!("{:.1}", ls.longest.get().0)
-            data-longest-publish-ms=move || format!("{:.1}", ls.longest.get().1)
+            data-update-ms=move || ls.timing.update_ms.get().map(|m| format!("{m:.1}"))
+            data-trees-shown=move || ls.timing.trees_shown.get().to_string()
+            data-longest-slice-ms=move || format!("{:.1}", ls.timing.longest.get().0)
+            data-longest-publish-ms=move || format!("{:.1}", ls.timing.longest.get().1)
             on:dragover=move |ev: web_sys::DragEvent| { ev.prevent_default(); ev.stop_propagation(); }
             on:drop=move |ev: web_sys::DragEvent| {
                 ev.prevent_default();

@@ -12,24 +12,16 @@ use wasm_bindgen::prelude::*;
 use wasm_bindgen::JsCast;
 use web_sys::{DedicatedWorkerGlobalScope, MessageEvent};
 
-use super::{
-    what_to_post, Post, PostClock, Reply, Request, WireStatus, LIVE_EVERY_MS, WORKER_REST_MS,
-    WORKER_SLICE_MS,
-};
-use crate::label_training::{LiveTrainer, TrainerStatus, TreeChoice};
+use crate::label::schedule::{Shown, WORKER};
+use crate::label::training::{LiveTrainer, TrainerStatus, TreeChoice};
+use crate::label::wire::{Reply, Request, WireStatus};
 
 /// The worker's pool and trainer.
 struct Training {
     pool: PreferenceDataset,
     trainer: LiveTrainer,
     scheduled: bool,
-    posted_at: f64,
-    /// When a tree was last posted, and whether it was a mid-epoch one.
-    tree_posted_at: f64,
-    showing_live: bool,
-    /// When the last slice of the current run ended (`-inf` between runs).
-    looked_at: f64,
-    posted_version: u64,
+    shown: Shown,
     longest_step_ms: f64,
 }
 
@@ -87,11 +79,7 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
                         pool,
                         trainer,
                         scheduled: false,
-                        posted_at: f64::NEG_INFINITY,
-                        tree_posted_at: f64::NEG_INFINITY,
-                        showing_live: false,
-                        looked_at: f64::NEG_INFINITY,
-                        posted_version: 0,
+                        shown: Shown::default(),
                         longest_step_ms: 0.0,
                     });
                 }
@@ -106,8 +94,7 @@ fn handle(scope: &DedicatedWorkerGlobalScope, state: &Shared, data: &JsValue) {
             match LiveTrainer::for_pool_with(&t.pool, tree) {
                 Ok(trainer) => {
                     t.trainer = trainer;
-                    t.posted_version = 0;
-                    t.showing_live = false;
+                    t.shown.restart();
                 }
                 Err(e) => error(scope, e.to_string()),
             }
@@ -134,18 +121,18 @@ fn schedule(scope: &DedicatedWorkerGlobalScope, state: &Shared) {
     let slice = Closure::once_into_js(move || training_slice(&sc, &st));
     let _ = scope.set_timeout_with_callback_and_timeout_and_arguments_0(
         slice.unchecked_ref(),
-        WORKER_REST_MS,
+        WORKER.rest_ms,
     );
 }
 
-/// Trains for [`WORKER_SLICE_MS`] (then the queue gets a look: new answers restart training),
-/// posts a changed tree when due, and goes on while there is work.
+/// Trains for [`WORKER`]'s slice (then the queue gets a look: new answers restart training),
+/// posts what [`Shown`] says to show, and goes on while there is work.
 fn training_slice(scope: &DedicatedWorkerGlobalScope, state: &Shared) {
     let (reply, running) = {
         let mut guard = state.borrow_mut();
         let Some(t) = guard.as_mut() else { return };
         t.scheduled = false;
-        let deadline = js_sys::Date::now() + WORKER_SLICE_MS;
+        let deadline = js_sys::Date::now() + WORKER.slice_ms;
         let (mut last, mut step) = (js_sys::Date::now(), 0.0f64);
         let changed = t.trainer.work(|| {
             let now = js_sys::Date::now();
@@ -154,19 +141,13 @@ fn training_slice(scope: &DedicatedWorkerGlobalScope, state: &Shared) {
             now < deadline
         });
         t.longest_step_ms = t.longest_step_ms.max(step);
-        let running = t.trainer.is_running();
-        // The next look comes about as long after this one as this one after the last (rest,
-        // a busy machine's delay and a step), and at least a step from now.
-        let now = js_sys::Date::now();
-        let next_look = step.max(now - t.looked_at).min(LIVE_EVERY_MS);
-        t.looked_at = if running { now } else { f64::NEG_INFINITY };
         let reply = match changed {
             Err(e) => Some(Reply::Error {
                 message: format!("training: {e}"),
             }),
-            Ok(_) => next_reply(t, running, next_look),
+            Ok(_) => next_reply(t, step),
         };
-        (reply, running)
+        (reply, t.trainer.is_running())
     };
     if let Some(r) = reply {
         post(scope, &r);
@@ -176,9 +157,8 @@ fn training_slice(scope: &DedicatedWorkerGlobalScope, state: &Shared) {
     }
 }
 
-/// A tree or the numbers when due ([`what_to_post`]): the best tree when it is new, the tree in
-/// training once a second while no better one comes, the best again when training stops.
-fn next_reply(t: &mut Training, running: bool, next_look: f64) -> Option<Reply> {
+/// What [`Shown`] says to show after a slice whose longest step took `step` ms, as a reply.
+fn next_reply(t: &mut Training, step: f64) -> Option<Reply> {
     let wire = |s: &TrainerStatus, longest_step_ms| WireStatus {
         labels: s.labels,
         epochs: s.epochs,
@@ -187,39 +167,16 @@ fn next_reply(t: &mut Training, running: bool, next_look: f64) -> Option<Reply> 
         live: s.live,
         longest_step_ms,
     };
-    let now = js_sys::Date::now();
-    let version = t.trainer.version();
-    let best_is_new = t.trainer.tree().is_some() && version != t.posted_version;
-    let clock = PostClock {
-        since_post: now - t.posted_at,
-        since_tree: now - t.tree_posted_at,
-        next_look,
-    };
-    let post = what_to_post(clock, best_is_new, running, t.showing_live);
-    let (tree, status) = match post {
-        Post::Nothing => return None,
-        Post::Best => (t.trainer.tree().cloned(), t.trainer.status()?.clone()),
-        Post::Live => match t.trainer.live_tree().ok().flatten() {
-            Some((tree, status)) => (Some(tree), status),
-            None => (None, t.trainer.status()?.clone()),
-        },
-        Post::Status => (None, t.trainer.status()?.clone()),
-    };
-    t.posted_at = now;
-    let status = wire(&status, t.longest_step_ms);
-    let Some((header, weights)) = tree.and_then(|t| crate::tree_worker::encode(t).ok()) else {
-        return Some(Reply::Status { status });
-    };
-    t.tree_posted_at = now;
-    t.showing_live = post == Post::Live;
-    if post == Post::Best {
-        t.posted_version = version;
+    let (_, tree, status) = t.shown.next(&t.trainer, step, js_sys::Date::now());
+    let status = wire(&status?, t.longest_step_ms);
+    match tree.and_then(|tree| crate::tree_wire::encode(tree).ok()) {
+        Some((header, weights)) => Some(Reply::Tree {
+            header,
+            weights,
+            status,
+        }),
+        None => Some(Reply::Status { status }),
     }
-    Some(Reply::Tree {
-        header,
-        weights,
-        status,
-    })
 }
 
 /// The message's transferred `weights` field, taken out of it.

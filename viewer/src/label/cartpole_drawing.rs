@@ -1,7 +1,7 @@
 //! Where a CartPole state is drawn: the track with its limits (+-2.4 m, where gymnasium ends
 //! an episode), the cart at x, the pole at angle theta (0 upright, positive leaning right, as
 //! gymnasium's state) and the +-12 degree lines (gymnasium's angle limit). Pure geometry in
-//! canvas pixels (y down), so it is tested natively; `label_view` paints it.
+//! canvas pixels (y down), so it is tested natively; `label::view` paints it.
 
 /// gymnasium's track limit, metres.
 pub const TRACK_LIMIT: f64 = 2.4;

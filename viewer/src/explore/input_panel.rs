@@ -5,7 +5,7 @@ use wasm_bindgen::{Clamped, JsCast};
 
 use ddt_core::format::InputSpec;
 
-use crate::brush::{stroke, Brush};
+use crate::explore::brush::{stroke, Brush};
 use crate::state::AppState;
 
 /// CartPole presets over (cart position, pole angle in radians).
@@ -59,7 +59,7 @@ pub fn InputPanel() -> impl IntoView {
                     let x = f64::from(state.input.with(|v| v.first().copied().unwrap_or(0.0)));
                     let probes = state
                         .tree
-                        .with(|t| t.as_ref().and_then(|t| crate::edge_probe::cartpole_probes(&t.tree, x)))?;
+                        .with(|t| t.as_ref().and_then(|t| crate::explore::edge_probe::cartpole_probes(&t.tree, x)))?;
                     let lines = probes.iter().map(|p| view! { <li>{p.line()}</li> }).collect_view();
                     Some(view! {
                         <div class="probe" id="edge-probe">
