@@ -17,6 +17,7 @@
 //! `ddt_core::explain`, shared with the CLI's figures); `main.rs` only mounts [`App`].
 
 pub mod background;
+pub mod bundled;
 pub mod explore;
 pub mod images;
 pub mod label;
@@ -27,49 +28,6 @@ pub mod tree_wire;
 use leptos::prelude::*;
 
 use crate::state::AppState;
-
-/// The tree bundled with the page and loaded when no `?tree=` is given.
-pub const DEFAULT_TREE_URL: &str = "trees/default.json";
-
-/// Sample MNIST digits bundled with the page (`ddt-train data samples`).
-pub const SAMPLES_URL: &str = "samples/mnist-digits.json";
-
-/// The example trees bundled under `www/trees/` (trained by `scripts/bundle-trees.sh`, the Atari
-/// ones on real emulator recordings by `scripts/bundle-atari.sh`, the T-REX CNN's distilled
-/// tree by `scripts/distill-atari.sh`).
-pub const BUNDLED_TREES: [(&str, &str); 10] = [
-    ("MNIST 0-3 (depth 2, IL)", "trees/mnist-0-3.json"),
-    ("MNIST 0-9 (depth 4, IL)", "trees/mnist-0-9.json"),
-    ("MNIST 0/1 (depth 1, IL)", "trees/mnist-0-1.json"),
-    (
-        "CartPole (depth 2, CRL; data seed 0: leans inwards at the edge)",
-        "trees/cartpole.json",
-    ),
-    (
-        "CartPole (data seed 1: leans outwards at the edge)",
-        "trees/cartpole-data1.json",
-    ),
-    (
-        "Breakout (depth 2, conv nodes, penalty)",
-        "trees/atari-breakout.json",
-    ),
-    (
-        "Breakout (no penalty)",
-        "trees/atari-breakout-nopenalty.json",
-    ),
-    (
-        "Breakout (distilled from the T-REX CNN)",
-        "trees/atari-breakout-trex.json",
-    ),
-    (
-        "BeamRider (depth 2, conv nodes, penalty)",
-        "trees/atari-beamrider.json",
-    ),
-    (
-        "BeamRider (no penalty)",
-        "trees/atari-beamrider-nopenalty.json",
-    ),
-];
 
 /// The whole explorer.
 #[component]
@@ -116,7 +74,7 @@ pub fn App() -> impl IntoView {
                     if !url.is_empty() { load::loading::load_url(state, url); }
                 }>
                     <option value="">"example trees…"</option>
-                    {BUNDLED_TREES.iter().map(|(name, url)| view! { <option value=*url>{*name}</option> }).collect_view()}
+                    {bundled::BUNDLED_TREES.iter().map(|(name, url)| view! { <option value=*url>{*name}</option> }).collect_view()}
                 </select>
                 <label class="button">"open tree file…"
                     <input type="file" id="tree-file" accept=".json,application/json"

@@ -88,11 +88,11 @@ fn atari_trees_fetch_their_games_samples_and_others_the_digits() {
     assert_eq!(samples_url_for(&t), "samples/atari-breakout.json");
     // A name that would leave the samples directory is not followed.
     let t = stack_tree(serde_json::json!({"environment": "../x"}));
-    assert_eq!(samples_url_for(&t), ddt_viewer::SAMPLES_URL);
+    assert_eq!(samples_url_for(&t), ddt_viewer::bundled::SAMPLES_URL);
     let t = stack_tree(serde_json::json!({}));
-    assert_eq!(samples_url_for(&t), ddt_viewer::SAMPLES_URL);
+    assert_eq!(samples_url_for(&t), ddt_viewer::bundled::SAMPLES_URL);
     let digits = RewardTree::from_json(IMAGE_TREE).unwrap();
-    assert_eq!(samples_url_for(&digits), ddt_viewer::SAMPLES_URL);
+    assert_eq!(samples_url_for(&digits), ddt_viewer::bundled::SAMPLES_URL);
 }
 
 #[test]

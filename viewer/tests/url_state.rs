@@ -2,8 +2,8 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use ddt_core::format::InputSpec;
-use ddt_viewer::explore::navigation::{Camera, Mode};
-use ddt_viewer::load::url_state::{decode_input, encode_input, ViewState};
+use ddt_viewer::state::navigation::{Camera, Mode};
+use ddt_viewer::state::url_state::{decode_input, encode_input, ViewState};
 
 fn image() -> InputSpec {
     InputSpec::Image {

@@ -8,7 +8,7 @@
 //! preprocessing.
 
 mod bench;
-mod dataset;
+mod dataset_file;
 mod json;
 mod model;
 mod observations;
@@ -32,7 +32,7 @@ mod _ddt {
     #[pymodule_export]
     use super::bench::{native_batch_seconds, native_state_seconds};
     #[pymodule_export]
-    use super::dataset::{read_dataset_tensors, write_dataset_tensors};
+    use super::dataset_file::{read_dataset_tensors, write_dataset_tensors};
     #[pymodule_export]
     use super::model::{load, PyRewardModel};
     #[pymodule_export]

@@ -50,7 +50,7 @@ pub fn samples_url_for(tree: &RewardTree) -> String {
             }
         }
     }
-    crate::SAMPLES_URL.to_string()
+    crate::bundled::SAMPLES_URL.to_string()
 }
 
 /// Parses a frame stack file: a JSON array of 4 * 84 * 84 numbers in the tree's value range.

@@ -1,14 +1,12 @@
-//! The explorer: a tree drawn live ([`tree_view`], as much of it as [`navigation`] says, with
-//! [`tree_camera`]'s zoom and pan), the input it runs on ([`input_panel`]: sliders, the draw pad
-//! of [`brush`], CartPole's [`edge_probe`], the Atari frames of [`atari`]), every node's
-//! synthetic trace ([`traces`]) and the numbers of one state ([`evaluation`]).
+//! The explorer: a tree drawn live ([`tree_view`], as much of it as the state's navigation says,
+//! with [`tree_camera`]'s zoom and pan), the input it runs on ([`input_panel`]: sliders, the draw
+//! pad of [`brush`], CartPole's [`edge_probe`], the Atari frames of [`atari`]) and every node's
+//! synthetic trace ([`traces`]).
 
 pub mod atari;
 pub mod brush;
 pub mod edge_probe;
-pub mod evaluation;
 pub mod input_panel;
-pub mod navigation;
 pub mod traces;
 pub mod tree_camera;
 pub mod tree_view;

@@ -1,11 +1,11 @@
 //! Zoom and pan of the tree panel: the wheel zooms about the cursor, a drag pans, two pointers
 //! pinch, and the keyboard (+ / - zoom, arrows pan, 0 or f fits) when the panel has focus. The
-//! maths is [`crate::explore::navigation::Camera`]'s; this file only turns events into its calls.
+//! maths is [`crate::state::navigation::Camera`]'s; this file only turns events into its calls.
 
 use leptos::prelude::*;
 use wasm_bindgen::JsCast;
 
-use crate::explore::navigation::Camera;
+use crate::state::navigation::Camera;
 use crate::state::AppState;
 
 /// The pointers down on the panel: (id, x, y) in client pixels.

@@ -1,6 +1,6 @@
 //! The tree as SVG: root at the top, explanation thumbnails in the nodes, edge widths by the
 //! probability of reaching the child, the argmax path highlighted, rewards in the leaves. How
-//! much of a deep tree is drawn is [`crate::explore::navigation`]'s (whole tree or focus on the argmax
+//! much of a deep tree is drawn is [`crate::state::navigation`]'s (whole tree or focus on the argmax
 //! path, collapsed subtrees as summary boxes); the window onto it is the camera
 //! ([`crate::explore::tree_camera`]). Thumbnails are made only for the nodes on screen, once per tree.
 
@@ -15,12 +15,12 @@ use ddt_core::explain::RoutingMapSpec;
 use ddt_core::RewardTree;
 
 use crate::background::Lazy;
-use crate::explore::evaluation::Evaluation;
-use crate::explore::navigation::{drawing, summary, Camera, Drawn, Mode, Placed};
 use crate::explore::tree_camera::{
     on_key, on_pointer_down, on_pointer_move, on_pointer_up, on_wheel,
 };
 use crate::images::data_url;
+use crate::state::evaluation::Evaluation;
+use crate::state::navigation::{drawing, summary, Camera, Drawn, Mode, Placed};
 use crate::state::{AppState, LoadedTree, TreeGeneration};
 
 /// Width of a node box in SVG units.

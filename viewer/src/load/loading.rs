@@ -6,12 +6,12 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 use wasm_bindgen_futures::JsFuture;
 
+use crate::bundled::{DEFAULT_TREE_URL, SAMPLES_URL};
 use crate::load::early_tree::EarlyTree;
 use crate::load::fetching::{js_error, ok_response};
 use crate::load::tree_worker::{check_tree_size, text_of, TreeWorker, WORKER_FROM_BYTES};
-use crate::load::url_state::ViewState;
+use crate::state::url_state::ViewState;
 use crate::state::AppState;
-use crate::{DEFAULT_TREE_URL, SAMPLES_URL};
 
 /// Fetches a text file relative to the page.
 pub async fn fetch_text(url: &str) -> Result<String, String> {

@@ -9,7 +9,7 @@
 use ddt_core::codec::{decode_base64url, encode_base64url, from_u8_levels, to_u8_levels};
 use ddt_core::format::InputSpec;
 
-use crate::explore::navigation::{Camera, Mode};
+use crate::state::navigation::{Camera, Mode};
 
 /// Hashes longer than this are ignored (a 4x84x84 stack is ~38k characters).
 pub const MAX_HASH_LEN: usize = 64 * 1024;

@@ -1,4 +1,10 @@
-//! The explorer's state: signals for the tree and the input, memos for everything derived.
+//! The explorer's state: signals for the tree and the input, memos for everything derived; the
+//! pure logic they hold: what is drawn ([`navigation`]), one state's numbers ([`evaluation`])
+//! and the URL hash that shares a view ([`url_state`]).
+
+pub mod evaluation;
+pub mod navigation;
+pub mod url_state;
 
 use std::sync::Arc;
 
@@ -6,9 +12,9 @@ use ddt_core::RewardTree;
 use leptos::prelude::*;
 
 use crate::background::Same;
-use crate::explore::evaluation::{evaluate, initial_state, Evaluation};
-use crate::explore::navigation::{Camera, Navigation};
-use crate::load::url_state::{decode_input, encode_input, ViewState};
+use crate::state::evaluation::{evaluate, initial_state, Evaluation};
+use crate::state::navigation::{Camera, Navigation};
+use crate::state::url_state::{decode_input, encode_input, ViewState};
 use ddt_core::samples::SampleSet;
 
 /// Which bundled sample a new image tree starts on (the MNIST set's 4th is a 3: a digit every
