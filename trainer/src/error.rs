@@ -37,6 +37,18 @@ pub enum TrainerError {
         /// What went wrong.
         detail: String,
     },
+    /// What is wrong inside a file, found by code that reads bytes and does not know the file:
+    /// [`TrainerError::with_path`], where the file was opened, names it (as
+    /// [`LearnError::Invalid`]).
+    #[error("{field}: expected {expected}, found {found}")]
+    Format {
+        /// The part of the file.
+        field: String,
+        /// What the format requires.
+        expected: String,
+        /// What the file holds.
+        found: String,
+    },
     /// An external command (npm) failed.
     #[error("`{command}` failed: {detail}")]
     Command {
@@ -54,6 +66,32 @@ impl TrainerError {
         match self {
             Self::Learn(e) => e,
             other => LearnError::input("data source", "data", other),
+        }
+    }
+
+    /// [`TrainerError::Format`]: what is wrong inside bytes whose file the caller names.
+    pub(crate) fn format(
+        field: impl Into<String>,
+        expected: impl Into<String>,
+        found: impl std::fmt::Display,
+    ) -> Self {
+        Self::Format {
+            field: field.into(),
+            expected: expected.into(),
+            found: found.to_string(),
+        }
+    }
+
+    /// The error with its file attached (candle's `with_path`): a [`TrainerError::Format`]
+    /// becomes [`LearnError::Invalid`] naming `file`; every other error names its file already.
+    pub fn with_path(self, file: impl Into<PathBuf>) -> Self {
+        match self {
+            Self::Format {
+                field,
+                expected,
+                found,
+            } => Self::Learn(LearnError::invalid(file, field, expected, found)),
+            other => other,
         }
     }
 

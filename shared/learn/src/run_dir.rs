@@ -94,7 +94,8 @@ impl RunDir {
     }
 }
 
-#[cfg(test)]
+// The filesystem is native only.
+#[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests {
     use super::*;
 
