@@ -464,3 +464,39 @@ impl ModelConfig {
         }
     }
 }
+
+/// An error naming the first of `found`'s parameters whose length is not `expected`'s (`model`
+/// names the model in the message).
+pub fn check_lengths(
+    model: &str,
+    expected: &[usize],
+    found: &[Vec<f32>],
+) -> Result<(), LearnError> {
+    let found: Vec<usize> = found.iter().map(Vec::len).collect();
+    check_slot_lengths(model, expected, &found)
+}
+
+/// [`check_lengths`] on the lengths alone.
+pub(crate) fn check_slot_lengths(
+    model: &str,
+    expected: &[usize],
+    found: &[usize],
+) -> Result<(), LearnError> {
+    if found.len() != expected.len() {
+        return Err(LearnError::input(
+            format!("{model} parameters"),
+            format!("{} tensors", expected.len()),
+            found.len(),
+        ));
+    }
+    for (k, (&p, &n)) in found.iter().zip(expected).enumerate() {
+        if p != n {
+            return Err(LearnError::input(
+                format!("{model} parameter {k}"),
+                format!("{n} values"),
+                p,
+            ));
+        }
+    }
+    Ok(())
+}

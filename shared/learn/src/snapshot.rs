@@ -11,7 +11,7 @@ use ddt_core::RewardTree;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::baselines::{NativeCnn, NativeMlp};
-use crate::config::{ModelConfig, NodeConfig, RewardDdtConfig};
+use crate::config::{check_lengths, check_slot_lengths, ModelConfig, NodeConfig, RewardDdtConfig};
 use crate::error::LearnError;
 use crate::pairs::StateRewards;
 use crate::tree::{SimpleTree, SophisticatedTree};
@@ -40,38 +40,6 @@ pub enum Snapshot {
         /// Parameter values, one vector per tensor.
         params: Vec<Vec<f32>>,
     },
-}
-
-/// An error naming the first of `found`'s parameters whose length is not `expected`'s (`model`
-/// names the model in the message).
-pub fn check_lengths(
-    model: &str,
-    expected: &[usize],
-    found: &[Vec<f32>],
-) -> Result<(), LearnError> {
-    let found: Vec<usize> = found.iter().map(Vec::len).collect();
-    check_slot_lengths(model, expected, &found)
-}
-
-/// [`check_lengths`] on the lengths alone.
-fn check_slot_lengths(model: &str, expected: &[usize], found: &[usize]) -> Result<(), LearnError> {
-    if found.len() != expected.len() {
-        return Err(LearnError::input(
-            format!("{model} parameters"),
-            format!("{} tensors", expected.len()),
-            found.len(),
-        ));
-    }
-    for (k, (&p, &n)) in found.iter().zip(expected).enumerate() {
-        if p != n {
-            return Err(LearnError::input(
-                format!("{model} parameter {k}"),
-                format!("{n} values"),
-                p,
-            ));
-        }
-    }
-    Ok(())
 }
 
 impl Snapshot {

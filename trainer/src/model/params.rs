@@ -31,8 +31,6 @@ pub fn flatten<M: Module>(module: &M) -> Vec<Vec<f32>> {
     c.0
 }
 
-pub use ddt_learn::snapshot::check_lengths;
-
 /// The burn module (on `device`) holding a snapshot's parameters; lengths are checked before
 /// anything is built, so a file's config cannot make init allocate more than the file holds.
 pub fn module_of(

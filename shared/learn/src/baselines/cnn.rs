@@ -25,13 +25,12 @@ use ddt_core::ConvGeometry;
 use ndarray::{s, Array2, ArrayView2, Axis};
 
 use crate::adam::Adam;
-use crate::config::CnnRewardConfig;
+use crate::config::{check_lengths, CnnRewardConfig};
 use crate::conv::{leaky, patches};
 use crate::error::LearnError;
 use crate::loss::{BatchLoss, PairBatch};
 use crate::pairs::StateRewards;
 use crate::parallel::{map_on_threads, threads};
-use crate::snapshot::check_lengths;
 
 /// States per work item.
 pub const CHUNK: usize = 16;

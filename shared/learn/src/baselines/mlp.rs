@@ -10,11 +10,10 @@
 use ndarray::{Array2, ArrayView2, Axis};
 
 use crate::adam::Adam;
-use crate::config::MlpRewardConfig;
+use crate::config::{check_lengths, MlpRewardConfig};
 use crate::error::LearnError;
 use crate::loss::BatchLoss;
 use crate::pairs::StateRewards;
-use crate::snapshot::check_lengths;
 use crate::tree::PairBatch;
 
 /// LeakyReLU slope between the MLP's layers (PyTorch's default, as the burn module).
