@@ -6,6 +6,7 @@ use crate::adam::Adam;
 use crate::baselines::{NativeCnn, NativeMlp};
 use crate::config::{ModelConfig, NodeConfig};
 use crate::error::LearnError;
+use crate::loss::BatchLoss;
 use crate::pairs::PairStates;
 use crate::parallel::threads;
 use crate::rng::Rng;
@@ -84,6 +85,15 @@ impl NativeLearner {
     }
 }
 
+/// The batch's total loss; the optimiser step `apply` is taken only when it is finite.
+fn stepped(loss: BatchLoss, apply: impl FnOnce()) -> f64 {
+    let total = loss.total();
+    if total.is_finite() {
+        apply();
+    }
+    total
+}
+
 impl Learner for NativeLearner {
     fn slot_lengths(&self) -> Vec<usize> {
         match self {
@@ -110,35 +120,19 @@ impl Learner for NativeLearner {
         let total = match self {
             Self::Simple(t) => {
                 let (loss, grads) = t.loss_and_grads(&batch, lambda);
-                let total = loss.total();
-                if total.is_finite() {
-                    t.apply(adam, &grads);
-                }
-                total
+                stepped(loss, || t.apply(adam, &grads))
             }
             Self::Sophisticated(t) => {
                 let (loss, grads) = t.loss_and_grads(&batch, lambda, threads())?;
-                let total = loss.total();
-                if total.is_finite() {
-                    t.apply(adam, &grads);
-                }
-                total
+                stepped(loss, || t.apply(adam, &grads))
             }
             Self::Cnn(t) => {
                 let (loss, grads) = t.loss_and_grads(&batch, threads())?;
-                let total = loss.total();
-                if total.is_finite() {
-                    t.apply(adam, &grads);
-                }
-                total
+                stepped(loss, || t.apply(adam, &grads))
             }
             Self::Mlp(t) => {
                 let (loss, grads) = t.loss_and_grads(&batch)?;
-                let total = loss.total();
-                if total.is_finite() {
-                    t.apply(adam, &grads);
-                }
-                total
+                stepped(loss, || t.apply(adam, &grads))
             }
         };
         Ok(total)
