@@ -137,11 +137,13 @@ export function guard(check, what, value, bound, unit = "ms") {
 
 // The label tab's responsiveness guards on the gaps between animation frames (ms), while it
 // labels and trains. Frame times come in 16.7 ms steps at 60 Hz and jitter by a fraction of a
-// millisecond, so three frame intervals read 50.0-50.1 ms: the 99th percentile's bound is three
-// frames and half a frame (58 ms). On the 2-core test machine single gaps of 50-100 ms come
+// millisecond, so the 99th percentile reads 33.4, 50.0 or 66.7 ms on the 2-core test machine
+// (2 of 12 Atari runs at 66.7, with cf3fd70's build as with today's): its bound is six frames
+// (100 ms), above that spread and far below the 383 ms of training on the page's thread with no
+// worker, the behaviour it guards. Single gaps of 50-100 ms come
 // from the scheduler, so the longest gap's bound (250 ms) guards only against training or
 // redrawing in one long task.
 export function checkFrameGaps(check, { p99FrameGapMs, maxFrameGapMs, frames }) {
-  guard(check, `99% of ${frames} frame gaps within three 60 Hz frames and a half while labelling and training`, p99FrameGapMs, 58);
+  guard(check, `99% of ${frames} frame gaps within six 60 Hz frames while labelling and training`, p99FrameGapMs, 100);
   guard(check, "no frame gap over 250 ms while labelling and training", maxFrameGapMs, 250);
 }

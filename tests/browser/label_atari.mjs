@@ -10,8 +10,8 @@
 // clip plays, a tree arrives from the 10th answer with its snippet rewards, and guards (bounds
 // for regressions, not speed claims) the longest wait for a new tree view from the first tree
 // to the last answer (training runs all that while: every answer restarts it; the worker aims
-// at one a second) and the page's frame gaps: none over 250 ms, 99% within 58 ms (3 frames at
-// 60 Hz and half a frame). Prints the numbers and "N passed, M failed"; exits non-zero on any failure.
+// at one a second) and the page's frame gaps: none over 250 ms, 99% within 100 ms (6 frames at
+// 60 Hz; harness.mjs says why). Prints the numbers and "N passed, M failed"; exits non-zero on any failure.
 import { readFile, mkdir, writeFile } from "node:fs/promises";
 import { basename, dirname, join, resolve } from "node:path";
 
