@@ -5,6 +5,7 @@
 
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::Tensor;
 use ddt_core::format::InputSpec;
 use ddt_learn::adam::{Adam, AdamSettings};
 use ddt_learn::baselines::{NativeCnn, NativeMlp};
@@ -385,6 +386,24 @@ fn adam_steps_match_burns_optimiser() {
         .any(|(x, y)| (x - y).abs() > 1e-3));
 }
 
+/// Our preference loss against burn's on the same rewards.
+fn loss_matches(ours: f64, loss: &Tensor<1>) {
+    let burn_loss = f64::from(values(loss.clone())[0]);
+    assert!((ours - burn_loss).abs() < 1e-5, "{ours} vs {burn_loss}");
+}
+
+/// Our gradients against burn's, parameter by parameter (visiting order), each one non-zero.
+fn grads_match(ours: &[Vec<f32>], theirs: &[Vec<f32>]) {
+    assert_eq!(ours.len(), theirs.len());
+    for (k, (a, b)) in ours.iter().zip(theirs).enumerate() {
+        close(&format!("parameter {k}"), a, b);
+        assert!(
+            b.iter().any(|v| v.abs() > 1e-6),
+            "parameter {k} has a gradient"
+        );
+    }
+}
+
 /// The hand-derived CNN gradient against burn's autodiff: rewards, loss and every parameter's
 /// gradient (in burn's visiting order), on 1 and 3 threads.
 fn check_cnn(config: &CnnRewardConfig, seed: u64) {
@@ -426,11 +445,7 @@ fn check_cnn(config: &CnnRewardConfig, seed: u64) {
         &values(rewards.clone()),
     );
     let loss = bradley_terry_loss(rewards, sel, y);
-    let burn_loss = f64::from(values(loss.clone())[0]);
-    assert!(
-        (ours.preference - burn_loss).abs() < 1e-5,
-        "{ours:?} vs {burn_loss}"
-    );
+    loss_matches(ours.preference, &loss);
     let g = loss.backward();
     let mut theirs: Vec<Vec<f32>> = Vec::new();
     for conv in &model.convs {
@@ -441,14 +456,7 @@ fn check_cnn(config: &CnnRewardConfig, seed: u64) {
         theirs.push(values(dense.weight.val().grad(&g).unwrap()));
         theirs.push(values(dense.bias.val().grad(&g).unwrap()));
     }
-    assert_eq!(grads.len(), theirs.len());
-    for (k, (a, b)) in grads.iter().zip(&theirs).enumerate() {
-        close(&format!("parameter {k}"), a, b);
-        assert!(
-            b.iter().any(|v| v.abs() > 1e-6),
-            "parameter {k} has a gradient"
-        );
-    }
+    grads_match(&grads, &theirs);
 }
 
 /// The hand-derived MLP gradient against burn's autodiff: rewards, loss and every parameter's
@@ -495,25 +503,14 @@ fn check_mlp(config: &MlpRewardConfig, seed: u64) {
         &values(rewards.clone()),
     );
     let loss = bradley_terry_loss(rewards, sel, y);
-    let burn_loss = f64::from(values(loss.clone())[0]);
-    assert!(
-        (ours.preference - burn_loss).abs() < 1e-5,
-        "{ours:?} vs {burn_loss}"
-    );
+    loss_matches(ours.preference, &loss);
     let g = loss.backward();
     let mut theirs: Vec<Vec<f32>> = Vec::new();
     for layer in &model.layers {
         theirs.push(values(layer.weight.val().grad(&g).unwrap()));
         theirs.push(values(layer.bias.val().grad(&g).unwrap()));
     }
-    assert_eq!(grads.len(), theirs.len());
-    for (k, (a, b)) in grads.iter().zip(&theirs).enumerate() {
-        close(&format!("parameter {k}"), a, b);
-        assert!(
-            b.iter().any(|v| v.abs() > 1e-6),
-            "parameter {k} has a gradient"
-        );
-    }
+    grads_match(&grads, &theirs);
 }
 
 #[test]
