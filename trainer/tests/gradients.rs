@@ -37,25 +37,35 @@ fn config(depth: usize, leaves: LeafConfig, train_beta: bool) -> RewardDdtConfig
     }
 }
 
-/// `pairs` pairs of snippets of 2..=4 states, values ~ U(-2, 2), labels 0, 1 and 0.5.
-fn batch(pairs: usize, seed: u64) -> PairStates {
-    let mut rng = Rng::new(seed);
+/// `pairs` pairs of snippets whose lengths `lengths(k)` gives, `width` values per state
+/// ~ U(lo, hi) drawn from `rng` after the lengths, labels 0, 1 and 0.5 in turn.
+fn random_pairs(
+    pairs: usize,
+    width: usize,
+    (lo, hi): (f64, f64),
+    lengths: impl Fn(usize) -> (usize, usize),
+    rng: &mut Rng,
+) -> PairStates {
     let mut ranges = Vec::new();
     let mut at = 0;
     for k in 0..pairs {
-        let (la, lb) = (2 + k % 3, 2 + (k + 1) % 3);
+        let (la, lb) = lengths(k);
         ranges.push((at..at + la, at + la..at + la + lb));
         at += la + lb;
     }
-    let states = Array2::from_shape_fn((at, FEATURES), |_| rng.range(-2.0, 2.0) as f32);
-    let labels = (0..pairs).map(|k| [0.0, 1.0, 0.5][k % 3]).collect();
     PairStates {
-        states,
+        states: Array2::from_shape_fn((at, width), |_| rng.range(lo, hi) as f32),
         ranges,
-        labels,
+        labels: (0..pairs).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
         targets: None,
         classes: None,
     }
+}
+
+/// `pairs` pairs of snippets of 2..=4 states, values ~ U(-2, 2), labels 0, 1 and 0.5.
+fn batch(pairs: usize, seed: u64) -> PairStates {
+    let lengths = |k| (2 + k % 3, 2 + (k + 1) % 3);
+    random_pairs(pairs, FEATURES, (-2.0, 2.0), lengths, &mut Rng::new(seed))
 }
 
 fn close(name: &str, ours: &[f32], burn: &[f32]) {
@@ -170,16 +180,7 @@ fn check(depth: usize, leaves: LeafConfig, train_beta: bool, lambda: f32, seed: 
     let tree = model.export(Default::default()).unwrap();
     let simple = SimpleTree::from_tree(&tree, train_beta).unwrap();
     let b = batch(9, seed + 100);
-    let (ours, grads) = simple.loss_and_grads(
-        &PairBatch {
-            states: b.states.view(),
-            ranges: &b.ranges,
-            labels: &b.labels,
-            targets: None,
-            classes: None,
-        },
-        lambda,
-    );
+    let (ours, grads) = simple.loss_and_grads(&b.as_batch(), lambda);
     let (x, sel, y) = b.tensors(&device);
     let out = model.forward(x);
     let bt = bradley_terry_loss(out.soft_reward.clone(), sel, y);
@@ -279,28 +280,9 @@ fn check_conv(depth: usize, leaves: LeafConfig, train_beta: bool, lambda: f32, s
     let tree = model.export(Default::default()).unwrap();
     let conv = SophisticatedTree::from_tree(&tree, train_beta).unwrap();
     // 37 states: more than two chunks of 16, so the threaded sum is exercised.
-    let mut rng = Rng::new(seed + 50);
-    let mut ranges = Vec::new();
-    let mut at = 0;
-    for k in 0..7 {
-        let (la, lb) = (2 + k % 3, 2 + (k + 1) % 4);
-        ranges.push((at..at + la, at + la..at + la + lb));
-        at += la + lb;
-    }
-    let b = PairStates {
-        states: Array2::from_shape_fn((at, 144), |_| rng.range(-1.0, 1.0) as f32),
-        ranges,
-        labels: (0..7).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
-        targets: None,
-        classes: None,
-    };
-    let batch = PairBatch {
-        states: b.states.view(),
-        ranges: &b.ranges,
-        labels: &b.labels,
-        targets: None,
-        classes: None,
-    };
+    let lengths = |k| (2 + k % 3, 2 + (k + 1) % 4);
+    let b = random_pairs(7, 144, (-1.0, 1.0), lengths, &mut Rng::new(seed + 50));
+    let batch = b.as_batch();
     let (ours, grads) = conv.loss_and_grads(&batch, lambda, 1).unwrap();
     let (ours3, grads3) = conv.loss_and_grads(&batch, lambda, 3).unwrap();
     assert_eq!(ours, ours3, "the thread count does not change the loss");
@@ -410,29 +392,11 @@ fn check_cnn(config: &CnnRewardConfig, seed: u64) {
     let device = cpu_device().autodiff();
     let model = config.init(&device, &mut Rng::new(seed)).unwrap();
     let native = NativeCnn::new(&model.config, params::flatten(&model)).unwrap();
-    let mut rng = Rng::new(seed + 50);
-    let mut ranges = Vec::new();
-    let mut at = 0;
     // 37 states: more than two chunks of 16, so the chunked sum is exercised.
-    for k in 0..7 {
-        let (la, lb) = (2 + k % 3, 2 + (k + 1) % 4);
-        ranges.push((at..at + la, at + la..at + la + lb));
-        at += la + lb;
-    }
-    let b = PairStates {
-        states: Array2::from_shape_fn((at, config.input_len()), |_| rng.range(0.0, 1.0) as f32),
-        ranges,
-        labels: (0..7).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
-        targets: None,
-        classes: None,
-    };
-    let batch = PairBatch {
-        states: b.states.view(),
-        ranges: &b.ranges,
-        labels: &b.labels,
-        targets: None,
-        classes: None,
-    };
+    let lengths = |k| (2 + k % 3, 2 + (k + 1) % 4);
+    let width = config.input_len();
+    let b = random_pairs(7, width, (0.0, 1.0), lengths, &mut Rng::new(seed + 50));
+    let batch = b.as_batch();
     let (ours, grads) = native.loss_and_grads(&batch, 1).unwrap();
     let (ours3, grads3) = native.loss_and_grads(&batch, 3).unwrap();
     assert_eq!(ours, ours3, "the thread count does not change the loss");
@@ -472,28 +436,15 @@ fn check_mlp(config: &MlpRewardConfig, seed: u64) {
             .params(),
         "both draw the same initial weights"
     );
-    let mut rng = Rng::new(seed + 50);
-    let mut ranges = Vec::new();
-    let mut at = 0;
-    for k in 0..6 {
-        let (la, lb) = (1 + k % 3, 2 + k % 2);
-        ranges.push((at..at + la, at + la..at + la + lb));
-        at += la + lb;
-    }
-    let b = PairStates {
-        states: Array2::from_shape_fn((at, config.input), |_| rng.range(-3.0, 3.0) as f32),
-        ranges,
-        labels: (0..6).map(|k| [0.0, 1.0, 0.5][k % 3]).collect(),
-        targets: None,
-        classes: None,
-    };
-    let batch = PairBatch {
-        states: b.states.view(),
-        ranges: &b.ranges,
-        labels: &b.labels,
-        targets: None,
-        classes: None,
-    };
+    let lengths = |k| (1 + k % 3, 2 + k % 2);
+    let b = random_pairs(
+        6,
+        config.input,
+        (-3.0, 3.0),
+        lengths,
+        &mut Rng::new(seed + 50),
+    );
+    let batch = b.as_batch();
     let (ours, grads) = native.loss_and_grads(&batch).unwrap();
     let (x, sel, y) = b.tensors(&device);
     let rewards = model.forward(x);

@@ -12,7 +12,7 @@ use crate::parallel::threads;
 use crate::rng::Rng;
 use crate::snapshot::Snapshot;
 use crate::train_config::GradientEngine;
-use crate::tree::{PairBatch, SimpleTree, SophisticatedTree};
+use crate::tree::{SimpleTree, SophisticatedTree};
 
 /// A model being trained: one optimiser step per batch.
 pub trait Learner {
@@ -110,13 +110,7 @@ impl Learner for NativeLearner {
         adam: &mut Adam,
         lambda: f32,
     ) -> Result<f64, LearnError> {
-        let batch = PairBatch {
-            states: batch.states.view(),
-            ranges: &batch.ranges,
-            labels: &batch.labels,
-            targets: batch.targets.as_deref(),
-            classes: batch.classes.as_deref(),
-        };
+        let batch = batch.as_batch();
         let total = match self {
             Self::Simple(t) => {
                 let (loss, grads) = t.loss_and_grads(&batch, lambda);

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dataset::PreferenceDataset;
 use crate::error::LearnError;
+use crate::loss::PairBatch;
 use crate::parallel::map_on_threads;
 
 /// Accuracy and loss of per-state rewards on a set of pairs.
@@ -41,6 +42,17 @@ pub struct PairStates {
 }
 
 impl PairStates {
+    /// The batch as the gradients read it, borrowed from these states.
+    pub fn as_batch(&self) -> PairBatch<'_> {
+        PairBatch {
+            states: self.states.view(),
+            ranges: &self.ranges,
+            labels: &self.labels,
+            targets: self.targets.as_deref(),
+            classes: self.classes.as_deref(),
+        }
+    }
+
     /// Gathers pairs `indices` of `dataset`, keeping `features` of each observation.
     pub fn gather(dataset: &PreferenceDataset, indices: &[usize], features: &[usize]) -> Self {
         let row = dataset.observations.row_len();

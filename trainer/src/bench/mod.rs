@@ -22,7 +22,7 @@ use ddt_learn::adam::{Adam, AdamSettings};
 use ddt_learn::baselines::NativeCnn;
 use ddt_learn::pairs::PairStates;
 use ddt_learn::rng::Rng;
-use ddt_learn::tree::{PairBatch, SimpleTree, SophisticatedTree};
+use ddt_learn::tree::{SimpleTree, SophisticatedTree};
 
 use crate::model::{cpu_device, params, BurnInit, LeafConfig, NodeConfig, RewardDdtConfig};
 use crate::train::{bradley_terry_loss, PairTensors};
@@ -141,16 +141,7 @@ fn native_steps(tree: &RewardTree, inputs: &BenchInputs, min_time: Duration) -> 
             targets: None,
             classes: None,
         };
-        let (_, grads) = simple.loss_and_grads(
-            &PairBatch {
-                states: ps.states.view(),
-                ranges: &ps.ranges,
-                labels: &ps.labels,
-                targets: None,
-                classes: None,
-            },
-            0.0,
-        );
+        let (_, grads) = simple.loss_and_grads(&ps.as_batch(), 0.0);
         simple.apply(&mut adam, &grads);
     })
 }
@@ -352,17 +343,7 @@ pub fn bench_atari(pairs: usize, min_time: Duration) -> ConvBenchResult {
         timed(min_time, &mut || {
             let ps = batch();
             let (_, grads) = conv
-                .loss_and_grads(
-                    &PairBatch {
-                        states: ps.states.view(),
-                        ranges: &ps.ranges,
-                        labels: &ps.labels,
-                        targets: None,
-                        classes: None,
-                    },
-                    0.05,
-                    threads,
-                )
+                .loss_and_grads(&ps.as_batch(), 0.05, threads)
                 .unwrap_or_else(|e| panic!("{e}"));
             conv.apply(&mut adam, &grads);
         })
@@ -470,16 +451,7 @@ pub fn bench_cnn(
         timed(min_time, &mut || {
             let ps = batch();
             let (_, grads) = cnn
-                .loss_and_grads(
-                    &PairBatch {
-                        states: ps.states.view(),
-                        ranges: &ps.ranges,
-                        labels: &ps.labels,
-                        targets: None,
-                        classes: None,
-                    },
-                    threads,
-                )
+                .loss_and_grads(&ps.as_batch(), threads)
                 .unwrap_or_else(|e| panic!("{e}"));
             cnn.apply(&mut adam, &grads);
         })
