@@ -10,9 +10,10 @@ use ddt_core::format::InputSpec;
 use ddt_learn::adam::{Adam, AdamSettings};
 use ddt_learn::baselines::{NativeCnn, NativeMlp};
 use ddt_learn::config::MlpRewardConfig;
+use ddt_learn::loss::PairBatch;
 use ddt_learn::pairs::PairStates;
 use ddt_learn::rng::Rng;
-use ddt_learn::tree::{PairBatch, SimpleTree, SophisticatedTree};
+use ddt_learn::tree::{SimpleTree, SophisticatedTree};
 use ddt_train::model::cnn::ConvLayerConfig;
 use ddt_train::model::ddt::values;
 use ddt_train::model::{

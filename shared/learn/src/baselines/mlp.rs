@@ -12,9 +12,8 @@ use ndarray::{Array2, ArrayView2, Axis};
 use crate::adam::Adam;
 use crate::config::{check_lengths, MlpRewardConfig};
 use crate::error::LearnError;
-use crate::loss::BatchLoss;
+use crate::loss::{BatchLoss, PairBatch};
 use crate::pairs::StateRewards;
-use crate::tree::PairBatch;
 
 /// LeakyReLU slope between the MLP's layers (PyTorch's default, as the burn module).
 const SLOPE: f32 = 0.01;

@@ -6,6 +6,5 @@ pub mod routing;
 pub mod simple;
 pub mod sophisticated;
 
-pub use routing::{BatchLoss, PairBatch};
 pub use simple::{SimpleTree, SimpleTreeGrads};
 pub use sophisticated::{SophisticatedTree, SophisticatedTreeGrads};

@@ -13,7 +13,7 @@
 use ddt_core::RewardTree;
 use ndarray::{Array2, Axis};
 
-pub use crate::loss::{BatchLoss, PairBatch};
+use crate::loss::{BatchLoss, PairBatch};
 
 /// The routing part's results.
 pub(crate) struct RoutingGrads {
