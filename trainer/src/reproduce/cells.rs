@@ -163,6 +163,17 @@ pub(super) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainerError + '
 }
 
 impl Run<'_> {
+    /// What a study over seeds 0..n with one PPO run each tells its intro passage: the number
+    /// of seeds, the last one, PPO's steps and the evaluation episodes.
+    pub(super) fn seed_study_values(&self, n: u64) -> minijinja::Value {
+        minijinja::context! {
+            n => n.to_string(),
+            last_seed => n.saturating_sub(1).to_string(),
+            steps => self.sizes.ppo_steps.to_string(),
+            episodes => self.sizes.episodes.to_string(),
+        }
+    }
+
     pub(super) fn cell<T: Serialize + DeserializeOwned>(
         &mut self,
         name: &str,

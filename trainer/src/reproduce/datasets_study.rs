@@ -75,15 +75,7 @@ pub(super) fn datasets_study(run: &mut Run<'_>, md: &mut String) -> Result<(), T
     let truth = run.ppo(PpoReward::Truth, StartDistribution::OutOfDistribution)?;
     let cell = out_of_distribution_cell(run, &trees, &mlps)?;
     let in_cell = in_distribution_cell(run, &trees)?;
-    md.push_str(&passage(
-        "datasets_intro",
-        context! {
-            n => n.to_string(),
-            last_seed => n.saturating_sub(1).to_string(),
-            steps => run.sizes.ppo_steps.to_string(),
-            episodes => run.sizes.episodes.to_string(),
-        },
-    )?);
+    md.push_str(&passage("datasets_intro", run.seed_study_values(n))?);
     let tally = table_rows(run, md, &trees, &mlps, &cell, &in_cell)?;
     let Tally {
         outwards,

@@ -65,15 +65,7 @@ fn edge_cell(run: &mut Run<'_>, trees: &[TrainedCell]) -> Result<EdgeCell, Train
 pub(super) fn edge_study(run: &mut Run<'_>, md: &mut String) -> Result<(), TrainerError> {
     let deg = |rad: f64| rad.to_degrees();
     let n = run.sizes.tree_seeds;
-    md.push_str(&passage(
-        "edge_intro",
-        context! {
-            n => n.to_string(),
-            last_seed => n.saturating_sub(1).to_string(),
-            steps => run.sizes.ppo_steps.to_string(),
-            episodes => run.sizes.episodes.to_string(),
-        },
-    )?);
+    md.push_str(&passage("edge_intro", run.seed_study_values(n))?);
     let trees: Vec<TrainedCell> = (0..n)
         .map(|seed| run.trained_with_seed(Task::CartPole, Kind::Crl, seed))
         .collect::<Result<_, _>>()?;

@@ -147,12 +147,7 @@ pub(super) fn mnist_rl_table(
             Some(cnn.soft),
             Some(il.random),
         ];
-        let cells: Vec<String> = ours
-            .iter()
-            .zip(paper)
-            .map(|(o, p)| beside_paper(*o, p))
-            .collect();
-        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+        md.push_str(&paper_row(env, &ours, &paper));
         let (t_crl, t_il, t_cnn) = (
             run.trained(env, Kind::Crl)?,
             run.trained(env, Kind::Il)?,
@@ -201,6 +196,16 @@ pub(super) fn beside_paper(ours: Option<f64>, paper: Option<f64>) -> String {
     )
 }
 
+/// A table row: the task, then each of our numbers beside the paper's.
+fn paper_row(env: Task, ours: &[Option<f64>], paper: &[Option<f64>]) -> String {
+    let cells: Vec<String> = ours
+        .iter()
+        .zip(paper)
+        .map(|(o, p)| beside_paper(*o, *p))
+        .collect();
+    format!("| {env} | {} |\n", cells.join(" | "))
+}
+
 /// The MNIST validation accuracy table.
 pub(super) fn mnist_accuracy_table(
     acc_rows: &[AccuracyRow],
@@ -208,12 +213,7 @@ pub(super) fn mnist_accuracy_table(
 ) -> Result<(), TrainerError> {
     md.push_str(&passage("mnist_accuracy_intro", context! {})?);
     for ((env, ours), (_, paper)) in acc_rows.iter().zip(paper::MNIST_ACCURACY) {
-        let cells: Vec<String> = ours
-            .iter()
-            .zip(paper)
-            .map(|(o, p)| beside_paper(*o, p))
-            .collect();
-        md.push_str(&format!("| {env} | {} |\n", cells.join(" | ")));
+        md.push_str(&paper_row(*env, ours, &paper));
     }
     Ok(())
 }
