@@ -16,6 +16,8 @@
 //! - [`adam`]: Adam with weight decay, its state serialisable;
 //! - [`presets`]: each environment's default model and training settings (`--preset`);
 //! - [`query`]: which pairs a person labels next (random, or the most uncertain);
+//! - [`rlhf`]: the RLHF loop's rounds (clips of an agent's episodes, queries, simulated
+//!   teachers, the growing dataset, warm-started retraining);
 //! - [`train_config`]: what a run is asked to do; [`learner`]: a model taking one optimiser
 //!   step per batch; [`session`]: the training loop, driven batch by batch or with a deadline;
 //!   [`checkpoint`]: what a run keeps to resume; [`metrics`]: what it reports every epoch;
@@ -41,6 +43,7 @@ pub mod pairs;
 pub mod parallel;
 pub mod presets;
 pub mod query;
+pub mod rlhf;
 pub mod rng;
 pub mod run_dir;
 pub mod session;
