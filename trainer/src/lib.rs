@@ -12,7 +12,9 @@
 //! - [`train`]: ddt-learn's training loop with a checkpoint after every epoch, on ddt-learn's
 //!   hand-derived models or (feature `burn`) on burn's autodiff; `model` (feature `burn`): the
 //!   burn reference modules;
-//! - [`rl`]: does a learned reward lead to good behaviour (value iteration; PPO with `burn`);
+//! - [`rl`]: does a learned reward lead to good behaviour (value iteration on gridworlds, PPO on
+//!   CartPole); [`rlhf`]: the RLHF loop, where PPO's own episodes are judged and the tree
+//!   retrains round by round;
 //! - [`figures`], [`plot`]: explanations of trees as images, and charts; `bench` and
 //!   `reproduce` (feature `burn`): throughput measurements and the paper's tables.
 //!
@@ -38,6 +40,7 @@ pub mod progress;
 pub mod recipes;
 pub mod reproduce;
 pub mod rl;
+pub mod rlhf;
 pub mod run;
 pub mod sources;
 pub mod train;

@@ -3,8 +3,9 @@
 //! Our own, rather than a crate's, so the same seed gives the same datasets bit for bit across
 //! dependency upgrades; every stage of the pipeline takes one.
 
-/// xoshiro256** (Blackman & Vigna), the state expanded from a u64 seed by SplitMix64.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// xoshiro256** (Blackman & Vigna), the state expanded from a u64 seed by SplitMix64; its state
+/// serialises (an agent's checkpoint continues its streams exactly).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Rng {
     s: [u64; 4],
 }

@@ -85,6 +85,10 @@ pub(crate) enum Command {
     /// RL with a learned reward: exact value iteration on MNIST gridworlds, PPO on CartPole.
     #[command(subcommand)]
     Rl(RlCommand),
+    /// The RLHF loop: the agent's own episodes are judged, the reward tree retrains round by
+    /// round, the agent goes on.
+    #[command(subcommand)]
+    Loop(super::loop_args::LoopCommand),
     /// Measure training throughput on the paper's shapes: MNIST trees (pairs/s, one thread), the
     /// Atari tree and the CNN baselines (one thread and all cores), PPO on CartPole (one thread,
     /// end to end), hand-derived gradient vs burn.

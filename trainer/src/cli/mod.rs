@@ -8,7 +8,9 @@ pub(crate) mod data;
 pub(crate) mod distill;
 pub(crate) mod inspect;
 pub(crate) mod label;
+pub(crate) mod loop_args;
 pub(crate) mod rl;
+pub(crate) mod rlhf;
 pub(crate) mod train;
 
 use anyhow::Result;
@@ -23,6 +25,7 @@ pub(crate) fn run(command: Command) -> Result<()> {
         Command::Label(args::LabelCommand::Simulate(a)) => label::simulate(a),
         Command::Data(c) => data::run(c),
         Command::Rl(c) => rl::run(c),
+        Command::Loop(c) => rlhf::run(c),
         Command::Reproduce {
             preset,
             out,

@@ -34,16 +34,18 @@ pub const STATE_NAMES: [&str; 4] = [
 pub const REWARD_FEATURES: [usize; 2] = [0, 2];
 
 /// Where episodes start.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum StartDistribution {
     /// Every state variable uniform in [-0.05, 0.05].
     InDistribution,
     /// As above, but the cart starts at x uniform in [2.35, 2.45] (near the track's edge).
     OutOfDistribution,
+    /// Each episode one of the two with probability 1/2 (one draw before the state's).
+    Both,
 }
 
 /// The state (x, x_dot, theta, theta_dot) in f64, as gymnasium keeps it.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CartPole {
     /// (x, x_dot, theta, theta_dot).
     pub state: [f64; 4],
@@ -107,11 +109,16 @@ impl Environment for CartPole {
     }
 
     fn reset(&mut self, rng: &mut Rng) {
+        let out = match self.start {
+            StartDistribution::InDistribution => false,
+            StartDistribution::OutOfDistribution => true,
+            StartDistribution::Both => rng.bernoulli(0.5),
+        };
         let mut s = [0.0; 4];
         for v in &mut s {
             *v = rng.range(-0.05, 0.05);
         }
-        if self.start == StartDistribution::OutOfDistribution {
+        if out {
             s[0] = rng.range(2.35, 2.45);
         }
         self.set_state(s);

@@ -47,7 +47,7 @@ fn net_dims(hidden: usize) -> [[usize; 4]; 2] {
 const SLOTS_PER_NET: usize = 6;
 
 /// The actor's and the critic's parameters (12 slots, see the module docs).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ActorCritic {
     /// Hidden width of both networks.
     pub hidden: usize,

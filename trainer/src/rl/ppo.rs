@@ -24,6 +24,7 @@ use crate::env::Environment;
 use crate::error::TrainerError;
 use ddt_learn::adam::{Adam, AdamSettings};
 use ddt_learn::pairs::StateRewards;
+use ddt_learn::rlhf::clips::Episode;
 use ddt_learn::rng::Rng;
 
 /// How each minibatch's gradient is computed.
@@ -135,12 +136,27 @@ fn sample_action(logits: &[f32], rng: &mut Rng) -> (usize, f32) {
 }
 
 /// The parallel environments, their random streams and the running episodes' lengths and
-/// true returns.
+/// true returns; while recording, each running episode's states and true rewards.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Envs {
     envs: Vec<CartPole>,
     rngs: Vec<Rng>,
     lengths: Vec<usize>,
     true_returns: Vec<f64>,
+    /// Per environment, the running episode's states so far (the state after each step, as the
+    /// reward reads it) and their true rewards.
+    running: Vec<Episode>,
+}
+
+impl Envs {
+    /// Records the state `e` is in after a step of environment `k`.
+    fn record(&mut self, k: usize) {
+        let e = &self.envs[k];
+        self.running[k]
+            .observations
+            .extend_from_slice(e.observation());
+        self.running[k].rewards.push(e.true_reward());
+    }
 }
 
 /// One rollout of `n_steps` x `n_envs` transitions, time-major (index t * n_envs + env).
@@ -189,7 +205,9 @@ fn collect_rollout(
     net: &ActorCritic,
     act_rng: &mut Rng,
     reward: &RewardSource<'_>,
+    finished: Option<&mut Vec<Episode>>,
 ) -> Result<Rollout, TrainerError> {
+    let mut finished = finished;
     let (n, t_max) = (config.n_envs, config.n_steps);
     let m = n * t_max;
     let mut r = Rollout {
@@ -229,7 +247,14 @@ fn collect_rollout(
                 .as_ref()
                 .map_or(f64::from(e.true_reward()), |l| f64::from(l[k]));
             envs.true_returns[k] += f64::from(e.true_reward());
+        }
+        for k in 0..n {
+            let i = t * n + k;
+            if finished.is_some() {
+                envs.record(k);
+            }
             if envs.lengths[k] >= HORIZON {
+                let e = &mut envs.envs[k];
                 r.done[i] = true;
                 r.boot[i] = f64::from(net.values(observations(e.observation()))[0]);
                 r.finished += 1;
@@ -237,6 +262,10 @@ fn collect_rollout(
                 envs.lengths[k] = 0;
                 envs.true_returns[k] = 0.0;
                 e.reset(&mut envs.rngs[k]);
+                let episode = std::mem::take(&mut envs.running[k]);
+                if let Some(f) = finished.as_deref_mut() {
+                    f.push(episode);
+                }
             }
         }
     }
@@ -281,60 +310,128 @@ fn advantages(config: &PpoConfig, r: &Rollout, envs: &Envs, net: &ActorCritic) -
     adv
 }
 
+/// A PPO agent on CartPole that trains in stages (the RLHF loop's rounds), each on the reward
+/// of the moment: its networks, optimiser state, environments and random streams, all of which
+/// serialise, so a saved agent continues exactly where it stopped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PpoAgent {
+    config: PpoConfig,
+    net: ActorCritic,
+    adam: Adam,
+    envs: Envs,
+    act_rng: Rng,
+    batch_rng: Rng,
+    /// Environment steps taken.
+    steps: usize,
+    /// Rollouts done.
+    rollouts: usize,
+    curve: Vec<(usize, f64)>,
+}
+
+impl PpoAgent {
+    /// A fresh agent (initialised from `config.seed`) whose episodes start from `start`.
+    pub fn new(config: &PpoConfig, start: StartDistribution) -> Result<Self, TrainerError> {
+        if config.n_envs == 0 || config.n_steps == 0 || config.batch_size == 0 || config.epochs == 0
+        {
+            return Err(TrainerError::parameter(
+                "PPO sizes",
+                "n_envs, n_steps, batch_size and epochs >= 1",
+                format!(
+                    "{} {} {} {}",
+                    config.n_envs, config.n_steps, config.batch_size, config.epochs
+                ),
+            ));
+        }
+        let root = Rng::new(config.seed);
+        let net = ActorCritic::init(config.hidden, &mut root.fork(0));
+        let n = config.n_envs;
+        let mut envs = Envs {
+            rngs: (0..n).map(|i| root.fork(100 + i as u64)).collect(),
+            envs: (0..n).map(|_| CartPole::new(start)).collect(),
+            lengths: vec![0; n],
+            true_returns: vec![0.0; n],
+            running: vec![Episode::default(); n],
+        };
+        for (e, r) in envs.envs.iter_mut().zip(&mut envs.rngs) {
+            e.reset(r);
+        }
+        Ok(Self {
+            adam: Learner::adam(config, &net),
+            config: config.clone(),
+            net,
+            envs,
+            act_rng: root.fork(1),
+            batch_rng: root.fork(2),
+            steps: 0,
+            rollouts: 0,
+            curve: Vec::new(),
+        })
+    }
+
+    /// Environment steps taken so far.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Trains on `reward` for at least `steps` environment steps (whole rollouts of
+    /// `n_envs * n_steps`); with `record`, returns the episodes that finished meanwhile.
+    pub fn train(
+        &mut self,
+        steps: usize,
+        reward: &RewardSource<'_>,
+        record: bool,
+    ) -> Result<Vec<Episode>, TrainerError> {
+        let config = &self.config;
+        let learner = Learner::new(config);
+        let m = config.n_envs * config.n_steps;
+        let mut finished = Vec::new();
+        for _ in 0..steps.div_ceil(m) {
+            let r = collect_rollout(
+                config,
+                &mut self.envs,
+                &self.net,
+                &mut self.act_rng,
+                reward,
+                record.then_some(&mut finished),
+            )?;
+            let adv = advantages(config, &r, &self.envs, &self.net);
+            let returns: Vec<f64> = adv.iter().zip(&r.vals).map(|(a, v)| a + v).collect();
+            for _ in 0..config.epochs {
+                let mut idx: Vec<usize> = (0..m).collect();
+                self.batch_rng.shuffle(&mut idx);
+                for chunk in idx.chunks(config.batch_size) {
+                    let batch = minibatch(chunk, &r, &adv, &returns);
+                    learner.step(&mut self.net, &mut self.adam, &batch);
+                }
+            }
+            self.rollouts += 1;
+            self.steps += m;
+            if r.finished > 0 {
+                self.curve
+                    .push((self.rollouts * m, r.finished_sum / r.finished as f64));
+            }
+        }
+        Ok(finished)
+    }
+
+    /// The policy as it is now, with the training curve so far.
+    pub fn policy(&self) -> TrainedPolicy {
+        TrainedPolicy {
+            actor: self.net.actor(),
+            curve: self.curve.clone(),
+        }
+    }
+}
+
 /// Trains PPO on CartPole from `start` with `reward`.
 pub fn train_ppo(
     config: &PpoConfig,
     start: StartDistribution,
     reward: &RewardSource<'_>,
 ) -> Result<TrainedPolicy, TrainerError> {
-    if config.n_envs == 0 || config.n_steps == 0 || config.batch_size == 0 || config.epochs == 0 {
-        return Err(TrainerError::parameter(
-            "PPO sizes",
-            "n_envs, n_steps, batch_size and epochs >= 1",
-            format!(
-                "{} {} {} {}",
-                config.n_envs, config.n_steps, config.batch_size, config.epochs
-            ),
-        ));
-    }
-    let root = Rng::new(config.seed);
-    let mut net = ActorCritic::init(config.hidden, &mut root.fork(0));
-    let mut learner = Learner::new(config, &net);
-    let n = config.n_envs;
-    let mut envs = Envs {
-        rngs: (0..n).map(|i| root.fork(100 + i as u64)).collect(),
-        envs: (0..n).map(|_| CartPole::new(start)).collect(),
-        lengths: vec![0; n],
-        true_returns: vec![0.0; n],
-    };
-    let mut act_rng = root.fork(1);
-    let mut batch_rng = root.fork(2);
-    for (e, r) in envs.envs.iter_mut().zip(&mut envs.rngs) {
-        e.reset(r);
-    }
-    let m = n * config.n_steps;
-    let rollouts = config.total_steps.div_ceil(m);
-    let mut curve = Vec::with_capacity(rollouts);
-    for rollout in 0..rollouts {
-        let r = collect_rollout(config, &mut envs, &net, &mut act_rng, reward)?;
-        let adv = advantages(config, &r, &envs, &net);
-        let returns: Vec<f64> = adv.iter().zip(&r.vals).map(|(a, v)| a + v).collect();
-        for _ in 0..config.epochs {
-            let mut idx: Vec<usize> = (0..m).collect();
-            batch_rng.shuffle(&mut idx);
-            for chunk in idx.chunks(config.batch_size) {
-                let batch = minibatch(chunk, &r, &adv, &returns);
-                learner.step(&mut net, &batch);
-            }
-        }
-        if r.finished > 0 {
-            curve.push(((rollout + 1) * m, r.finished_sum / r.finished as f64));
-        }
-    }
-    Ok(TrainedPolicy {
-        actor: net.actor(),
-        curve,
-    })
+    let mut agent = PpoAgent::new(config, start)?;
+    agent.train(config.total_steps, reward, false)?;
+    Ok(agent.policy())
 }
 
 /// The transitions `chunk` of a rollout, advantages normalised over the minibatch (SB3).
@@ -360,9 +457,9 @@ fn minibatch(chunk: &[usize], r: &Rollout, adv: &[f64], returns: &[f64]) -> Mini
     }
 }
 
-/// Adam on the actor-critic's slots, with the configured gradient.
+/// The step on the actor-critic's slots, with the configured gradient (the Adam state is the
+/// agent's).
 struct Learner {
-    adam: Adam,
     coefficients: LossCoefficients,
     max_grad_norm: f32,
     gradient: PpoGradient,
@@ -371,15 +468,8 @@ struct Learner {
 }
 
 impl Learner {
-    fn new(config: &PpoConfig, net: &ActorCritic) -> Self {
+    fn new(config: &PpoConfig) -> Self {
         Self {
-            adam: Adam::new(
-                AdamSettings {
-                    epsilon: 1e-5, // PyTorch Adam as SB3 configures it
-                    ..AdamSettings::new(config.learning_rate, 0.0)
-                },
-                &net.slot_lengths(),
-            ),
             coefficients: LossCoefficients {
                 clip: config.clip,
                 entropy: config.entropy_coef,
@@ -392,8 +482,19 @@ impl Learner {
         }
     }
 
+    /// Fresh Adam moments for `net`'s slots.
+    fn adam(config: &PpoConfig, net: &ActorCritic) -> Adam {
+        Adam::new(
+            AdamSettings {
+                epsilon: 1e-5, // PyTorch Adam as SB3 configures it
+                ..AdamSettings::new(config.learning_rate, 0.0)
+            },
+            &net.slot_lengths(),
+        )
+    }
+
     /// One Adam step on `batch`'s loss, the gradient first clipped to the global norm.
-    fn step(&mut self, net: &mut ActorCritic, batch: &Minibatch) {
+    fn step(&self, net: &mut ActorCritic, adam: &mut Adam, batch: &Minibatch) {
         let (_, mut grads) = match self.gradient {
             PpoGradient::HandDerived => net.loss_and_gradients(batch, self.coefficients),
             #[cfg(feature = "burn")]
@@ -404,7 +505,7 @@ impl Learner {
         clip_global_norm(&mut grads, self.max_grad_norm);
         let mut params: Vec<&mut [f32]> = net.slots.iter_mut().map(Vec::as_mut_slice).collect();
         let grads: Vec<&[f32]> = grads.iter().map(Vec::as_slice).collect();
-        self.adam.step(&mut params, &grads);
+        adam.step(&mut params, &grads);
     }
 }
 

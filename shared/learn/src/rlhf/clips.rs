@@ -11,7 +11,7 @@ use crate::rng::Rng;
 pub const UNANSWERED: f32 = 0.5;
 
 /// One episode the agent played.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Episode {
     /// [T * D] the observation of each state, row after row.
     pub observations: Vec<f32>,

@@ -112,6 +112,55 @@ pub fn append_answers(
     Ok(())
 }
 
+/// `first` followed by `second`'s observations, snippets and pairs (renumbered), with
+/// `first`'s metadata: the pool and the loop's labels as one training set. Both need f32
+/// observations of one size.
+pub fn concatenated(
+    first: &PreferenceDataset,
+    second: &PreferenceDataset,
+) -> Result<PreferenceDataset, LearnError> {
+    use crate::dataset::ObservationData::F32;
+    let (F32(a), F32(b)) = (&first.observations.data, &second.observations.data) else {
+        return Err(LearnError::config(
+            "the loop's datasets",
+            "f32 observations",
+            "a u8 store",
+        ));
+    };
+    if first.observations.shape != second.observations.shape {
+        return Err(LearnError::config(
+            "the loop's labels",
+            format!(
+                "observations of shape {:?} (the pool's)",
+                first.observations.shape
+            ),
+            format!("{:?}", second.observations.shape),
+        ));
+    }
+    let mut d = first.clone();
+    let (rows, steps, snippets) = (
+        first.observations.len(),
+        first.steps.len(),
+        first.snippets.len(),
+    );
+    let mut values = a.clone();
+    values.extend_from_slice(b);
+    d.observations.data = F32(values);
+    d.steps.extend(second.steps.iter().map(|&r| r + rows));
+    d.snippets
+        .extend(second.snippets.iter().map(|s| SnippetRecord {
+            offset: s.offset + steps,
+            ..*s
+        }));
+    d.pairs.extend(second.pairs.iter().map(|p| PairRecord {
+        a: p.a + snippets,
+        b: p.b + snippets,
+        ..*p
+    }));
+    d.observation_classes = None;
+    Ok(d)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,6 +205,31 @@ mod tests {
         assert_eq!(d.snippets.len(), 3);
         assert_eq!(d.pairs[1].a, d.pairs[0].b);
         d.validate(std::path::Path::new("loop")).unwrap();
+    }
+
+    #[test]
+    fn a_concatenation_keeps_both_datasets_pairs_and_states() {
+        let pool = pool();
+        let mut first = empty_like(pool.meta.clone(), 2);
+        append_answers(&mut first, &pool, &[(0, 1.0)], 0, "a").unwrap();
+        let mut second = empty_like(pool.meta.clone(), 2);
+        append_answers(&mut second, &pool, &[(1, 0.0), (2, 0.5)], 1, "b").unwrap();
+        let both = concatenated(&first, &second).unwrap();
+        both.validate(std::path::Path::new("both")).unwrap();
+        assert_eq!(both.pairs.len(), 3);
+        let states = |d: &PreferenceDataset, s: usize| {
+            d.snippet_steps(s)
+                .iter()
+                .flat_map(|&r| d.observations.row(r))
+                .collect::<Vec<_>>()
+        };
+        for (k, p) in second.pairs.iter().enumerate() {
+            let q = both.pairs[1 + k];
+            assert_eq!((q.label, q.split), (p.label, p.split));
+            assert_eq!(states(&both, q.a), states(&second, p.a));
+            assert_eq!(states(&both, q.b), states(&second, p.b));
+        }
+        assert!(concatenated(&first, &empty_like(pool.meta.clone(), 3)).is_err());
     }
 
     #[test]

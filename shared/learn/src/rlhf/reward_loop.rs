@@ -15,11 +15,11 @@ use serde::{Deserialize, Serialize};
 use crate::config::ModelConfig;
 use crate::dataset::PreferenceDataset;
 use crate::error::LearnError;
-use crate::learner::Learner;
-use crate::learner::NativeLearner;
+use crate::learner::{Learner, NativeLearner};
 use crate::pairs::StateRewards;
+use crate::parallel::{map_on_threads, threads};
 use crate::rlhf::clips::{ClipSet, Episode};
-use crate::rlhf::labels::append_answers;
+use crate::rlhf::labels::{append_answers, concatenated, empty_like};
 use crate::rlhf::retrain::{bootstrap, can_train, train_from};
 use crate::rlhf::select::{choose_queries, QueryRule};
 use crate::rlhf::teacher::{return_scale, Answer, Teacher};
@@ -47,6 +47,12 @@ pub struct LoopConfig {
     pub ensemble: usize,
     /// Retrain each tree from its previous weights (otherwise from a fresh initialisation).
     pub warm_start: bool,
+    /// Training pairs a retraining passes over at most, after the first training (which runs
+    /// the settings' epochs): its epochs are `ceil(retrain_pairs / training pairs)`, at least 1
+    /// and at most the settings'; `None`: the settings' epochs every time. A warm start needs a
+    /// few passes, not a fresh run's; early stopping still keeps the best epoch.
+    #[serde(default)]
+    pub retrain_pairs: Option<usize>,
     /// Seed of every draw.
     pub seed: u64,
 }
@@ -91,8 +97,10 @@ pub struct LoopState {
     pub ensemble: Vec<Snapshot>,
     /// Answers the loop added (the pool's pairs not counted).
     pub answered: usize,
-    /// Trainings done (the first, on the pool, included).
+    /// Calls of [`RewardLoop::retrain`] (the first, on the pool, included).
     pub trainings: usize,
+    /// Of those, the ones that trained (a dataset without a validation pair yet does not).
+    pub trained: usize,
 }
 
 /// A round's queries, as a label pool, with what a simulated teacher reads.
@@ -117,24 +125,27 @@ pub struct Retrained {
     pub epochs: usize,
     /// The best epoch.
     pub best_epoch: usize,
-    /// The best epoch's soft validation accuracy.
-    pub validation_accuracy: f64,
+    /// The best epoch's soft validation accuracy (none without a training).
+    pub validation_accuracy: Option<f64>,
 }
 
 /// A loop in progress.
 pub struct RewardLoop {
     state: LoopState,
-    dataset: PreferenceDataset,
+    /// The labels the loop started from (may have no pairs).
+    pool: PreferenceDataset,
+    /// The loop's own answers, a dataset file of their own.
+    labels: PreferenceDataset,
 }
 
 impl RewardLoop {
-    /// A loop over `dataset` (the initial pool, or an empty dataset of the agent's observation
-    /// shape), its tree and ensemble freshly initialised.
+    /// A loop starting from `pool` (the initial labels, or an empty dataset of the agent's
+    /// observation shape), its tree and ensemble freshly initialised.
     pub fn new(
         config: LoopConfig,
         model: ModelConfig,
         train: TrainConfig,
-        dataset: PreferenceDataset,
+        pool: PreferenceDataset,
     ) -> Result<Self, LearnError> {
         config.check()?;
         train.check()?;
@@ -173,15 +184,23 @@ impl RewardLoop {
             train,
             answered: 0,
             trainings: 0,
+            trained: 0,
         };
-        Ok(Self { state, dataset })
+        let mut labels = empty_like(pool.meta.clone(), pool.observations.row_len());
+        labels.meta.source = "RLHF loop: answers about clips of the agent's episodes".into();
+        Ok(Self {
+            state,
+            pool,
+            labels,
+        })
     }
 
-    /// A loop restored from `state` and its `dataset`; refuses another version or settings
-    /// other than `expected`'s.
+    /// A loop restored from `state`, its `pool` and its `labels`; refuses another version,
+    /// settings other than `expected`'s, or labels other than the state's count.
     pub fn restore(
         state: LoopState,
-        dataset: PreferenceDataset,
+        pool: PreferenceDataset,
+        labels: PreferenceDataset,
         expected: &LoopConfig,
     ) -> Result<Self, LearnError> {
         if state.version != LOOP_STATE_VERSION {
@@ -198,17 +217,39 @@ impl RewardLoop {
                 format!("{expected:?}"),
             ));
         }
-        Ok(Self { state, dataset })
+        if labels.pairs.len() != state.answered {
+            return Err(LearnError::config(
+                "resume: the loop's labels",
+                format!("{} answers (the state's)", state.answered),
+                labels.pairs.len(),
+            ));
+        }
+        Ok(Self {
+            state,
+            pool,
+            labels,
+        })
     }
 
-    /// What to save between rounds (with [`Self::dataset`]).
+    /// What to save between rounds (with [`Self::labels`]).
     pub fn state(&self) -> &LoopState {
         &self.state
     }
 
-    /// The labels so far (the pool's and the loop's).
-    pub fn dataset(&self) -> &PreferenceDataset {
-        &self.dataset
+    /// The loop's answers so far, a dataset of their own.
+    pub fn labels(&self) -> &PreferenceDataset {
+        &self.labels
+    }
+
+    /// What the trees train on: the pool, then the loop's answers.
+    pub fn training_data(&self) -> Result<PreferenceDataset, LearnError> {
+        if self.labels.pairs.is_empty() {
+            return Ok(self.pool.clone());
+        }
+        if self.pool.pairs.is_empty() {
+            return Ok(self.labels.clone());
+        }
+        concatenated(&self.pool, &self.labels)
     }
 
     /// The current tree as a reward model.
@@ -230,24 +271,32 @@ impl RewardLoop {
             .fork(stream)
     }
 
-    /// This round's queries about `episodes` (each `episode_len` steps long in the
-    /// environment's terms, for the return scale).
+    /// This round's `count` queries about `episodes` (each `episode_len` steps long in the
+    /// environment's terms, for the return scale); `count` is usually the settings'
+    /// `per_round` (less to land on a budget).
     pub fn propose(
         &self,
         episodes: &[Episode],
         episode_len: usize,
+        count: usize,
     ) -> Result<Proposal, LearnError> {
-        let c = &self.state.config;
-        let row_len = self.dataset.observations.row_len();
+        if count == 0 {
+            return Err(LearnError::config("labels this round", ">= 1", 0));
+        }
+        let c = &LoopConfig {
+            per_round: count,
+            ..self.state.config.clone()
+        };
+        let row_len = self.pool.observations.row_len();
         let clips = ClipSet::cut(episodes, row_len, c.clip_len)?;
         let mut rng = self.round_rng(1);
         let wanted = c.per_round.saturating_mul(c.candidates_per_query);
         let candidates = clips.candidate_pairs(wanted, c.per_round, &mut rng)?;
-        let mut meta = self.dataset.meta.clone();
+        let mut meta = self.pool.meta.clone();
         meta.labeler = "unanswered".into();
         meta.source = format!("RLHF loop, queries after training {}", self.state.trainings);
         let (pool, _) = clips.pool(&candidates, meta.clone())?;
-        let features = model_features(&self.dataset);
+        let features = model_features(&self.pool);
         let tree = self.state.tree.scorer()?;
         let members = self
             .state
@@ -315,50 +364,84 @@ impl RewardLoop {
         source: &str,
     ) -> Result<(), LearnError> {
         append_answers(
-            &mut self.dataset,
+            &mut self.labels,
             &proposal.pool,
             answers,
             self.state.answered,
             source,
         )?;
         self.state.answered += answers.len();
+        // Who answered: the labeler field names the latest teacher, the extra field each
+        // round's (its answers in the order added).
+        let meta = &mut self.labels.meta;
+        meta.labeler = source.into();
+        let log = meta
+            .extra
+            .entry("rlhf_loop")
+            .or_insert_with(|| serde_json::json!({ "answers": [] }));
+        if let Some(list) = log.get_mut("answers").and_then(|v| v.as_array_mut()) {
+            list.push(serde_json::json!({ "source": source, "count": answers.len() }));
+        }
         Ok(())
     }
 
-    /// Retrains the tree (and the ensemble) on the labels so far; a dataset without both a
-    /// training and a validation pair yet keeps the trees as they are.
+    /// Retrains the tree (and the ensemble) on the labels so far, the trees on threads (each
+    /// result depends only on its seed and data); a dataset without both a training and a
+    /// validation pair yet keeps the trees as they are.
     pub fn retrain(&mut self) -> Result<Retrained, LearnError> {
         let round = self.state.trainings;
         let mut done = Retrained {
             epochs: 0,
             best_epoch: 0,
-            validation_accuracy: f64::NAN,
+            validation_accuracy: None,
         };
-        if can_train(&self.dataset) {
+        let data = self.training_data()?;
+        if can_train(&data) {
             let s = &self.state;
-            let warm = |p: &Snapshot| s.config.warm_start.then_some(p.clone());
-            // The first training uses the settings' own seed, so on a pool it gives `train`'s tree.
-            let config = TrainConfig {
-                seed: s.train.seed.wrapping_add(round as u64),
+            // The first training uses the settings' own seed and epochs, so on a pool it gives
+            // `train`'s tree; later ones pass over at most `retrain_pairs` pairs.
+            let train_pairs = data.pair_indices(crate::dataset::Split::Train).len().max(1);
+            let epochs = match s.config.retrain_pairs {
+                Some(cap) if s.trained > 0 => cap.div_ceil(train_pairs).clamp(1, s.train.epochs),
+                _ => s.train.epochs,
+            };
+            let settings = |seed: u64| TrainConfig {
+                seed,
+                epochs,
                 ..s.train.clone()
             };
-            let out = train_from(&self.dataset, &s.model, &config, warm(&s.tree).as_ref())?;
+            // Job 0 is the reward tree on all the data; job m + 1 ensemble member m on its
+            // bootstrap resample.
+            let mut jobs = vec![(
+                None,
+                settings(s.train.seed.wrapping_add(round as u64)),
+                &s.tree,
+            )];
+            for (m, previous) in s.ensemble.iter().enumerate() {
+                let resampled = bootstrap(&data, &mut self.round_rng(10 + m as u64));
+                jobs.push((
+                    Some(resampled),
+                    settings(member_seed(s.train.seed, m, round)),
+                    previous,
+                ));
+            }
+            let warm = s.config.warm_start;
+            let mut outs = map_on_threads(&jobs, threads(), |(resampled, config, previous)| {
+                let start = warm.then_some(*previous);
+                train_from(resampled.as_ref().unwrap_or(&data), &s.model, config, start)
+            })?;
+            let members = outs.split_off(1).into_iter().map(|o| o.best).collect();
+            let out = outs
+                .pop()
+                .ok_or_else(|| LearnError::config("trees", "one", 0))?;
             done = Retrained {
                 epochs: out.history.len(),
                 best_epoch: out.best_epoch,
-                validation_accuracy: out.history[out.best_epoch - 1].accuracy_soft,
+                validation_accuracy: Some(out.history[out.best_epoch - 1].accuracy_soft),
             };
-            let mut members = Vec::with_capacity(s.ensemble.len());
-            for (m, previous) in s.ensemble.iter().enumerate() {
-                let resampled = bootstrap(&self.dataset, &mut self.round_rng(10 + m as u64));
-                let c = TrainConfig {
-                    seed: member_seed(s.train.seed, m, round),
-                    ..s.train.clone()
-                };
-                members.push(train_from(&resampled, &s.model, &c, warm(previous).as_ref())?.best);
-            }
             self.state.tree = out.best;
             self.state.ensemble = members;
+            self.state.trained += 1;
         }
         self.state.trainings += 1;
         Ok(done)
@@ -376,7 +459,6 @@ mod tests {
     use super::*;
     use crate::dataset::DatasetMeta;
     use crate::presets::{default_model, default_train, preset_values, ModelKind, Preset};
-    use crate::rlhf::labels::empty_like;
     use crate::rlhf::teacher::TeacherKind;
 
     /// Episodes of one feature uniform in [-1, 1], true reward 1 where it is positive.
@@ -411,6 +493,7 @@ mod tests {
             query,
             ensemble: 3,
             warm_start: true,
+            retrain_pairs: Some(200),
             seed: 4,
         };
         RewardLoop::new(
@@ -427,7 +510,7 @@ mod tests {
 
     fn round(l: &mut RewardLoop, seed: u64) {
         let eps = episodes(seed, 6, 50);
-        let p = l.propose(&eps, 50).unwrap();
+        let p = l.propose(&eps, 50, 20).unwrap();
         assert_eq!((p.clips, p.pool.pairs.len()), (30, 20));
         let answers = l
             .simulate(&Teacher::preset(TeacherKind::Oracle), &p)
@@ -446,8 +529,8 @@ mod tests {
             let mut a = new_loop(query);
             round(&mut a, 1);
             round(&mut a, 2);
-            assert_eq!(a.dataset().pairs.len(), 40);
-            a.dataset().validate(std::path::Path::new("loop")).unwrap();
+            assert_eq!(a.labels().pairs.len(), 40);
+            a.labels().validate(std::path::Path::new("loop")).unwrap();
             assert_eq!(
                 a.state().ensemble.len(),
                 if query == QueryRule::Disagreement {
@@ -456,13 +539,14 @@ mod tests {
                     0
                 }
             );
-            let bytes = crate::dataset::file::dataset_bytes(std::path::Path::new("x"), a.dataset())
-                .unwrap();
+            let bytes =
+                crate::dataset::file::dataset_bytes(std::path::Path::new("x"), a.labels()).unwrap();
             let reread =
                 crate::dataset::file::parse_dataset(std::path::Path::new("x"), &bytes).unwrap();
             let saved = serde_json::to_string(a.state()).unwrap();
             let mut b = RewardLoop::restore(
                 serde_json::from_str(&saved).unwrap(),
+                a.pool.clone(),
                 reread,
                 &a.state().config,
             )
@@ -471,7 +555,7 @@ mod tests {
             round(&mut a, 3);
             round(&mut b, 3);
             assert_eq!(a.state(), b.state(), "{query:?}");
-            assert_eq!(a.dataset(), b.dataset());
+            assert_eq!(a.labels(), b.labels());
         }
     }
 
@@ -487,9 +571,10 @@ mod tests {
         assert!(soft[1] > soft[0] + 0.5, "{soft:?}");
         let mut c = l.state().config.clone();
         c.per_round = 0;
-        let refused = RewardLoop::restore(l.state().clone(), l.dataset().clone(), &c)
-            .err()
-            .unwrap();
+        let refused =
+            RewardLoop::restore(l.state().clone(), l.pool.clone(), l.labels().clone(), &c)
+                .err()
+                .unwrap();
         assert!(refused.to_string().contains("resume"), "{refused}");
         assert!(c
             .check()
@@ -505,13 +590,14 @@ mod tests {
                 config: too_many.clone(),
                 ..l.state().clone()
             },
-            l.dataset().clone(),
+            l.pool.clone(),
+            l.labels().clone(),
             &too_many,
         )
         .ok()
         .unwrap();
         let err = big
-            .propose(&episodes(0, 2, 50), 50)
+            .propose(&episodes(0, 2, 50), 50, 500)
             .unwrap_err()
             .to_string();
         assert!(err.contains("at most the 45 distinct pairs"), "{err}");
