@@ -3,7 +3,7 @@
 //! The native half of the `ddt` Python package (`ddt._ddt`): ddt-core's reader and inference
 //! for trees, ddt-learn's forward passes for the baselines' `model.json`, so a reward computed
 //! in Python is the number `ddt-train` and the browser compute; ddt-learn's dataset reader and
-//! writer. The pure-Python half
+//! writer; ddt-learn's RLHF rounds (`ddt.RewardLoop`). The pure-Python half
 //! (`python/ddt/`) adds the gymnasium and Stable-Baselines3 wrappers and the Atari
 //! preprocessing.
 
@@ -12,6 +12,7 @@ mod dataset_file;
 mod json;
 mod model;
 mod observations;
+mod reward_loop;
 mod tree;
 
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyPermissionError};
@@ -35,6 +36,8 @@ mod _ddt {
     use super::dataset_file::{read_dataset_tensors, write_dataset_tensors};
     #[pymodule_export]
     use super::model::{load, PyRewardModel};
+    #[pymodule_export]
+    use super::reward_loop::PyRewardLoop;
     #[pymodule_export]
     use super::tree::PyRewardTree;
 }

@@ -22,10 +22,11 @@ was expected and what was found; so does a state holding NaN (its reward would b
 
 Submodules: ``ddt.gym`` (gymnasium wrappers: the learned reward in place of the environment's,
 the paper's fixed-horizon CartPole, the Atari preprocessing of the project's recorder),
-``ddt.sb3`` (a Stable-Baselines3 ``VecEnvWrapper``), ``ddt.atari`` (the preprocessing itself) and
+``ddt.sb3`` (a Stable-Baselines3 ``VecEnvWrapper``), ``ddt.rlhf`` (the RLHF loop with an SB3
+agent on any gymnasium environment, ``ddt.RewardLoop`` its rounds), ``ddt.atari`` (the preprocessing itself) and
 ``ddt.bench`` (``python -m ddt.bench``).
 """
-from ._ddt import RewardModel, RewardTree, load
+from ._ddt import RewardLoop, RewardModel, RewardTree, load
 from .dataset import Dataset, read_dataset, write_dataset
 
-__all__ = ["Dataset", "RewardModel", "RewardTree", "load", "read_dataset", "write_dataset"]
+__all__ = ["Dataset", "RewardLoop", "RewardModel", "RewardTree", "load", "read_dataset", "write_dataset"]

@@ -1,0 +1,193 @@
+"""The RLHF loop in Python, for any gymnasium environment and any Stable-Baselines3 algorithm:
+the agent acts on the current reward tree, clips of its own episodes are judged by a teacher,
+the tree retrains from its previous weights, the agent goes on. The round logic is ddt-learn's
+(``ddt.RewardLoop``), the same as ``ddt-train loop cartpole``'s::
+
+    import ddt.gym, ddt.rlhf
+    rounds = ddt.rlhf.run(lambda: ddt.gym.FixedHorizonCartPole(start="out"), out="runs/py-loop",
+                          budgets=(50, 100), per_round=10, steps_per_round=10_000)
+    rounds[-1]["true_return"]           # the agent's mean true return, deterministic actions
+
+Each round writes ``out/rounds/NNN/`` (``tree.json``, loadable by the explorer, and
+``round.json``), and ``out/state/`` (the loop, its labels and the agent) after every round; a run
+whose ``out`` holds a state continues from it (``resume=True``). SB3's own random streams are
+not part of the state, so a resumed run goes on from the same tree and agent but not along the
+same draws as one never stopped (``ddt-train loop cartpole``'s resume is exact).
+
+The reward the agent sees is the tree's soft reward of ``features(observation)`` after each step
+(default: the observation vector); the teacher's true reward per step is the environment's own.
+Needs stable-baselines3 (``bash scripts/setup-sb3.sh``).
+"""
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from ._ddt import RewardLoop
+
+TEACHERS = ("oracle", "stochastic", "mistake", "myopic", "skip", "equal")
+
+
+class LoopVecEnv(VecEnvWrapper):
+    """``venv`` rewarded by ``tree`` (replaceable: ``.tree = ...``) on ``features`` of the state
+    each action reached, recording every finished episode's features and true rewards."""
+
+    def __init__(self, venv, tree, features):
+        super().__init__(venv)
+        self.tree, self.features = tree, features
+        self.running = [([], []) for _ in range(venv.num_envs)]
+        self.finished = []
+
+    def reset(self):
+        self.running = [([], []) for _ in range(self.num_envs)]
+        return self.venv.reset()
+
+    def take_episodes(self):
+        """The episodes finished since the last call: a list of (features (T, F), rewards (T,))."""
+        done, self.finished = self.finished, []
+        return done
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        reached = np.array(obs, copy=True)
+        for i in np.flatnonzero(dones):
+            reached[i] = infos[i]["terminal_observation"]
+        feats = np.ascontiguousarray(self.features(reached), dtype=np.float32)
+        learned = np.asarray(self.tree.reward(feats), dtype=np.float32)
+        for i, (f, r) in enumerate(zip(feats, rewards)):
+            self.running[i][0].append(f)
+            self.running[i][1].append(float(r))
+            infos[i]["true_reward"] = float(r)
+            if dones[i]:
+                fs, rs = self.running[i]
+                self.finished.append((np.asarray(fs, np.float32), np.asarray(rs, np.float32)))
+                self.running[i] = ([], [])
+        return obs, learned, dones, infos
+
+
+def evaluate(agent, make_env, episodes, seed):
+    """Mean true return of ``episodes`` deterministic episodes of ``make_env()``."""
+    env = make_env()
+    total = 0.0
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        done = False
+        while not done:
+            action, _ = agent.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            done = terminated or truncated
+    return total / episodes
+
+
+def _write_json(path, value):
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(value, indent=2))
+    os.replace(tmp, path)
+
+
+def _answers(loop, teacher, answers_dir, round_dir, timeout):
+    """The teacher's answers to the loop's proposal: simulated, or a person's answers file."""
+    if teacher in TEACHERS:
+        return loop.simulate(teacher), f"the {teacher} teacher"
+    if teacher != "file":
+        raise ValueError(f"teacher: expected one of {TEACHERS + ('file',)}, found {teacher!r}")
+    from .dataset import read_dataset
+    queries = round_dir / "queries.safetensors"
+    fingerprint = loop.write_queries(str(queries))
+    started = time.monotonic()
+    while True:
+        for f in sorted(Path(answers_dir).glob("*.safetensors")):
+            d = read_dataset(f)
+            lab = d.meta.get("extra", {}).get("labelling", {})
+            if lab.get("source_fingerprint") == fingerprint:
+                # A person's file, or a merge of several (then the majority is the `train
+                # --labels majority` choice of ddt-train, not made here: one answer per query).
+                return [(int(p), float(l)) for p, l in zip(lab["source_pairs"], d.tensors["labels"])], str(f)
+        if timeout is not None and time.monotonic() - started > timeout:
+            raise TimeoutError(f"no answers to {queries} (fingerprint {fingerprint}) in {answers_dir} within {timeout} s")
+        time.sleep(0.5)
+
+
+def run(make_env, *, out, features=None, feature_names=None, environment="gym", pool=None,
+        teacher="oracle", query="disagreement", budgets=(100,), per_round=10, steps_per_round=10_000,
+        clip_len=50, ensemble=3, n_envs=4, algo=None, algo_kwargs=None, seed=0, eval_episodes=5,
+        episode_len=None, answers=None, answers_timeout=None, resume=True, progress=print):
+    """Runs the loop until the largest of ``budgets`` labels, then one more round of the agent
+    on the last tree; returns every round's record (also in ``out/rounds.json``).
+
+    ``make_env``: a function returning a gymnasium environment. ``features``: observations (N,
+    ...) -> features (N, F) the tree reads (default: the flattened observation);
+    ``feature_names``: their names. ``algo``: an SB3 algorithm class (default PPO) with
+    ``algo_kwargs``. ``teacher``: one of B-Pref's six or ``"file"`` (queries written to each
+    round's ``queries.safetensors``, answers awaited in ``answers``). ``episode_len``: the
+    environment's episode length for the teachers' return scale (default: its time limit)."""
+    from stable_baselines3 import PPO
+    algo = PPO if algo is None else algo
+    out = Path(out)
+    features = (lambda o: np.asarray(o, np.float32).reshape(len(o), -1)) if features is None else features
+    probe = make_env()
+    obs0, _ = probe.reset(seed=seed)
+    width = np.asarray(features(np.asarray(obs0)[None]), np.float32).shape[1]
+    names = list(feature_names) if feature_names is not None else [f"obs_{j}" for j in range(width)]
+    if episode_len is None:
+        spec = getattr(probe, "spec", None)
+        episode_len = getattr(spec, "max_episode_steps", None) or getattr(probe, "horizon", None) or 1000
+    if not budgets or min(budgets) < 1 or per_round < 1:
+        raise ValueError(f"budgets and per_round: expected label counts >= 1, found {budgets} and {per_round}")
+    state = out / "state"
+    venv = make_vec_env(make_env, n_envs=n_envs, seed=seed)
+    if resume and (state / "loop.json").exists():
+        loop = RewardLoop.restore(str(state))
+        records = json.loads((out / "rounds.json").read_text())
+        env = LoopVecEnv(venv, loop.tree(), features)
+        agent = algo.load(state / "agent.zip", env=env)
+    else:
+        loop = RewardLoop(names, environment=environment, pool=None if pool is None else str(pool),
+                          clip_len=clip_len, per_round=per_round, query=query, ensemble=ensemble, seed=seed)
+        loop.retrain()  # the pool's tree (an untrained one without a pool)
+        records = []
+        env = LoopVecEnv(venv, loop.tree(), features)
+        agent = algo("MlpPolicy", env, seed=seed, verbose=0, **(algo_kwargs or {}))
+    last = max(budgets)
+    while not records or records[-1]["asked"] > 0 or records[-1]["round"] == 0:
+        r = len(records)
+        t0 = time.monotonic()
+        if r > 0:
+            agent.learn(steps_per_round, reset_num_timesteps=False)
+        t_agent = time.monotonic() - t0
+        episodes = env.take_episodes()
+        before = loop.answered
+        count = min(per_round, min([b for b in budgets if b > before], default=last) - before) if before < last else 0
+        round_dir = out / "rounds" / f"{r:03d}"
+        round_dir.mkdir(parents=True, exist_ok=True)
+        t1 = time.monotonic()
+        asked, retrained, source = 0, None, None
+        if r > 0 and count > 0:
+            asked = loop.propose(episodes, episode_len, count)
+            given, source = _answers(loop, teacher, answers, round_dir, answers_timeout)
+            loop.add(given, source)
+            retrained = loop.retrain()
+            env.tree = loop.tree()
+        t_loop = time.monotonic() - t1
+        record = {"round": r, "agent_steps": int(agent.num_timesteps), "labels_before": before,
+                  "labels_after": loop.answered, "asked": asked, "episodes": len(episodes),
+                  "true_return": evaluate(agent, make_env, eval_episodes, 10_000 + seed),
+                  "retrained": retrained, "teacher": source,
+                  "seconds": {"agent": t_agent, "loop": t_loop}}
+        (round_dir / "tree.json").write_text(env.tree.to_json())
+        _write_json(round_dir / "round.json", record)
+        records.append(record)
+        _write_json(out / "rounds.json", records)
+        loop.save(str(state))
+        agent.save(state / "agent.zip")
+        if progress:
+            progress(f"round {r}: {record['labels_after']} labels, {record['agent_steps']} agent steps, "
+                     f"true return {record['true_return']:.1f}; agent {t_agent:.1f} s, loop {t_loop:.2f} s")
+        if r > 0 and asked == 0:
+            break
+    return records
