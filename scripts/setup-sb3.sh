@@ -15,6 +15,10 @@ TORCH_VERSION="2.15.0"
 OPENCV_VERSION="4.14.0.94"
 # atari_rl.py caps numpy's BLAS threads with it (--threads).
 THREADPOOLCTL_VERSION="3.8.0"
+# The RLHF loop's MuJoCo case (python -m ddt.rlhf, Hopper-v5 of gymnasium 1.4; gymnasium's
+# MuJoCo environments also import imageio).
+MUJOCO_VERSION="3.17.0"
+IMAGEIO_VERSION="2.38.2"
 # numpy stays at setup.sh's pin: a different numpy makes setup.sh rebuild the venv, and with it
 # remove what this script installed.
 NUMPY_VERSION="$(sed -n 's/^NUMPY_VERSION="\(.*\)"$/\1/p' "$repo/scripts/setup.sh")"
@@ -25,13 +29,15 @@ import sys
 from importlib.metadata import version
 sys.exit(version('stable-baselines3') != '$SB3_VERSION' or version('torch') != '$TORCH_VERSION'
          or version('opencv-python-headless') != '$OPENCV_VERSION'
-         or version('threadpoolctl') != '$THREADPOOLCTL_VERSION')" 2>/dev/null; then
+         or version('threadpoolctl') != '$THREADPOOLCTL_VERSION'
+         or version('mujoco') != '$MUJOCO_VERSION' or version('imageio') != '$IMAGEIO_VERSION')" 2>/dev/null; then
   exit 0
 fi
-echo "setup-sb3: installing stable-baselines3 $SB3_VERSION, torch $TORCH_VERSION, opencv-python-headless $OPENCV_VERSION and threadpoolctl $THREADPOOLCTL_VERSION into $venv (about 5 GB)" >&2
+echo "setup-sb3: installing stable-baselines3 $SB3_VERSION, torch $TORCH_VERSION, opencv-python-headless $OPENCV_VERSION, threadpoolctl $THREADPOOLCTL_VERSION, mujoco $MUJOCO_VERSION and imageio $IMAGEIO_VERSION into $venv (about 5 GB)" >&2
 "$venv/bin/python" -m pip install -q --disable-pip-version-check \
   "stable-baselines3==$SB3_VERSION" "torch==$TORCH_VERSION" \
   "opencv-python-headless==$OPENCV_VERSION" "threadpoolctl==$THREADPOOLCTL_VERSION" \
+  "mujoco==$MUJOCO_VERSION" "imageio==$IMAGEIO_VERSION" \
   "numpy==$NUMPY_VERSION" >&2 || {
   echo "setup-sb3: pip install failed; it needs PyPI (or a mirror configured for pip)" >&2
   exit 1

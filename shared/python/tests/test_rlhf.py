@@ -71,3 +71,19 @@ def test_two_rounds_of_ppo_on_cartpole_write_trees_and_records(tmp_path):
         budgets=(5, 10), per_round=5, steps_per_round=512, clip_len=20, n_envs=2,
         algo_kwargs={"n_steps": 128, "batch_size": 64, "n_epochs": 2}, progress=None)
     assert again == records
+
+
+def test_the_loop_runs_on_mujoco_hopper_for_a_few_thousand_steps(tmp_path):
+    gymnasium = pytest.importorskip("gymnasium")
+    pytest.importorskip("mujoco")  # scripts/setup-sb3.sh installs it for the test command
+    ddt.rlhf.main(["run", "--env", "Hopper-v5", "--teacher", "mistake", "--budget", "20",
+                   "--asking-rounds", "2", "--steps", "4096", "--eval-episodes", "1",
+                   "--out", str(tmp_path / "hopper")])
+    records = json.loads((tmp_path / "hopper" / "rounds.json").read_text())
+    assert [r["labels_after"] for r in records] == [0, 10, 20, 20]
+    tree = ddt.RewardTree.load(tmp_path / "hopper" / "rounds" / "003" / "tree.json")
+    assert tree.input_spec["names"][5] == "torso_x_velocity"
+    # Terminated episodes are padded to whole clips at reward 0, so a fall is a clip.
+    labels = ddt.read_dataset(tmp_path / "hopper" / "state" / "labels.safetensors")
+    assert set(labels.tensors["snippets"][:, 1]) == {50}
+    assert gymnasium.make("Hopper-v5").spec.max_episode_steps == 1000

@@ -34,10 +34,17 @@ TEACHERS = ("oracle", "stochastic", "mistake", "myopic", "skip", "equal")
 
 class LoopVecEnv(VecEnvWrapper):
     """``venv`` rewarded by ``tree`` (replaceable: ``.tree = ...``) on ``features`` of the state
-    each action reached, recording every finished episode's features and true rewards."""
+    each action reached, recording every finished episode's features and true rewards.
 
-    def __init__(self, venv, tree, features):
+    An episode that terminated (not one cut by a time limit) is padded to a whole number of
+    ``clip_len`` states with its last state at true reward 0, the absorbing state after the
+    end: a fallen Hopper gets nothing more, and its fall stays in a clip the teacher sees
+    instead of in a tail too short to cut."""
+
+    def __init__(self, venv, tree, features, clip_len=1):
         super().__init__(venv)
+        self.clip_len = clip_len
+        # tree None: the environment's own reward (the ground-truth run beside a loop).
         self.tree, self.features = tree, features
         self.running = [([], []) for _ in range(venv.num_envs)]
         self.finished = []
@@ -57,13 +64,17 @@ class LoopVecEnv(VecEnvWrapper):
         for i in np.flatnonzero(dones):
             reached[i] = infos[i]["terminal_observation"]
         feats = np.ascontiguousarray(self.features(reached), dtype=np.float32)
-        learned = np.asarray(self.tree.reward(feats), dtype=np.float32)
+        learned = (np.asarray(rewards, np.float32) if self.tree is None
+                   else np.asarray(self.tree.reward(feats), dtype=np.float32))
         for i, (f, r) in enumerate(zip(feats, rewards)):
             self.running[i][0].append(f)
             self.running[i][1].append(float(r))
             infos[i]["true_reward"] = float(r)
             if dones[i]:
                 fs, rs = self.running[i]
+                if not infos[i].get("TimeLimit.truncated", False):
+                    pad = -len(rs) % self.clip_len
+                    fs, rs = fs + [fs[-1]] * pad, rs + [0.0] * pad
                 self.finished.append((np.asarray(fs, np.float32), np.asarray(rs, np.float32)))
                 self.running[i] = ([], [])
         return obs, learned, dones, infos
@@ -116,7 +127,8 @@ def _answers(loop, teacher, answers_dir, round_dir, timeout):
 def run(make_env, *, out, features=None, feature_names=None, environment="gym", pool=None,
         teacher="oracle", query="disagreement", budgets=(100,), per_round=10, steps_per_round=10_000,
         clip_len=50, ensemble=3, n_envs=4, algo=None, algo_kwargs=None, seed=0, eval_episodes=5,
-        episode_len=None, answers=None, answers_timeout=None, resume=True, progress=print):
+        episode_len=None, answers=None, answers_timeout=None, resume=True, progress=print,
+        rounds=None):
     """Runs the loop until the largest of ``budgets`` labels, then one more round of the agent
     on the last tree; returns every round's record (also in ``out/rounds.json``).
 
@@ -125,7 +137,10 @@ def run(make_env, *, out, features=None, feature_names=None, environment="gym", 
     ``feature_names``: their names. ``algo``: an SB3 algorithm class (default PPO) with
     ``algo_kwargs``. ``teacher``: one of B-Pref's six or ``"file"`` (queries written to each
     round's ``queries.safetensors``, answers awaited in ``answers``). ``episode_len``: the
-    environment's episode length for the teachers' return scale (default: its time limit)."""
+    environment's episode length for the teachers' return scale (default: its time limit).
+    ``teacher="none"`` asks nothing and trains the agent on the environment's own reward for
+    ``rounds`` rounds (the ground-truth run a loop is normalised by, evaluated at the same
+    steps)."""
     from stable_baselines3 import PPO
     algo = PPO if algo is None else algo
     out = Path(out)
@@ -144,17 +159,21 @@ def run(make_env, *, out, features=None, feature_names=None, environment="gym", 
     if resume and (state / "loop.json").exists():
         loop = RewardLoop.restore(str(state))
         records = json.loads((out / "rounds.json").read_text())
-        env = LoopVecEnv(venv, loop.tree(), features)
+        env = LoopVecEnv(venv, loop.tree(), features, clip_len)
         agent = algo.load(state / "agent.zip", env=env)
     else:
         loop = RewardLoop(names, environment=environment, pool=None if pool is None else str(pool),
                           clip_len=clip_len, per_round=per_round, query=query, ensemble=ensemble, seed=seed)
         loop.retrain()  # the pool's tree (an untrained one without a pool)
         records = []
-        env = LoopVecEnv(venv, loop.tree(), features)
+        env = LoopVecEnv(venv, loop.tree(), features, clip_len)
         agent = algo("MlpPolicy", env, seed=seed, verbose=0, **(algo_kwargs or {}))
     last = max(budgets)
-    while not records or records[-1]["asked"] > 0 or records[-1]["round"] == 0:
+    ground_truth = teacher == "none"
+    if ground_truth:
+        env.tree = None
+        rounds = rounds if rounds is not None else -(-last // per_round) + 2
+    while not records or records[-1]["asked"] > 0 or records[-1]["round"] == 0 or (ground_truth and len(records) < rounds):
         r = len(records)
         t0 = time.monotonic()
         if r > 0:
@@ -162,7 +181,7 @@ def run(make_env, *, out, features=None, feature_names=None, environment="gym", 
         t_agent = time.monotonic() - t0
         episodes = env.take_episodes()
         before = loop.answered
-        count = min(per_round, min([b for b in budgets if b > before], default=last) - before) if before < last else 0
+        count = min(per_round, min([b for b in budgets if b > before], default=last) - before) if before < last and not ground_truth else 0
         round_dir = out / "rounds" / f"{r:03d}"
         round_dir.mkdir(parents=True, exist_ok=True)
         t1 = time.monotonic()
@@ -179,7 +198,8 @@ def run(make_env, *, out, features=None, feature_names=None, environment="gym", 
                   "true_return": evaluate(agent, make_env, eval_episodes, 10_000 + seed),
                   "retrained": retrained, "teacher": source,
                   "seconds": {"agent": t_agent, "loop": t_loop}}
-        (round_dir / "tree.json").write_text(env.tree.to_json())
+        if env.tree is not None:
+            (round_dir / "tree.json").write_text(env.tree.to_json())
         _write_json(round_dir / "round.json", record)
         records.append(record)
         _write_json(out / "rounds.json", records)
@@ -188,6 +208,104 @@ def run(make_env, *, out, features=None, feature_names=None, environment="gym", 
         if progress:
             progress(f"round {r}: {record['labels_after']} labels, {record['agent_steps']} agent steps, "
                      f"true return {record['true_return']:.1f}; agent {t_agent:.1f} s, loop {t_loop:.2f} s")
-        if r > 0 and asked == 0:
+        if r > 0 and asked == 0 and not ground_truth:
             break
     return records
+
+
+#: Hopper-v5's observation (positions without x, then velocities), gymnasium's documentation.
+HOPPER_NAMES = ("torso_z", "torso_angle", "thigh_angle", "leg_angle", "foot_angle",
+                "torso_x_velocity", "torso_z_velocity", "torso_angular_velocity",
+                "thigh_angular_velocity", "leg_angular_velocity", "foot_angular_velocity")
+
+
+def _run_command(a):
+    import gymnasium
+    import torch
+    torch.set_num_threads(a.threads)
+    per_round = -(-a.budget // a.asking_rounds)
+    rollout = 2048  # SB3 PPO's n_steps with one environment: learn() runs whole rollouts
+    steps_per_round = -(-a.steps // (a.asking_rounds + 1) // rollout) * rollout
+    names = HOPPER_NAMES if a.env.startswith("Hopper") else None
+    started = time.monotonic()
+    records = run(lambda: gymnasium.make(a.env), out=a.out, feature_names=names, environment=f"gym-{a.env}",
+                  teacher=a.teacher, query=a.query, budgets=(a.budget,), per_round=per_round,
+                  steps_per_round=steps_per_round, clip_len=a.clip_len, n_envs=1, seed=a.seed,
+                  eval_episodes=a.eval_episodes, rounds=a.asking_rounds + 2)
+    print(f"{len(records)} rounds, {records[-1]['agent_steps']} agent steps, true return "
+          f"{records[-1]['true_return']:.1f}, {time.monotonic() - started:.0f} s")
+
+
+def node_weights(tree_json, top=3):
+    """Per node of a tree file's JSON text: its ``top`` features by |weight|, as (name, weight)."""
+    spec = json.loads(tree_json)
+    names = spec["input"]["names"]
+    out = []
+    for node in spec["nodes"]:
+        w = node["weights"]
+        order = sorted(range(len(w)), key=lambda j: -abs(w[j]))[:top]
+        out.append([(names[j], w[j]) for j in order])
+    return out
+
+
+def report(runs, ground_truth):
+    """Markdown: per loop run directory (``run`` outputs, one per seed under each), the last
+    round's true return normalised by the ground-truth run of the same seed at the same round
+    (B-Pref's measure), the wall time per 100k agent steps, and the last tree's nodes."""
+    def records(d):
+        return json.loads((Path(d) / "rounds.json").read_text())
+    lines = ["| run | seed | labels | agent steps | true return | ground truth | normalised | agent s / 100k steps |",
+             "|---|---|---|---|---|---|---|---|"]
+    trees = []
+    for d in runs:
+        for seed_dir in sorted(Path(d).glob("seed-*")):
+            rec = records(seed_dir)
+            gt_dir = Path(ground_truth) / seed_dir.name
+            gt = records(gt_dir) if (gt_dir / "rounds.json").exists() else []
+            last = rec[-1]
+            same = next((g for g in gt if g["round"] == last["round"]), None)
+            agent = sum(r["seconds"]["agent"] for r in rec)
+            norm = f"{last['true_return'] / same['true_return']:.2f}" if same and same["true_return"] else "-"
+            lines.append(f"| {Path(d).name} | {seed_dir.name[5:]} | {last['labels_after']} | {last['agent_steps']} | "
+                         f"{last['true_return']:.1f} | {same['true_return'] if same else float('nan'):.1f} | {norm} | "
+                         f"{100_000 * agent / max(last['agent_steps'], 1):.0f} |")
+            tree = seed_dir / "rounds" / f"{last['round']:03d}" / "tree.json"
+            if tree.exists():
+                nodes = node_weights(tree.read_text())
+                trees.append(f"- {Path(d).name}, seed {seed_dir.name[5:]}: " + "; ".join(
+                    f"node {k}: " + ", ".join(f"{n} {w:+.2f}" for n, w in ws) for k, ws in enumerate(nodes)))
+    return "\n".join(lines + ["", "The last round's tree, each node's three largest weights:", ""] + trees) + "\n"
+
+
+def main(argv=None):
+    """``python -m ddt.rlhf run --env Hopper-v5 --teacher oracle --budget 1000 --out DIR``: one
+    run with SB3 PPO on one environment (``--teacher none``: the ground-truth run), queries
+    spread evenly over ``--steps`` agent steps (ten asking rounds and a last one);
+    ``python -m ddt.rlhf report RUN... --ground-truth DIR``: the table."""
+    import argparse
+    p = argparse.ArgumentParser(prog="python -m ddt.rlhf", description=main.__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="one loop run (or the ground-truth run)")
+    r.add_argument("--env", default="Hopper-v5")
+    r.add_argument("--teacher", default="oracle", choices=TEACHERS + ("file", "none"))
+    r.add_argument("--query", default="disagreement", choices=("random", "uncertain", "disagreement"))
+    r.add_argument("--budget", type=int, default=1000)
+    r.add_argument("--asking-rounds", type=int, default=10)
+    r.add_argument("--steps", type=int, default=1_000_000)
+    r.add_argument("--clip-len", type=int, default=50)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--eval-episodes", type=int, default=5)
+    r.add_argument("--threads", type=int, default=1, help="torch threads (the measurements: 1)")
+    r.add_argument("--out", required=True)
+    q = sub.add_parser("report", help="the table over runs")
+    q.add_argument("runs", nargs="+")
+    q.add_argument("--ground-truth", required=True)
+    a = p.parse_args(argv)
+    if a.command == "run":
+        _run_command(a)
+    else:
+        print(report(a.runs, a.ground_truth), end="")
+
+
+if __name__ == "__main__":
+    main()
