@@ -22,6 +22,7 @@ pub mod explore;
 pub mod images;
 pub mod label;
 pub mod load;
+pub mod loop_rounds;
 pub mod state;
 pub mod tree_wire;
 
@@ -36,7 +37,12 @@ pub fn App() -> impl IntoView {
     provide_context(state);
     let labels = label::state::LabelState::new();
     provide_context(labels);
+    let loops = explore::loop_panel::LoopRounds::new();
+    provide_context(loops);
     load::loading::load_initial_tree(state);
+    if let Some(url) = load::loading::query_param("loop") {
+        explore::loop_panel::open(state, loops, url);
+    }
     if let Some(url) = load::loading::query_param("label") {
         labels.active.set(true);
         crate::label::actions::open_url(labels, state, url);
@@ -84,6 +90,7 @@ pub fn App() -> impl IntoView {
             {move || state.error.get().map(|e| view! { <div class="error" id="load-error">{e}</div> })}
             {move || state.loading.get().map(|m| view! { <div class="loading" id="loading">{m}</div> })}
             {move || labels.active.get().then(|| view! { <label::view::LabelView /> })}
+            <explore::loop_panel::LoopPanel />
             <section class="summary">{rewards}</section>
             <div class="panels">
                 <section class="input"><explore::input_panel::InputPanel /><explore::atari::AtariPanel /></section>

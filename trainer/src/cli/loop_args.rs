@@ -24,6 +24,15 @@ pub(crate) enum LoopCommand {
         #[arg(long, default_value_t = 150.0)]
         solved: f64,
     },
+    /// One run's rounds (records, trees, the labels each added) as one JSON file the explorer
+    /// opens with `?loop=URL`, to step through the rounds.
+    Bundle {
+        /// A run's directory (seed-N/ under a `loop cartpole --out`).
+        run: PathBuf,
+        /// The file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -21,6 +21,19 @@ pub(crate) fn run(command: LoopCommand) -> Result<()> {
             print!("{text}");
             Ok(())
         }
+        LoopCommand::Bundle { run, out } => {
+            let value = ddt_train::rlhf::bundle::bundle(&run)?;
+            let text = serde_json::to_string(&value)?;
+            ddt_core::io::write_atomic(&out, text.as_bytes())
+                .with_context(|| format!("writing {}", out.display()))?;
+            let rounds = value["rounds"].as_array().map_or(0, Vec::len);
+            println!(
+                "wrote {} ({rounds} rounds, {:.1} kB): open the explorer with ?loop=<its URL>",
+                out.display(),
+                text.len() as f64 / 1e3
+            );
+            Ok(())
+        }
     }
 }
 

@@ -4,9 +4,10 @@
 //! agent goes on. [`config`] says what a run is asked, [`cartpole`] drives its rounds and
 //! checkpoints, [`answers`] is the file interface for people, [`record`] what each round
 //! writes, [`stats`] the interquartile mean with bootstrap intervals, [`report`] the tables and
-//! figure over seeds.
+//! figure over seeds, [`bundle`] a run as one file for the explorer.
 
 pub mod answers;
+pub mod bundle;
 pub mod cartpole;
 pub mod config;
 pub mod record;

@@ -118,13 +118,20 @@ pub fn query_param(name: &str) -> Option<String> {
         .get(name)
 }
 
-/// Loads the view in the URL hash, else `?tree=URL`, else the bundled default tree; and the
-/// bundled sample digits.
+/// Loads the view in the URL hash, else `?tree=URL`, else the bundled default tree (none with
+/// `?loop=`, whose rounds bring theirs); and the bundled sample digits.
 pub fn load_initial_tree(state: AppState) {
     let hash = web_sys::window()
         .and_then(|w| w.location().hash().ok())
         .unwrap_or_default();
     let view = ViewState::from_hash(&hash);
+    if query_param("loop").is_some() {
+        // A loop's rounds bring their own trees (crate::explore::loop_panel).
+        spawn_local(load_samples(state, SAMPLES_URL.to_string()));
+        keep_hash_in_step(state);
+        keep_samples_in_step(state);
+        return;
+    }
     let url = view
         .tree
         .clone()
