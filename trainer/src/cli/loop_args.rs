@@ -131,7 +131,8 @@ pub(crate) struct LoopCartpoleArgs {
     /// Evaluation episodes per start, every round.
     #[arg(long, default_value_t = 20)]
     pub(crate) eval_episodes: usize,
-    /// Rounds at most.
+    /// Rounds at most (every run has the pool's round, one per --per-round labels up to the
+    /// last budget and a last one: the same agent steps whatever the teacher skips).
     #[arg(long, default_value_t = 200)]
     pub(crate) max_rounds: usize,
     /// The initial labels: `paper` (the usual-start dataset of --pool-seed), `none`, or a

@@ -226,34 +226,25 @@ struct Run<'a> {
 }
 
 impl Run<'_> {
+    /// Every run has the same rounds, so the same agent steps: the pool's, one per `per_round`
+    /// labels up to the last budget, and one whose agent trains on the last tree (a teacher
+    /// that skips queries ends with fewer labels, as in B-Pref, rather than with more steps).
     fn finished(&self) -> bool {
-        let Some(last) = self.records.last() else {
-            return false;
-        };
-        if self.records.len() >= self.config.max_rounds {
-            return true;
-        }
-        match self.config.teacher {
-            // The baseline runs as many rounds (agent steps) as a teacher that answers all.
-            TeacherChoice::None => self.records.len() >= self.config.planned_rounds(),
-            _ => last.round > 0 && last.asked == 0,
-        }
+        self.records.len() >= self.config.planned_rounds()
     }
 
-    /// Labels to ask this round: up to the next budget, at most `per_round`; 0 when done.
+    /// Queries to ask this round: `per_round`, fewer to land on the last budget; none once it is
+    /// reached or in the last round.
     fn to_ask(&self) -> usize {
         let given = self.lp.state().answered;
-        if self.config.teacher == TeacherChoice::None {
+        let last_round = self.records.len() + 1 >= self.config.planned_rounds();
+        if self.config.teacher == TeacherChoice::None || last_round {
             return 0;
         }
-        let next = self
-            .config
-            .budgets
-            .iter()
-            .copied()
-            .filter(|&b| b > given)
-            .min();
-        next.map_or(0, |b| (b - given).min(self.config.per_round))
+        self.config
+            .last_budget()
+            .saturating_sub(given)
+            .min(self.config.per_round)
     }
 
     /// One round after the first: PPO, evaluation, queries, answers, retraining.

@@ -90,7 +90,7 @@ pub struct LoopRunConfig {
     pub retrain_pairs: usize,
     /// Evaluation episodes per start, per round.
     pub eval_episodes: usize,
-    /// Rounds at most (a teacher that skips most queries would otherwise ask for ever).
+    /// Rounds at most (a cap on [`Self::planned_rounds`]).
     pub max_rounds: usize,
     /// The initial labels.
     pub pool: PoolChoice,
@@ -147,9 +147,8 @@ impl LoopRunConfig {
         Ok(())
     }
 
-    /// The rounds of a teacher that answers every query: the pool's round, then one per
-    /// `per_round` labels up to the last budget, then one more whose agent trains on the last
-    /// tree.
+    /// The rounds of every run: the pool's round, then one per `per_round` labels up to the
+    /// last budget, then one more whose agent trains on the last tree.
     pub fn planned_rounds(&self) -> usize {
         (self.last_budget().div_ceil(self.per_round) + 2).min(self.max_rounds)
     }
