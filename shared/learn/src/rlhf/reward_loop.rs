@@ -493,7 +493,7 @@ mod tests {
             query,
             ensemble: 3,
             warm_start: true,
-            retrain_pairs: Some(200),
+            retrain_pairs: Some(5000),
             seed: 4,
         };
         RewardLoop::new(
