@@ -169,7 +169,13 @@ pub fn write_report(runs: &[PathBuf], out: &Path, solved: f64) -> Result<String,
         .map(|d| group(d, solved))
         .collect::<Result<Vec<_>, _>>()?;
     std::fs::create_dir_all(out).map_err(TrainerError::io(out))?;
-    let budgets: Vec<usize> = groups[0].budgets.iter().map(|b| b.0).collect();
+    // Every group's budgets, one column pair each ("-" where a group has not that budget).
+    let budgets: Vec<usize> = groups
+        .iter()
+        .flat_map(|g| g.budgets.iter().map(|b| b.0))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
     let mut text = format!(
         "| run | teacher | query | seeds | reached {solved} from the edge | labels to reach it |{}\n|---|---|---|---|---|---|{}\n",
         budgets.iter().map(|b| format!(" edge return at {b} labels | theta* at {b} (deg) |")).collect::<String>(),
@@ -186,8 +192,13 @@ pub fn write_report(runs: &[PathBuf], out: &Path, solved: f64) -> Result<String,
             g.seeds,
             cell(&g.labels_to_solve)
         ));
-        for (_, edge, _, theta) in &g.budgets {
-            text.push_str(&format!(" {} | {} |", cell(edge), cell(theta)));
+        for &b in &budgets {
+            match g.budgets.iter().find(|x| x.0 == b) {
+                Some((_, edge, _, theta)) => {
+                    text.push_str(&format!(" {} | {} |", cell(edge), cell(theta)))
+                }
+                None => text.push_str(" - | - |"),
+            }
         }
         text.push('\n');
     }

@@ -249,26 +249,31 @@ def node_weights(tree_json, top=3):
 
 
 def report(runs, ground_truth):
-    """Markdown: per loop run directory (``run`` outputs, one per seed under each), the last
-    round's true return normalised by the ground-truth run of the same seed at the same round
-    (B-Pref's measure), the wall time per 100k agent steps, and the last tree's nodes."""
+    """Markdown: per loop run directory (``run`` outputs, one per seed under each), the true
+    return of the last three rounds normalised by the ground-truth run of the same seed at the
+    same rounds (B-Pref's measure: the same agent steps), the wall time per 100k agent steps,
+    and the last tree's nodes."""
     def records(d):
         return json.loads((Path(d) / "rounds.json").read_text())
-    lines = ["| run | seed | labels | agent steps | true return | ground truth | normalised | agent s / 100k steps |",
+    lines = ["| run | seed | labels | agent steps | true return (last 3 rounds) | ground truth (same rounds) | normalised | agent s / 100k steps |",
              "|---|---|---|---|---|---|---|---|"]
     trees = []
     for d in runs:
-        for seed_dir in sorted(Path(d).glob("seed-*")):
+        for seed_dir in sorted(p for p in Path(d).glob("seed-*") if p.is_dir()):
             rec = records(seed_dir)
             gt_dir = Path(ground_truth) / seed_dir.name
             gt = records(gt_dir) if (gt_dir / "rounds.json").exists() else []
             last = rec[-1]
-            same = next((g for g in gt if g["round"] == last["round"]), None)
+            # The mean of the last three rounds' evaluations, on both sides (one round's few
+            # episodes are noisy), at the same rounds, so the same agent steps.
+            tail = [r for r in rec if r["round"] > last["round"] - 3]
+            same = [g for g in gt if g["round"] in {r["round"] for r in tail}]
+            mine = sum(r["true_return"] for r in tail) / len(tail)
+            theirs = sum(g["true_return"] for g in same) / len(same) if len(same) == len(tail) else float("nan")
             agent = sum(r["seconds"]["agent"] for r in rec)
-            norm = f"{last['true_return'] / same['true_return']:.2f}" if same and same["true_return"] else "-"
+            norm = f"{mine / theirs:.2f}" if theirs == theirs and theirs else "-"
             lines.append(f"| {Path(d).name} | {seed_dir.name[5:]} | {last['labels_after']} | {last['agent_steps']} | "
-                         f"{last['true_return']:.1f} | {same['true_return'] if same else float('nan'):.1f} | {norm} | "
-                         f"{100_000 * agent / max(last['agent_steps'], 1):.0f} |")
+                         f"{mine:.1f} | {theirs:.1f} | {norm} | {100_000 * agent / max(last['agent_steps'], 1):.0f} |")
             tree = seed_dir / "rounds" / f"{last['round']:03d}" / "tree.json"
             if tree.exists():
                 nodes = node_weights(tree.read_text())
