@@ -3,7 +3,7 @@
 //! never stopped, people as the teacher through an answers file, and bad settings refused.
 #![allow(missing_docs, clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -310,7 +310,6 @@ fn bad_settings_are_refused_with_the_setting_named() {
         err.contains("other.safetensors") && err.contains("a CartPole pool"),
         "{err}"
     );
-    let _: PathBuf = dir;
 }
 
 #[test]

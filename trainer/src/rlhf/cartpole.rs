@@ -336,12 +336,7 @@ impl Run<'_> {
                     timeout_seconds.map(Duration::from_secs),
                     self.note,
                 )?;
-                // Checked here too, so a bad file is refused before anything is added.
-                ddt_learn::rlhf::labels::check_answers(
-                    &proposal.pool,
-                    &answers,
-                    &file.display().to_string(),
-                )?;
+                // `RewardLoop::add` checks them all before it adds any.
                 Ok((answers, file.display().to_string()))
             }
             TeacherChoice::None => Ok((Vec::new(), "nobody".into())),
