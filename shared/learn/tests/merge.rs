@@ -10,7 +10,9 @@ mod tiny;
 use std::path::{Path, PathBuf};
 
 use ddt_learn::dataset::human::{human_dataset, HumanLabel, LabellingInfo};
-use ddt_learn::dataset::merge::{agreements, choose_labels, labelling_of, merge, LabelChoice};
+use ddt_learn::dataset::merge::{
+    agreements, choose_labels, fleiss_kappa, labelling_of, majority_agreement, merge, LabelChoice,
+};
 use ddt_learn::dataset::{PreferenceDataset, Split};
 
 fn file(who: &str, answers: &[(usize, f32)], held_out: &[usize]) -> (PathBuf, PreferenceDataset) {
@@ -104,6 +106,34 @@ fn agreement_and_kappa_match_a_hand_count() {
     // One and the same answer throughout: kappa is undefined, not a number.
     let m = merge(&[file("x", &[(0, 1.0)], &[]), file("y", &[(0, 1.0)], &[])]).unwrap();
     assert_eq!(agreements(Path::new("m"), &m).unwrap()[0].kappa, None);
+}
+
+#[test]
+fn fleiss_kappa_and_agreement_with_the_majority_match_a_hand_count() {
+    let cy = file("cy", &[(1, 0.0), (0, 0.0)], &[]);
+    let m = merge(&[ada(), bo(), cy]).unwrap();
+    let f = fleiss_kappa(Path::new("m"), &m).unwrap().unwrap();
+    // Pairs with two answers or more, counts (a, equal, b): 0 (1, 0, 2), 1 (2, 0, 1), 2 and 3
+    // (2, 0, 0), 4 (0, 2, 0), 5 (0, 0, 2); pair 8 has one answer. P_i = 1/3, 1/3, 1, 1, 1, 1:
+    // P-bar = 7/9; shares 7/14, 2/14, 5/14: P-e = 78/196; kappa = 335/531.
+    assert_eq!((f.pairs, f.answers), (6, 14));
+    assert!((f.observed - 7.0 / 9.0).abs() < 1e-12);
+    assert!((f.chance - 78.0 / 196.0).abs() < 1e-12);
+    assert!((f.kappa.unwrap() - 335.0 / 531.0).abs() < 1e-12);
+    // ada: pairs 1-5 have a majority among the others (0 ties), 4 of 5 alike; bo: 2-5, all
+    // alike (0 and 1 tie, 8 has no one else); cy: pair 0 only (1 ties), unlike.
+    let g = majority_agreement(Path::new("m"), &m).unwrap();
+    let row = |n: &str| {
+        g.iter()
+            .find(|r| r.labeller == n)
+            .map(|r| (r.compared, r.rate))
+            .unwrap()
+    };
+    assert_eq!(row("ada"), (5, Some(0.8)));
+    assert_eq!(row("bo"), (4, Some(1.0)));
+    assert_eq!(row("cy"), (1, Some(0.0)));
+    let lone = merge(&[file("x", &[(0, 1.0)], &[])]).unwrap();
+    assert_eq!(fleiss_kappa(Path::new("m"), &lone).unwrap(), None);
 }
 
 #[test]

@@ -223,6 +223,13 @@ fn run_merge(files: &[PathBuf], out: &std::path::Path) -> Result<()> {
             100.0 * a.raw
         );
     }
+    if let Some(f) = merge::fleiss_kappa(out, &merged)? {
+        let kappa = f.kappa.map_or("undefined".into(), |k| format!("{k:.3}"));
+        println!(
+            "all labellers: {} pairs with several answers ({} answers), Fleiss' kappa {kappa}",
+            f.pairs, f.answers
+        );
+    }
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! Several people's labels of one pool in one file: `ddt-train data merge` concatenates their
 //! files of human labels ([`crate::dataset::human`]), each answer keeping its labeller's name,
-//! measures how often labellers agree on the pairs they share (raw agreement and Cohen's kappa),
+//! measures how often labellers agree on the pairs they share (raw agreement and Cohen's kappa
+//! per two labellers, Fleiss' kappa over all, each labeller against the others' majority),
 //! and [`choose_labels`] turns the merged answers into one label per pool pair: one labeller's,
 //! the majority's, or the mean as a soft label.
 
@@ -300,6 +301,116 @@ pub fn agreements(file: &Path, merged: &PreferenceDataset) -> Result<Vec<Agreeme
         }
     }
     Ok(out)
+}
+
+/// Fleiss' kappa over the pool pairs several labellers answered.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleissKappa {
+    /// Pool pairs with two answers or more.
+    pub pairs: usize,
+    /// Their answers.
+    pub answers: usize,
+    /// Mean observed agreement P-bar.
+    pub observed: f64,
+    /// Chance agreement P-e (the squared shares of the three answers, summed).
+    pub chance: f64,
+    /// (P-bar - P-e) / (1 - P-e); None when P-e is 1.
+    pub kappa: Option<f64>,
+}
+
+/// The three answers' counts per pool pair of a merged file: a (better), equal, b (better).
+fn counts_per_pair(
+    file: &Path,
+    merged: &PreferenceDataset,
+) -> Result<BTreeMap<usize, [usize; 3]>, LearnError> {
+    let l = labelling_of(file, merged)?;
+    let mut counts = BTreeMap::<usize, [usize; 3]>::new();
+    for (r, &p) in merged.pairs.iter().zip(&l.source_pairs) {
+        counts.entry(p).or_default()[category(r.label)] += 1;
+    }
+    Ok(counts)
+}
+
+/// Fleiss' kappa of a merged file (Fleiss 1971, with each pair's own number of answers n_i:
+/// P_i = (sum_j n_ij^2 - n_i) / (n_i (n_i - 1)), p_j = sum_i n_ij / sum_i n_i); None when no
+/// pool pair has two answers.
+pub fn fleiss_kappa(
+    file: &Path,
+    merged: &PreferenceDataset,
+) -> Result<Option<FleissKappa>, LearnError> {
+    let counts = counts_per_pair(file, merged)?;
+    let several: Vec<&[usize; 3]> = counts
+        .values()
+        .filter(|c| c.iter().sum::<usize>() >= 2)
+        .collect();
+    if several.is_empty() {
+        return Ok(None);
+    }
+    let answers: usize = several.iter().map(|c| c.iter().sum::<usize>()).sum();
+    let observed = several
+        .iter()
+        .map(|c| {
+            let n = c.iter().sum::<usize>() as f64;
+            (c.iter().map(|&x| (x * x) as f64).sum::<f64>() - n) / (n * (n - 1.0))
+        })
+        .sum::<f64>()
+        / several.len() as f64;
+    let chance: f64 = (0..3)
+        .map(|j| {
+            let share = several.iter().map(|c| c[j]).sum::<usize>() as f64 / answers as f64;
+            share * share
+        })
+        .sum();
+    Ok(Some(FleissKappa {
+        pairs: several.len(),
+        answers,
+        observed,
+        chance,
+        kappa: (chance < 1.0).then(|| (observed - chance) / (1.0 - chance)),
+    }))
+}
+
+/// How often one labeller gave the answer the others' majority gave.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MajorityAgreement {
+    /// The labeller.
+    pub labeller: String,
+    /// Their answers on pairs where the other labellers have a strict majority answer.
+    pub compared: usize,
+    /// Fraction of those equal to it.
+    pub rate: Option<f64>,
+}
+
+/// Per labeller, agreement with the majority of the *other* labellers of each pair (their own
+/// answer left out, so one person is not compared with themselves; pairs where the others tie
+/// are left out).
+pub fn majority_agreement(
+    file: &Path,
+    merged: &PreferenceDataset,
+) -> Result<Vec<MajorityAgreement>, LearnError> {
+    let l = labelling_of(file, merged)?;
+    let counts = counts_per_pair(file, merged)?;
+    let mut tally = BTreeMap::<&str, (usize, usize)>::new();
+    for ((r, &p), who) in merged.pairs.iter().zip(&l.source_pairs).zip(&l.labellers) {
+        let mine = category(r.label);
+        let mut others = counts[&p];
+        others[mine] -= 1;
+        let top = *others.iter().max().unwrap_or(&0);
+        let winners: Vec<usize> = (0..3).filter(|&c| others[c] == top).collect();
+        let entry = tally.entry(who).or_default();
+        if top > 0 && winners.len() == 1 {
+            entry.0 += 1;
+            entry.1 += usize::from(winners[0] == mine);
+        }
+    }
+    Ok(tally
+        .into_iter()
+        .map(|(who, (compared, same))| MajorityAgreement {
+            labeller: who.to_string(),
+            compared,
+            rate: (compared > 0).then(|| same as f64 / compared as f64),
+        })
+        .collect())
 }
 
 /// Which label of a merged file trains.
