@@ -87,7 +87,7 @@ pub fn admin_secret(file: Option<&Path>) -> Result<(String, Option<String>), Ser
 pub async fn start(config: ServeConfig) -> Result<Running, ServiceError> {
     let store = Store::open(&config.db, config.limits).await?;
     let (secret, new_admin_token) = admin_secret(config.admin_token_file.as_deref())?;
-    let service = Service::start(store, &secret, config.settings.clone()).await?;
+    let service = Service::start(store, Some(&secret), config.settings.clone()).await?;
     let listener = tokio::net::TcpListener::bind(config.addr)
         .await
         .map_err(|e| ServiceError::Config {

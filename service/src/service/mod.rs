@@ -102,16 +102,22 @@ pub(crate) fn live_pool(row: PoolRow, file: &[u8]) -> Result<LivePool, ServiceEr
 }
 
 impl Service {
-    /// Loads everything `store` holds, makes `admin_secret` the admin token's secret and starts
-    /// the writer.
+    /// Loads everything `store` holds, makes `admin_secret` the admin token's secret (None:
+    /// keeps the stored one, for commands beside a running service) and starts the writer.
     pub async fn start(
         store: Store,
-        admin_secret: &str,
+        admin_secret: Option<&str>,
         settings: ServiceSettings,
     ) -> Result<Arc<Self>, ServiceError> {
         let now = crate::clock::now_ms();
-        let admin_hash = auth::hash_secret(admin_secret);
-        store.set_admin_token(&admin_hash, now).await?;
+        let admin_hash = match admin_secret {
+            Some(secret) => {
+                let hash = auth::hash_secret(secret);
+                store.set_admin_token(&hash, now).await?;
+                hash
+            }
+            None => store.admin_hashes().await?.pop().unwrap_or_default(),
+        };
         let mut hub = Hub {
             admin_hash,
             ..Hub::default()

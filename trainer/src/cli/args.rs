@@ -89,6 +89,10 @@ pub(crate) enum Command {
     /// round, the agent goes on.
     #[command(subcommand)]
     Loop(super::loop_args::LoopCommand),
+    /// The label service: several people label one pool from their browsers (invite links,
+    /// `overlap` answers per pair, every answer stored in SQLite or PostgreSQL), agreement
+    /// between them, and the consensus as a dataset file; `serve export` and `serve bench`.
+    Serve(super::serve_args::ServeArgs),
     /// Measure training throughput on the paper's shapes: MNIST trees (pairs/s, one thread), the
     /// Atari tree and the CNN baselines (one thread and all cores), PPO on CartPole (one thread,
     /// end to end), hand-derived gradient vs burn.

@@ -11,6 +11,8 @@ pub(crate) mod label;
 pub(crate) mod loop_args;
 pub(crate) mod rl;
 pub(crate) mod rlhf;
+pub(crate) mod serve;
+pub(crate) mod serve_args;
 pub(crate) mod train;
 
 use anyhow::Result;
@@ -26,6 +28,7 @@ pub(crate) fn run(command: Command) -> Result<()> {
         Command::Data(c) => data::run(c),
         Command::Rl(c) => rl::run(c),
         Command::Loop(c) => rlhf::run(c),
+        Command::Serve(a) => serve::run(a),
         Command::Reproduce {
             preset,
             out,
