@@ -24,7 +24,7 @@ TRUNK_VERSION="0.22.1"
 BINARYEN_VERSION="132.0.0"
 PLAYWRIGHT_VERSION="1.64.1"
 APT_PACKAGES=(rustc-web cargo-web rust-web-src rust-web-llvm lld-22 rustfmt-web rust-web-clippy
-  chromium chromium-driver pkg-config g++ nodejs npm)
+  chromium chromium-driver pkg-config g++ nodejs npm postgresql)
 WASM_STD_DIR="/usr/lib/rustlib/wasm32-unknown-unknown/lib"
 WASM_STD_STAMP="/usr/lib/rustlib/wasm32-unknown-unknown/ddt-stamp.txt"
 

@@ -59,6 +59,7 @@ step "docs: every relative link and cited source path exists" python3 scripts/ch
 step "clippy (with burn)" cargo clippy --workspace --all-targets --features ddt-train/burn --locked -- -D warnings
 step "clippy: ddt-train's default build (no burn)" cargo clippy -p ddt-train --all-targets --locked -- -D warnings
 step "native tests (ddt-train with burn)" cargo test --workspace --features ddt-train/burn --locked
+step "PostgreSQL: the label service's storage, API and kill tests on a throwaway server" bash scripts/test-postgres.sh
 step "python package (pytest; the ddt-train of the native tests is the reference)" \
   env DDT_TRAIN="$target/debug/ddt-train" "$DDT_TOOLS/venv/bin/python" -m pytest -q -rs -p no:cacheprovider shared/python/tests
 step "ddt-train with burn's wgpu backend (type check; no GPU needed)" cargo check -p ddt-train --features wgpu --locked

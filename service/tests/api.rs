@@ -13,11 +13,14 @@ use common::*;
 use ddt_learn::dataset::file::parse_dataset;
 use serde_json::json;
 
+/// An annotator's token and which pairs they answer against the true returns.
+type Labeller = (String, fn(usize) -> bool);
+
 /// Each annotator answers every pair handed out, following the true returns except where
 /// `flip(pair)` says; returns (annotator, pair, label) of every answer.
 async fn label_all(
     c: &Client,
-    who: &[(String, fn(usize) -> bool)],
+    who: &[Labeller],
     pool: &ddt_learn::dataset::PreferenceDataset,
 ) -> Vec<(usize, usize, f32)> {
     let mut given = Vec::new();
@@ -77,7 +80,7 @@ async fn three_people_label_a_pool_twice_over_and_the_export_holds_the_majority(
     let id = pool["id"].as_i64().unwrap();
     let data = common::pool();
     assert_eq!(pool["pairs"].as_u64(), Some(data.pairs.len() as u64));
-    let who: Vec<(String, fn(usize) -> bool)> = vec![
+    let who: Vec<Labeller> = vec![
         (c.annotator(id, "ada").await, |_| false),
         (c.annotator(id, "bo").await, |p| p % 5 == 0),
         (c.annotator(id, "cy").await, |p| p % 3 == 0),
@@ -393,5 +396,69 @@ async fn bad_input_is_refused_with_a_reason_and_nothing_written() {
     assert_eq!(stored_answers(&db).await, 0);
     assert_eq!(c.answer(&token, good).await.0, 201);
     assert_eq!(stored_answers(&db).await, 1);
+    running.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_database_acknowledges_nothing_and_the_answer_can_be_sent_again() {
+    if postgres().is_some() {
+        return; // the cap is SQLite's (max_page_count); this run tests PostgreSQL
+    }
+    let dir = temp_dir("full");
+    let db = fresh_db(&dir, "full").await;
+    let (running, c) = serve(config(&dir, &db)).await;
+    let (_, pool) = c.upload("name=big&overlap=1", pool_bytes_of(400)).await;
+    let id = pool["id"].as_i64().unwrap();
+    // Six people hold 64 pairs each before the cap: after it, only answers need room.
+    let mut held = Vec::new();
+    for k in 0..6 {
+        let token = c.annotator(id, &format!("p{k}")).await;
+        let (_, next) = c.next(&token, 64).await;
+        for p in next["pairs"].as_array().unwrap() {
+            held.push((token.clone(), p["pair"].as_u64().unwrap()));
+        }
+    }
+    let pairs = pool["pairs"].as_u64().unwrap() as usize;
+    assert_eq!(held.len(), pairs.min(6 * 64));
+    running.stop().await.unwrap();
+    let pages = {
+        let store = ddt_service::store::Store::open(&db, Default::default())
+            .await
+            .unwrap();
+        let n = store.page_count().await.unwrap();
+        store.close().await;
+        n
+    };
+    // Capped at its size now: the pages more answers need cannot be had, as on a full disk.
+    let mut cfg = config(&dir, &db);
+    cfg.limits.max_pages = Some(pages);
+    let (running, c) = serve(cfg).await;
+    let (mut acked, mut refused) = (0, None);
+    for (k, (token, p)) in held.iter().enumerate() {
+        let body = json!({ "client_id": format!("f{k}"), "pair": p, "answer": "right", "shown_swapped": false, "took_ms": 7 });
+        let (s, e) = c.answer(token, body.clone()).await;
+        if s == 503 {
+            assert!(e["error"].as_str().unwrap().contains("full"), "{e}");
+            refused = Some((token.clone(), body));
+            break;
+        }
+        assert_eq!(s, 201, "{e}");
+        acked += 1;
+    }
+    let (token, body) = refused.expect("the capped database refused an answer");
+    assert!(acked > 0);
+    // The refused answer was not taken: sending it again is refused the same way.
+    assert_eq!(c.answer(&token, body.clone()).await.0, 503);
+    running.stop().await.unwrap();
+    assert_eq!(
+        stored_answers(&db).await,
+        acked,
+        "acknowledged: stored; refused: not"
+    );
+    // Room again: the client's kept answer goes in, once.
+    let (running, c) = serve(config(&dir, &db)).await;
+    assert_eq!(c.answer(&token, body.clone()).await.0, 201);
+    assert_eq!(c.answer(&token, body).await.0, 200);
+    assert_eq!(stored_answers(&db).await, acked + 1);
     running.stop().await.unwrap();
 }

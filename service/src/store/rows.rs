@@ -393,6 +393,17 @@ impl Store {
         Ok(())
     }
 
+    /// SQLite's page count (the file's size in pages); PostgreSQL's database size in 4 KiB
+    /// pages.
+    pub async fn page_count(&self) -> Result<u64, ServiceError> {
+        let sql = match self.backend {
+            Backend::Sqlite => "SELECT page_count FROM pragma_page_count()",
+            Backend::Postgres => "SELECT pg_database_size(current_database()) / 4096",
+        };
+        let n: i64 = sqlx::query(sql).fetch_one(&self.pool).await?.try_get(0)?;
+        Ok(n as u64)
+    }
+
     /// The admin token hashes (one).
     pub async fn admin_hashes(&self) -> Result<Vec<String>, ServiceError> {
         let rows = sqlx::query("SELECT token_hash FROM admin_tokens")

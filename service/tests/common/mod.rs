@@ -16,6 +16,11 @@ use ddt_service::store::{DbLocation, StoreLimits};
 
 /// 24 snippets of 5 states with 3 features, 40 pairs; the true return is the sum of x0 - x2.
 pub fn pool() -> PreferenceDataset {
+    pool_of(40)
+}
+
+/// [`pool`] with `n` pairs (snippets repeat in several pairs).
+pub fn pool_of(n: usize) -> PreferenceDataset {
     let mut rng = Rng::new(5);
     let mut observations = ObservationStore::new_f32(vec![3]);
     let mut snippets = Vec::new();
@@ -32,10 +37,10 @@ pub fn pool() -> PreferenceDataset {
             true_return: ret,
         });
     }
-    let pairs = (0..40)
+    let pairs = (0..n)
         .map(|k| PairRecord {
             a: k % 24,
-            b: (k * 7 + 5) % 24,
+            b: (k * 7 + 5 + k / 24) % 24,
             label: 0.5,
             split: Split::Train,
         })
@@ -55,6 +60,10 @@ pub fn pool() -> PreferenceDataset {
 
 pub fn pool_bytes() -> Vec<u8> {
     dataset_bytes(Path::new("tiny.safetensors"), &pool()).unwrap()
+}
+
+pub fn pool_bytes_of(n: usize) -> Vec<u8> {
+    dataset_bytes(Path::new("tiny.safetensors"), &pool_of(n)).unwrap()
 }
 
 /// A fresh directory under the system's temporary one.
