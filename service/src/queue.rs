@@ -1,4 +1,4 @@
-//! Which pair an annotator labels next: each pair goes to `overlap` people, in the pool's order
+//! Which pair an annotator labels next: each pair to label goes to `overlap` people, in the pool's order
 //! (a seeded shuffle, or the current tree's most uncertain first), never twice to one person; a
 //! pair handed out is leased, and a lease that runs out unanswered puts the pair back at the
 //! front of the queue. Pure bookkeeping in memory, rebuilt from the database at start.
@@ -31,9 +31,10 @@ pub struct PairQueue {
 }
 
 impl PairQueue {
-    /// A queue over pairs in `order` (a permutation of the pool's pair indices).
-    pub fn new(order: Vec<usize>, overlap: usize, lease_ms: i64) -> Self {
-        let n = order.len();
+    /// A queue over the pairs in `order` (distinct indices below `pairs`, the pool's size):
+    /// the pairs to hand out, in the order to hand them out.
+    pub fn new(order: Vec<usize>, pairs: usize, overlap: usize, lease_ms: i64) -> Self {
+        let n = pairs;
         Self {
             overlap,
             lease_ms,
@@ -52,7 +53,6 @@ impl PairQueue {
     /// Hands out pairs in a new order (every annotator's place starts over; pairs they had are
     /// still never given twice).
     pub fn reorder(&mut self, order: Vec<usize>) {
-        debug_assert_eq!(order.len(), self.answered.len());
         self.order = order;
         self.cursors.clear();
     }
@@ -211,6 +211,11 @@ impl PairQueue {
             .count()
     }
 
+    /// How many pairs it hands out.
+    pub fn to_label(&self) -> usize {
+        self.order.len()
+    }
+
     /// How many pairs are leased now.
     pub fn leases(&self) -> usize {
         self.active.len()
@@ -223,7 +228,7 @@ mod tests {
 
     #[test]
     fn each_pair_goes_to_overlap_people_and_never_twice_to_one() {
-        let mut q = PairQueue::new(vec![2, 0, 1], 2, 1000);
+        let mut q = PairQueue::new(vec![2, 0, 1], 3, 2, 1000);
         let (a, fresh) = q.next(1, 2, 0);
         assert_eq!(a.iter().map(|l| l.pair).collect::<Vec<_>>(), vec![2, 0]);
         assert_eq!(fresh, vec![2, 0]);
@@ -249,7 +254,7 @@ mod tests {
 
     #[test]
     fn a_lease_that_runs_out_puts_its_pair_back_first() {
-        let mut q = PairQueue::new(vec![0, 1, 2, 3], 1, 100);
+        let mut q = PairQueue::new(vec![0, 1, 2, 3], 4, 1, 100);
         let (a, _) = q.next(1, 1, 0);
         assert_eq!(a[0].pair, 0);
         let (b, _) = q.next(2, 1, 50);
@@ -267,7 +272,7 @@ mod tests {
 
     #[test]
     fn restore_rebuilds_leases_and_counts() {
-        let mut q = PairQueue::new(vec![0, 1, 2], 1, 100);
+        let mut q = PairQueue::new(vec![0, 1, 2], 3, 1, 100);
         q.restore(&[(1, 0, 0), (1, 1, 50), (2, 2, 10)], &[(1, 0, false)], 120);
         // Pair 1's lease (from 50) runs until 150; pair 2's ran out at 110.
         assert_eq!(q.leases(), 1);

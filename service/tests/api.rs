@@ -462,3 +462,32 @@ async fn a_full_database_acknowledges_nothing_and_the_answer_can_be_sent_again()
     assert_eq!(stored_answers(&db).await, acked + 1);
     running.stop().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn validation_pairs_are_not_handed_out() {
+    let dir = temp_dir("split");
+    let db = fresh_db(&dir, "split").await;
+    let (running, c) = serve(config(&dir, &db)).await;
+    let mut data = common::pool();
+    for (k, p) in data.pairs.iter_mut().enumerate() {
+        if k % 4 == 0 {
+            p.split = ddt_learn::dataset::Split::Validation;
+        }
+    }
+    let bytes = ddt_learn::dataset::file::dataset_bytes(Path::new("split"), &data).unwrap();
+    let (_, pool) = c.upload("name=split", bytes).await;
+    assert_eq!(pool["to_label"].as_u64(), Some(30));
+    let token = c.annotator(pool["id"].as_i64().unwrap(), "ada").await;
+    let (_, next) = c.next(&token, 64).await;
+    let pairs: Vec<u64> = next["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pair"].as_u64().unwrap())
+        .collect();
+    assert_eq!(pairs.len(), 30);
+    assert!(pairs.iter().all(|p| p % 4 != 0), "{pairs:?}");
+    let body = json!({ "client_id": "v0", "pair": 0, "answer": "left", "shown_swapped": false, "took_ms": 1 });
+    assert_eq!(c.answer(&token, body).await.0, 403);
+    running.stop().await.unwrap();
+}

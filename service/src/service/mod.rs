@@ -12,7 +12,7 @@ use std::path::Path;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use ddt_learn::dataset::file::parse_dataset;
-use ddt_learn::dataset::PreferenceDataset;
+use ddt_learn::dataset::{PreferenceDataset, Split};
 use ddt_learn::rng::Rng;
 
 use crate::answer::Answer;
@@ -80,9 +80,10 @@ pub struct Service {
     pub settings: ServiceSettings,
 }
 
-/// A pool's order of pairs before any tree: a shuffle seeded by the pool's seed.
-pub(crate) fn seeded_order(pairs: usize, seed: i64) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..pairs).collect();
+/// A pool's order of pairs before any tree: its training pairs (its validation pairs are not
+/// handed out: they stay the pool's own check, as in the label tab), shuffled by its seed.
+pub(crate) fn seeded_order(dataset: &PreferenceDataset, seed: i64) -> Vec<usize> {
+    let mut order = dataset.pair_indices(Split::Train);
     Rng::new(seed as u64).shuffle(&mut order);
     order
 }
@@ -90,7 +91,8 @@ pub(crate) fn seeded_order(pairs: usize, seed: i64) -> Vec<usize> {
 pub(crate) fn live_pool(row: PoolRow, file: &[u8]) -> Result<LivePool, ServiceError> {
     let dataset = parse_dataset(Path::new(&row.name), file)?;
     let queue = PairQueue::new(
-        seeded_order(dataset.pairs.len(), row.seed),
+        seeded_order(&dataset, row.seed),
+        dataset.pairs.len(),
         row.overlap as usize,
         row.lease_ms,
     );

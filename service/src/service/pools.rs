@@ -6,7 +6,7 @@ use ddt_learn::dataset::file::fingerprint;
 
 use crate::auth::{self, TokenKind};
 use crate::error::ServiceError;
-use crate::service::{live_pool, Service};
+use crate::service::{live_pool, LivePool, Service};
 use crate::store::{AnnotatorRow, InviteRow, NewPool, PoolRow};
 
 /// How a pool is labelled (the upload's query string).
@@ -38,6 +38,8 @@ pub struct PoolSummary {
     pub environment: String,
     /// Its pairs.
     pub pairs: usize,
+    /// Of which handed out to label: its training pairs (validation pairs stay its own check).
+    pub to_label: usize,
     /// Annotators per pair.
     pub overlap: usize,
     /// How the next pair is chosen.
@@ -91,8 +93,10 @@ pub fn check_name(field: &str, name: &str) -> Result<(), ServiceError> {
     }
 }
 
-pub(crate) fn summary(row: &PoolRow) -> PoolSummary {
+pub(crate) fn summary(pool: &LivePool) -> PoolSummary {
+    let row = &pool.row;
     PoolSummary {
+        to_label: pool.queue.to_label(),
         id: row.id,
         name: row.name.clone(),
         fingerprint: row.fingerprint.clone(),
@@ -154,7 +158,7 @@ impl Service {
             })
             .await?;
         live.row.id = id;
-        let out = summary(&live.row);
+        let out = summary(&live);
         self.hub().pools.insert(id, live);
         Ok(out)
     }
@@ -162,7 +166,7 @@ impl Service {
     /// Every pool.
     pub fn pools(&self) -> Vec<PoolSummary> {
         let hub = self.hub();
-        let mut out: Vec<PoolSummary> = hub.pools.values().map(|p| summary(&p.row)).collect();
+        let mut out: Vec<PoolSummary> = hub.pools.values().map(summary).collect();
         out.sort_by_key(|p| p.id);
         out
     }
@@ -268,7 +272,7 @@ impl Service {
         let pool = hub
             .pools
             .get(&a.pool_id)
-            .map(|p| summary(&p.row))
+            .map(summary)
             .ok_or_else(|| ServiceError::NotFound(format!("no pool {}", a.pool_id)))?;
         let out = Joined {
             token: auth::token(TokenKind::Annotator, Some(a.id), &token_secret),

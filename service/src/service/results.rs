@@ -112,25 +112,22 @@ fn merged_answers(
     Ok(Some(merge(&files)?))
 }
 
+/// A pool's dataset, row, annotator names, stored answers, and (summary, leases now).
+type PoolAnswers = (
+    std::sync::Arc<PreferenceDataset>,
+    crate::store::PoolRow,
+    BTreeMap<i64, String>,
+    Vec<AnswerRow>,
+    (PoolSummary, usize),
+);
+
 fn median(mut v: Vec<i64>) -> Option<i64> {
     v.sort_unstable();
     v.get(v.len() / 2).copied()
 }
 
 impl Service {
-    async fn pool_answers(
-        &self,
-        pool: i64,
-    ) -> Result<
-        (
-            std::sync::Arc<PreferenceDataset>,
-            crate::store::PoolRow,
-            BTreeMap<i64, String>,
-            Vec<AnswerRow>,
-            usize,
-        ),
-        ServiceError,
-    > {
+    async fn pool_answers(&self, pool: i64) -> Result<PoolAnswers, ServiceError> {
         let (dataset, row, names, leased) = {
             let hub = self.hub();
             let p = hub
@@ -143,7 +140,12 @@ impl Service {
                 .filter(|a| a.pool_id == pool)
                 .map(|a| (a.id, a.name.clone()))
                 .collect();
-            (p.dataset.clone(), p.row.clone(), names, p.queue.leases())
+            (
+                p.dataset.clone(),
+                p.row.clone(),
+                names,
+                (summary(p), p.queue.leases()),
+            )
         };
         let answers = self.store.answers(Some(pool)).await?;
         Ok((dataset, row, names, answers, leased))
@@ -151,7 +153,8 @@ impl Service {
 
     /// A pool's results so far.
     pub async fn stats(&self, pool: i64) -> Result<PoolStats, ServiceError> {
-        let (dataset, row, names, answers, leased) = self.pool_answers(pool).await?;
+        let (dataset, row, names, answers, (pool_summary, leased)) =
+            self.pool_answers(pool).await?;
         let mut per_pair = BTreeMap::<i64, usize>::new();
         for a in answers.iter().filter(|a| a.answer != Answer::Skip) {
             *per_pair.entry(a.pair).or_default() += 1;
@@ -181,7 +184,7 @@ impl Service {
             None => (Vec::new(), None, Vec::new()),
         };
         Ok(PoolStats {
-            pool: summary(&row),
+            pool: pool_summary,
             answers: answers.len(),
             pairs_answered: per_pair.len(),
             pairs_complete: per_pair
