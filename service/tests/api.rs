@@ -476,7 +476,8 @@ async fn validation_pairs_are_not_handed_out() {
     }
     let bytes = ddt_learn::dataset::file::dataset_bytes(Path::new("split"), &data).unwrap();
     let (_, pool) = c.upload("name=split", bytes).await;
-    assert_eq!(pool["to_label"].as_u64(), Some(30));
+    let train = data.pair_indices(ddt_learn::dataset::Split::Train).len();
+    assert_eq!(pool["to_label"].as_u64(), Some(train as u64));
     let token = c.annotator(pool["id"].as_i64().unwrap(), "ada").await;
     let (_, next) = c.next(&token, 64).await;
     let pairs: Vec<u64> = next["pairs"]
@@ -485,8 +486,10 @@ async fn validation_pairs_are_not_handed_out() {
         .iter()
         .map(|p| p["pair"].as_u64().unwrap())
         .collect();
-    assert_eq!(pairs.len(), 30);
-    assert!(pairs.iter().all(|p| p % 4 != 0), "{pairs:?}");
+    assert_eq!(pairs.len(), train);
+    assert!(pairs
+        .iter()
+        .all(|&p| data.pairs[p as usize].split == ddt_learn::dataset::Split::Train));
     let body = json!({ "client_id": "v0", "pair": 0, "answer": "left", "shown_swapped": false, "took_ms": 1 });
     assert_eq!(c.answer(&token, body).await.0, 403);
     running.stop().await.unwrap();
