@@ -87,7 +87,6 @@ pub fn admin_secret(file: Option<&Path>) -> Result<(String, Option<String>), Ser
 pub async fn start(config: ServeConfig) -> Result<Running, ServiceError> {
     let store = Store::open(&config.db, config.limits).await?;
     let (secret, new_admin_token) = admin_secret(config.admin_token_file.as_deref())?;
-    let service = Service::start(store, Some(&secret), config.settings.clone()).await?;
     let listener = tokio::net::TcpListener::bind(config.addr)
         .await
         .map_err(|e| ServiceError::Config {
@@ -100,6 +99,11 @@ pub async fn start(config: ServeConfig) -> Result<Running, ServiceError> {
         expected: "a bound address".into(),
         found: e.to_string(),
     })?;
+    let mut settings = config.settings.clone();
+    if settings.public_url.is_empty() {
+        settings.public_url = format!("http://{addr}");
+    }
+    let service = Service::start(store, Some(&secret), settings).await?;
     let app = router(
         AppState {
             service: service.clone(),

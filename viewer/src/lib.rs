@@ -46,6 +46,9 @@ pub fn App() -> impl IntoView {
     if let Some(url) = load::loading::query_param("label") {
         labels.active.set(true);
         crate::label::actions::open_url(labels, state, url);
+    } else if let Some(invite) = load::loading::query_param("invite") {
+        labels.active.set(true);
+        crate::label::service_link::start(labels, state, invite);
     }
 
     let rewards = move || {

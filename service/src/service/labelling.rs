@@ -6,6 +6,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use ddt_learn::dataset::file::dataset_bytes;
+use ddt_learn::dataset::{PairRecord, Split};
 
 use crate::answer::Answer;
 use crate::error::ServiceError;
@@ -143,8 +144,8 @@ impl Service {
     }
 
     /// A dataset file of `pairs` (each handed to the annotator of `token`) with only the
-    /// observations they show: the clips the label tab plays. Pair `k` of the file is
-    /// `pairs[k]`; `extra.source_pairs` lists them.
+    /// observations they show: the clips the label tab plays, without the pool's labels (0.5)
+    /// or true returns (0). Pair `k` of the file is `pairs[k]`; `extra.source_pairs` lists them.
     pub fn pairs_file(&self, token: &str, pairs: &[usize]) -> Result<Vec<u8>, ServiceError> {
         if pairs.is_empty() || pairs.len() > MAX_HELD {
             return Err(ServiceError::bad(
@@ -178,8 +179,19 @@ impl Service {
             }
             (pool.dataset.clone(), pool.row.name.clone())
         };
-        let records: Vec<_> = pairs.iter().map(|&p| dataset.pairs[p]).collect();
+        // The pool's own labels and true returns stay on the service: an annotator sees clips.
+        let records: Vec<_> = pairs
+            .iter()
+            .map(|&p| PairRecord {
+                label: 0.5,
+                split: Split::Train,
+                ..dataset.pairs[p]
+            })
+            .collect();
         let mut out = dataset.subset(&records);
+        for s in &mut out.snippets {
+            s.true_return = 0.0;
+        }
         out.meta
             .extra
             .insert("source_pairs".into(), serde_json::json!(pairs));

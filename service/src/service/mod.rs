@@ -35,7 +35,8 @@ pub struct ServiceSettings {
     pub lease_ms: i64,
     /// How long an invite link works.
     pub invite_ms: i64,
-    /// The address invite links point at (`http://127.0.0.1:8080`).
+    /// The address invite links point at (`http://127.0.0.1:8080`; empty: the address the
+    /// service listens on).
     pub public_url: String,
 }
 

@@ -17,7 +17,7 @@ pub struct PoolParams {
     pub name: String,
     /// Annotators per pair (default: the service's `--overlap`).
     pub overlap: Option<usize>,
-    /// `random` (default) or `uncertain`.
+    /// `random` (the default, and for now the only rule).
     pub rule: Option<String>,
     /// Lease of a handed-out pair, seconds (default: the service's).
     pub lease_s: Option<f64>,
@@ -125,8 +125,12 @@ impl Service {
             ));
         }
         let rule = params.rule.clone().unwrap_or_else(|| "random".into());
-        if !matches!(rule.as_str(), "random" | "uncertain") {
-            return Err(ServiceError::bad("rule", "random or uncertain", rule));
+        if rule != "random" {
+            return Err(ServiceError::bad(
+                "rule",
+                "random (the uncertain rule waits for the service's live tree)",
+                rule,
+            ));
         }
         let lease_ms = match params.lease_s {
             Some(s) if !(1.0..=30.0 * 86_400.0).contains(&s) => {

@@ -44,10 +44,7 @@ fn config(a: &ServeRunArgs) -> Result<ServeConfig> {
             overlap: a.overlap,
             lease_ms: (a.lease * 1000.0) as i64,
             invite_ms: (a.invite_days * 86_400_000.0) as i64,
-            public_url: a
-                .public_url
-                .clone()
-                .unwrap_or_else(|| format!("http://{}", a.addr)),
+            public_url: a.public_url.clone().unwrap_or_default(),
         },
         max_pool_bytes: a.max_pool_mb << 20,
         limits: StoreLimits {

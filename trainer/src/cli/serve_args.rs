@@ -75,7 +75,7 @@ pub(crate) struct ServeRunArgs {
     /// Days an invite link works.
     #[arg(long, default_value_t = 7.0)]
     pub invite_days: f64,
-    /// The address invite links point at (default: http://ADDR).
+    /// The address invite links point at (default: http:// and the address it listens on).
     #[arg(long)]
     pub public_url: Option<String>,
     /// The most a pool upload may hold, MiB.

@@ -14,6 +14,7 @@ use leptos::task::spawn_local;
 
 use crate::background::now_ms;
 use crate::label::schedule::PAGE;
+use crate::label::service_link;
 use crate::label::session::{predicted_preference, Choice, LabelSession};
 use crate::label::state::{LabelState, Pool};
 use crate::label::storage;
@@ -201,19 +202,32 @@ pub fn act(ls: LabelState, app: AppState, action: Action) {
         Action::Answer(_) => predicted_now(ls),
         _ => None,
     };
+    let (mut given, mut taken_back) = (None, None);
     ls.session.update(|s| {
         let Some(s) = s.as_mut() else {
             return;
         };
         labels_changed = match action {
-            Action::Answer(c) => s.answer(c, js_sys::Date::now(), predicted).is_some(),
+            Action::Answer(c) => {
+                given = s.answer(c, js_sys::Date::now(), predicted);
+                given.is_some()
+            }
             Action::Skip => {
                 s.skip();
                 false
             }
-            Action::Undo => s.undo().is_some(),
+            Action::Undo => {
+                taken_back = s.undo();
+                taken_back.is_some()
+            }
         };
     });
+    if let Some(label) = given {
+        service_link::answered(ls, app, &label);
+    }
+    if let Some(label) = taken_back {
+        service_link::undone(ls, &label);
+    }
     if let Some(s) = ls.session.get_untracked() {
         if let Err(e) = storage::save(&s) {
             ls.message.set(Some(e));
@@ -294,8 +308,11 @@ fn show_next(ls: LabelState, app: AppState) {
     });
     ls.playback.frame.set(0.0);
     let Some(shown) = shown else {
+        // A service's batch is done: the next one, once its answers are acknowledged.
+        service_link::batch_done(ls, app);
         return;
     };
+    ls.service.shown_at.set_value(js_sys::Date::now());
     let (left, _) = shown.sides(&pool.dataset);
     let steps = pool.dataset.snippet_steps(left);
     let row = pool.dataset.observations.row(steps[steps.len() / 2]);

@@ -3,11 +3,17 @@
 //! tree learns from the answers ([`training`], on ddt-learn, the code `ddt-train` trains with)
 //! in a Web Worker ([`worker`], its messages [`wire`]) or, where none starts, in slices between
 //! the page's frames; both follow one policy ([`schedule`]). [`actions`] is what the page does
-//! on each event; [`state`] its signals.
+//! on each event; [`state`] its signals. With `?invite=` the tab is the label service's client
+//! ([`service_link`], its pure part [`remote`], the browser's side [`service_io`], its line
+//! [`service_view`]).
 
 pub mod actions;
 pub mod cartpole_drawing;
+pub mod remote;
 pub mod schedule;
+pub mod service_io;
+pub mod service_link;
+pub mod service_view;
 pub mod session;
 pub mod snippet_view;
 pub mod state;

@@ -69,6 +69,8 @@ pub struct LabelState {
     pub training: Training,
     /// What a frame gap or a slow answer is made of.
     pub timing: Timing,
+    /// The label service this tab answers for (`?invite=`), if any.
+    pub service: crate::label::service_link::ServiceLink,
 }
 
 /// How the snippets play, and what the page shows beside them.
@@ -154,6 +156,7 @@ impl LabelState {
                 trees_shown: RwSignal::new(0),
                 longest: RwSignal::new((0.0, 0.0)),
             },
+            service: crate::label::service_link::ServiceLink::new(),
         }
     }
 }

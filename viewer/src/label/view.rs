@@ -1,7 +1,8 @@
 //! The label tab: the two snippets of a pair side by side, the answer buttons and keys
 //! (Left / Right arrow, Down or `=` for equally good, `s` skip, Backspace undo), progress,
 //! the tree learning from the answers, and the files in and out. Hooks for tests on the root:
-//! `data-pair-index`, `data-left-snippet`, `data-right-snippet`, `data-labelled`,
+//! `data-pair-index`, `data-source-pair` (the pool pair, for a label service's batch),
+//! `data-swapped` (b on the left), `data-left-snippet`, `data-right-snippet`, `data-labelled`,
 //! `data-agreement` (percent, once a tree exists: on the held-out answers that pick its epoch),
 //! `data-foresight` (percent of the decided answers the tree on screen predicted before
 //! training on them, once there are any), `data-update-ms` (last answer to updated
@@ -293,13 +294,19 @@ pub fn LabelView() -> impl IntoView {
             .map(|f| format!("{f:.1}"))
     };
     let done = move || {
-        (ls.pool.with(Option::is_some) && shown().is_none()).then(
-            || view! { <p class="done">"Every pair is labelled: download the labels below."</p> },
-        )
+        let text = if ls.service.joined.with(Option::is_some) {
+            "This batch is labelled: the next comes once the service has its answers."
+        } else {
+            "Every pair is labelled: download the labels below."
+        };
+        (ls.pool.with(Option::is_some) && shown().is_none() && !ls.service.finished.get())
+            .then(|| view! { <p class="done">{text}</p> })
     };
     view! {
         <section id="label-view" class="label-view"
             data-pair-index=move || shown().map(|s| s.pair.to_string())
+            data-source-pair=move || shown().and_then(|s| ls.service.source_pairs.with(|p| p.get(s.pair).map(usize::to_string)))
+            data-swapped=move || shown().map(|s| s.swapped.to_string())
             data-left-snippet=move || sides().map(|s| s.0.to_string())
             data-right-snippet=move || sides().map(|s| s.1.to_string())
             data-labelled=move || labelled().to_string()
@@ -317,6 +324,7 @@ pub fn LabelView() -> impl IntoView {
             }>
             <h2>"label pairs"</h2>
             <PoolSources />
+            <crate::label::service_view::ServiceStatus />
             {move || ls.message.get().map(|m| view! { <div class="error" id="label-error">{m}</div> })}
             {move || ls.pool.get().map(|p| view! { <p class="pool-name" id="pool-name">{p.name.clone()}</p> })}
             <div class="pair"><SnippetView side=Side::Left /><SnippetView side=Side::Right /></div>
