@@ -14,6 +14,7 @@ pub mod api;
 pub mod auth;
 pub mod clock;
 pub mod error;
+pub mod live_tree;
 pub mod load;
 pub mod queue;
 pub mod server;

@@ -1,5 +1,6 @@
 //! Which pair an annotator labels next: each pair to label goes to `overlap` people, in the
-//! pool's order (a seeded shuffle), never twice to one person; a pair handed out is leased, and
+//! pool's order (a seeded shuffle, or the live tree's most uncertain first), never twice to one
+//! person; a pair handed out is leased, and
 //! a lease that runs out unanswered puts the pair back at the front of the queue. Pure
 //! bookkeeping in memory, rebuilt from the database at start.
 
@@ -48,6 +49,13 @@ impl PairQueue {
             expiries: VecDeque::new(),
             returned: VecDeque::new(),
         }
+    }
+
+    /// Hands out pairs in a new order (a new tree's most uncertain first): every annotator's
+    /// place starts over; pairs they had are still never given twice.
+    pub fn reorder(&mut self, order: Vec<usize>) {
+        self.order = order;
+        self.cursors.clear();
     }
 
     fn open(&self, pair: usize, annotator: i64) -> bool {

@@ -161,6 +161,89 @@ async fn three_people_label_a_pool_twice_over_and_the_export_holds_the_majority(
     }
     let listed = export.meta.extra["service"]["answers"].as_array().unwrap();
     assert_eq!(listed.len(), given.len());
+
+    // The live tree (every 20 answers, in the background): it catches up with the answers.
+    let stats = wait_for_tree(&c, id, given.len()).await;
+    let info = &stats["tree"];
+    assert!(info["version"].as_u64().unwrap() >= 2, "{info}");
+    let agreement = info["validation_agreement"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&agreement), "{info}");
+    let (s, tree) = c.admin_get(&format!("/api/pools/{id}/tree")).await;
+    assert_eq!(s, 200);
+    let tree = ddt_core::RewardTree::from_json(&tree.to_string()).unwrap();
+    assert_eq!(tree.input_len(), 3);
+    running.stop().await.unwrap();
+}
+
+/// Polls the stats until the live tree was trained on at least `answers - 19` answers (the
+/// last retraining comes after every 20) and none is training.
+async fn wait_for_tree(c: &Client, pool: i64, answers: usize) -> serde_json::Value {
+    for _ in 0..600 {
+        let (_, stats) = c.admin_get(&format!("/api/pools/{pool}/stats")).await;
+        let on = stats["tree"]["answers"].as_u64().unwrap_or(0) as usize;
+        if on + 20 > answers && !stats["training"].as_bool().unwrap_or(true) {
+            assert!(stats["tree_error"].is_null(), "{stats}");
+            return stats;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    panic!("no live tree on {answers} answers within 30 s");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_uncertain_rule_hands_out_the_live_trees_least_sure_pairs_first() {
+    let dir = temp_dir("uncertain");
+    let db = fresh_db(&dir, "uncertain").await;
+    let (running, c) = serve(config(&dir, &db)).await;
+    let (s, pool) = c.upload("name=u&rule=uncertain&seed=2", pool_bytes()).await;
+    assert_eq!(s, 201, "{pool}");
+    let id = pool["id"].as_i64().unwrap();
+    let data = common::pool();
+    let ada = c.annotator(id, "ada").await;
+    let mut given = Vec::new();
+    while given.len() < 20 {
+        let (_, next) = c.next(&ada, 1).await;
+        let p = next["pairs"][0]["pair"].as_u64().unwrap() as usize;
+        let r = &data.pairs[p];
+        let b = data.snippets[r.b].true_return > data.snippets[r.a].true_return;
+        let body = json!({ "client_id": format!("u{p}"), "pair": p, "answer": if b { "right" } else { "left" }, "shown_swapped": false, "took_ms": 1 });
+        assert_eq!(c.answer(&ada, body).await.0, 201);
+        given.push(p);
+    }
+    wait_for_tree(&c, id, 20).await;
+    let (_, tree) = c.admin_get(&format!("/api/pools/{id}/tree")).await;
+    let tree = ddt_core::RewardTree::from_json(&tree.to_string()).unwrap();
+    // A second person gets the tree's least sure open pairs first (overlap 1: ada's are done).
+    let order = ddt_service::live_tree::most_uncertain_first(
+        &tree,
+        &data,
+        &(0..data.pairs.len()).collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let open: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|p| !given.contains(p))
+        .collect();
+    let bo = c.annotator(id, "bo").await;
+    let (_, next) = c.next(&bo, 5).await;
+    let got: Vec<usize> = next["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pair"].as_u64().unwrap() as usize)
+        .collect();
+    assert_eq!(got, open[..5].to_vec());
+    // ada's next pairs: the least sure ones neither had.
+    let (_, next) = c.next(&ada, 3).await;
+    let got: Vec<usize> = next["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pair"].as_u64().unwrap() as usize)
+        .collect();
+    assert_eq!(got, open[5..8].to_vec());
+    assert_eq!(c.upload("name=v&rule=hardest", pool_bytes()).await.0, 400);
     running.stop().await.unwrap();
 }
 

@@ -125,3 +125,14 @@ pub(crate) async fn export(
     )
         .into_response())
 }
+
+/// `GET /api/pools/{id}/tree`: the live tree, a tree file (`shared/FORMAT.md`).
+pub(crate) async fn tree(
+    State(s): State<AppState>,
+    id: Result<Path<i64>, PathRejection>,
+    headers: HeaderMap,
+) -> Result<Response, ServiceError> {
+    s.service.check_admin(token(&headers)?)?;
+    let json = s.service.tree_json(path_id(id)?)?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], json).into_response())
+}

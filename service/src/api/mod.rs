@@ -49,6 +49,7 @@ pub fn router(state: AppState, www: Option<&std::path::Path>, allow_origins: &[S
         .route("/api/invites/{id}", delete(admin::revoke))
         .route("/api/pools/{id}/stats", get(admin::stats))
         .route("/api/pools/{id}/export", get(admin::export))
+        .route("/api/pools/{id}/tree", get(admin::tree))
         .route("/api/join", post(annotate::join))
         .route("/api/next", get(annotate::next))
         .route("/api/pairs", get(annotate::pairs))

@@ -1,6 +1,7 @@
 //! An annotator's side: the next pairs, their clips, and answers, each acknowledged once stored.
 
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
@@ -285,8 +286,9 @@ impl Service {
         }))
     }
 
-    /// Stores an answer of the annotator of `token`; acknowledged once committed.
-    pub async fn answer(&self, token: &str, a: &AnswerIn) -> Result<Ack, ServiceError> {
+    /// Stores an answer of the annotator of `token`; acknowledged once committed. Every
+    /// `retrain_every` answers the pool's live tree retrains in the background.
+    pub async fn answer(self: &Arc<Self>, token: &str, a: &AnswerIn) -> Result<Ack, ServiceError> {
         let row = match self.check_answer(token, a)? {
             Checked::Duplicate(answered) => {
                 return Ok(Ack {
@@ -307,10 +309,16 @@ impl Service {
                 }
                 let n = hub.per_annotator.entry(row.annotator_id).or_default();
                 *n += 1;
+                let answered = *n;
+                if let Some(pool) = hub.pools.get_mut(&row.pool_id).filter(|_| !skip) {
+                    pool.answers += 1;
+                }
+                drop(hub);
+                self.maybe_retrain(row.pool_id);
                 Ok(Ack {
                     client_id: row.client_id,
                     duplicate: false,
-                    answered: *n,
+                    answered,
                 })
             }
             Err(e) => {
@@ -328,7 +336,11 @@ impl Service {
     }
 
     /// A retry of an answer still on its way to the database: waits (up to 10 s) for its fate.
-    async fn wait_for_pending(&self, token: &str, a: &AnswerIn) -> Result<Ack, ServiceError> {
+    async fn wait_for_pending(
+        self: &Arc<Self>,
+        token: &str,
+        a: &AnswerIn,
+    ) -> Result<Ack, ServiceError> {
         for _ in 0..1000 {
             tokio::time::sleep(Duration::from_millis(10)).await;
             let state = self.hub().answers.get(&a.client_id).map(|k| k.stored);

@@ -4,6 +4,7 @@
 //! [`Writer`] and is acknowledged only once committed.
 
 mod labelling;
+mod live;
 mod pools;
 mod results;
 
@@ -35,6 +36,8 @@ pub struct ServiceSettings {
     pub lease_ms: i64,
     /// How long an invite link works.
     pub invite_ms: i64,
+    /// Retrain a pool's live tree after this many new answers (0: never).
+    pub retrain_every: usize,
     /// The address invite links point at (`http://127.0.0.1:8080`; empty: the address the
     /// service listens on).
     pub public_url: String,
@@ -46,6 +49,20 @@ pub(crate) struct LivePool {
     pub row: PoolRow,
     pub dataset: Arc<PreferenceDataset>,
     pub queue: PairQueue,
+    /// Stored answers that are not skips.
+    pub answers: usize,
+    /// The live tree and its training's state.
+    pub live: LiveState,
+}
+
+/// A pool's live tree: the latest, what it was trained on, whether one is training.
+#[derive(Debug, Default)]
+pub(crate) struct LiveState {
+    pub tree: Option<crate::live_tree::LiveTree>,
+    pub trained_on: usize,
+    pub training: bool,
+    pub trees: u64,
+    pub error: Option<String>,
 }
 
 /// An answer the service knows (stored, or on its way to the database).
@@ -101,6 +118,8 @@ pub(crate) fn live_pool(row: PoolRow, file: &[u8]) -> Result<LivePool, ServiceEr
         row,
         dataset: Arc::new(dataset),
         queue,
+        answers: 0,
+        live: LiveState::default(),
     })
 }
 
@@ -223,6 +242,9 @@ async fn restore_queues(store: &Store, hub: &mut Hub, now: i64) -> Result<(), Se
         );
     }
     for (id, pool) in &mut hub.pools {
+        pool.answers = answered
+            .get(id)
+            .map_or(0, |v| v.iter().filter(|a| !a.2).count());
         pool.queue.restore(
             assigned.get(id).map_or(&[][..], |v| v),
             answered.get(id).map_or(&[][..], |v| v),

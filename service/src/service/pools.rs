@@ -17,7 +17,8 @@ pub struct PoolParams {
     pub name: String,
     /// Annotators per pair (default: the service's `--overlap`).
     pub overlap: Option<usize>,
-    /// `random` (the default, and for now the only rule).
+    /// `random` (the default) or `uncertain` (the live tree's most uncertain pairs first, once
+    /// it exists).
     pub rule: Option<String>,
     /// Lease of a handed-out pair, seconds (default: the service's).
     pub lease_s: Option<f64>,
@@ -125,12 +126,8 @@ impl Service {
             ));
         }
         let rule = params.rule.clone().unwrap_or_else(|| "random".into());
-        if rule != "random" {
-            return Err(ServiceError::bad(
-                "rule",
-                "random (the uncertain rule waits for the service's live tree)",
-                rule,
-            ));
+        if !matches!(rule.as_str(), "random" | "uncertain") {
+            return Err(ServiceError::bad("rule", "random or uncertain", rule));
         }
         let lease_ms = match params.lease_s {
             Some(s) if !(1.0..=30.0 * 86_400.0).contains(&s) => {

@@ -68,6 +68,12 @@ pub struct PoolStats {
     pub fleiss: Option<FleissKappa>,
     /// Each annotator against the others' majority.
     pub majority: Vec<MajorityAgreement>,
+    /// The live tree's numbers (None before the first).
+    pub tree: Option<crate::live_tree::LiveTreeInfo>,
+    /// A live tree is training now.
+    pub training: bool,
+    /// Why the last training failed, if it did.
+    pub tree_error: Option<String>,
 }
 
 fn merged_answers(
@@ -174,6 +180,15 @@ impl Service {
             })
             .collect();
         let merged = merged_answers(&dataset, &row.name, &row.fingerprint, &names, &answers)?;
+        let (tree, training, tree_error) = {
+            let hub = self.hub();
+            let live = hub.pools.get(&pool).map(|p| &p.live);
+            (
+                live.and_then(|l| l.tree.as_ref().map(|t| t.info.clone())),
+                live.is_some_and(|l| l.training),
+                live.and_then(|l| l.error.clone()),
+            )
+        };
         let here = Path::new(&row.name);
         let (cohen, fleiss, majority) = match &merged {
             Some(m) => (
@@ -196,27 +211,52 @@ impl Service {
             cohen,
             fleiss,
             majority,
+            tree,
+            training,
+            tree_error,
         })
+    }
+
+    /// The consensus of `pool`'s answers so far (None before any answer that is not a skip).
+    pub(crate) async fn consensus(
+        &self,
+        pool: i64,
+        labels: ExportLabels,
+    ) -> Result<Option<Consensus>, ServiceError> {
+        let (dataset, row, names, answers, _) = self.pool_answers(pool).await?;
+        let Some(merged) = merged_answers(&dataset, &row.name, &row.fingerprint, &names, &answers)?
+        else {
+            return Ok(None);
+        };
+        let file = PathBuf::from(format!("{}-consensus.safetensors", row.name));
+        let choice = match labels {
+            ExportLabels::Majority => LabelChoice::Majority,
+            ExportLabels::Mean => LabelChoice::Mean,
+        };
+        Ok(Some(Consensus {
+            dataset: choose_labels(&file, &merged, &choice)?,
+            file,
+            row,
+            names,
+            answers,
+        }))
     }
 
     /// The consensus dataset file of `pool`: one pair per answered pool pair, labelled as
     /// `labels` says, every answer (skips too) under `extra.service.answers`.
     pub async fn export(&self, pool: i64, labels: ExportLabels) -> Result<Vec<u8>, ServiceError> {
-        let (dataset, row, names, answers, _) = self.pool_answers(pool).await?;
-        let merged = merged_answers(&dataset, &row.name, &row.fingerprint, &names, &answers)?
+        let c = self
+            .consensus(pool, labels)
+            .await?
             .ok_or_else(|| ServiceError::NotFound(format!("pool {pool} has no answers yet")))?;
-        let here = PathBuf::from(format!("{}-consensus.safetensors", row.name));
-        let choice = match labels {
-            ExportLabels::Majority => LabelChoice::Majority,
-            ExportLabels::Mean => LabelChoice::Mean,
-        };
-        let mut out = choose_labels(&here, &merged, &choice)?;
-        let listed: Vec<serde_json::Value> = answers
+        let mut out = c.dataset;
+        let listed: Vec<serde_json::Value> = c
+            .answers
             .iter()
             .map(|a| {
                 serde_json::json!({
                     "pair": a.pair,
-                    "labeller": names.get(&a.annotator_id),
+                    "labeller": c.names.get(&a.annotator_id),
                     "answer": a.answer.name(),
                     "shown_swapped": a.shown_swapped,
                     "label": a.answer.label(a.shown_swapped),
@@ -228,21 +268,43 @@ impl Service {
             .collect();
         out.meta.extra.insert(
             "service".into(),
-            serde_json::json!({ "pool": row.name, "pool_id": row.id, "labels": labels, "answers": listed }),
+            serde_json::json!({ "pool": c.row.name, "pool_id": c.row.id, "labels": labels, "answers": listed }),
         );
-        let bytes = dataset_bytes(&here, &out)?;
+        let bytes = dataset_bytes(&c.file, &out)?;
+        let name = match labels {
+            ExportLabels::Majority => "majority",
+            ExportLabels::Mean => "mean",
+        };
+        let fingerprint = ddt_learn::dataset::file::fingerprint(&bytes);
+        let n = c.answers.len() as i64;
         self.store
-            .insert_export(
-                pool,
-                match labels {
-                    ExportLabels::Majority => "majority",
-                    ExportLabels::Mean => "mean",
-                },
-                answers.len() as i64,
-                &ddt_learn::dataset::file::fingerprint(&bytes),
-                crate::clock::now_ms(),
-            )
+            .insert_export(pool, name, n, &fingerprint, crate::clock::now_ms())
             .await?;
         Ok(bytes)
     }
+
+    /// `pool`'s live tree as a tree file's JSON (404 before the first).
+    pub fn tree_json(&self, pool: i64) -> Result<String, ServiceError> {
+        let hub = self.hub();
+        let p = hub
+            .pools
+            .get(&pool)
+            .ok_or_else(|| ServiceError::NotFound(format!("no pool {pool}")))?;
+        p.live
+            .tree
+            .as_ref()
+            .map(|t| t.tree.to_json())
+            .ok_or_else(|| ServiceError::NotFound(format!("pool {pool} has no live tree yet")))
+    }
+}
+
+/// A pool's consensus and what it was made from.
+pub(crate) struct Consensus {
+    /// One pair per answered pool pair.
+    pub dataset: PreferenceDataset,
+    /// Its file name.
+    pub file: PathBuf,
+    pub row: crate::store::PoolRow,
+    pub names: BTreeMap<i64, String>,
+    pub answers: Vec<AnswerRow>,
 }

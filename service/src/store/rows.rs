@@ -22,7 +22,7 @@ pub struct PoolRow {
     pub pairs: i64,
     /// How many people answer each pair.
     pub overlap: i64,
-    /// How the next pair is chosen (`random`).
+    /// How the next pair is chosen (`random` / `uncertain`).
     pub rule: String,
     /// How long a handed-out pair stays with its annotator.
     pub lease_ms: i64,

@@ -119,6 +119,7 @@ pub fn config(dir: &Path, db: &DbLocation) -> ServeConfig {
         allow_origins: vec!["http://allowed.example".into()],
         settings: ServiceSettings {
             overlap: 1,
+            retrain_every: 20,
             lease_ms: 600_000,
             invite_ms: 86_400_000,
             public_url: "http://127.0.0.1:8080".into(),

@@ -42,6 +42,7 @@ fn config(a: &ServeRunArgs) -> Result<ServeConfig> {
         allow_origins: a.allow_origins.clone(),
         settings: ServiceSettings {
             overlap: a.overlap,
+            retrain_every: a.retrain_every,
             lease_ms: (a.lease * 1000.0) as i64,
             invite_ms: (a.invite_days * 86_400_000.0) as i64,
             public_url: a.public_url.clone().unwrap_or_default(),
@@ -84,6 +85,7 @@ fn export(db: &str, pool: &str, labels: LabelsArg, out: &std::path::Path) -> Res
         let store = Store::open(&db, StoreLimits::default()).await?;
         let settings = ServiceSettings {
             overlap: 1,
+            retrain_every: 0,
             lease_ms: 600_000,
             invite_ms: 86_400_000,
             public_url: String::new(),
@@ -142,6 +144,7 @@ fn bench(a: &ServeBenchArgs) -> Result<()> {
             allow_origins: Vec::new(),
             settings: ServiceSettings {
                 overlap: a.annotators,
+                retrain_every: a.retrain_every,
                 lease_ms: 600_000,
                 invite_ms: 86_400_000,
                 public_url: String::new(),

@@ -69,6 +69,9 @@ pub(crate) struct ServeRunArgs {
     /// Annotators per pair, for pools uploaded without `overlap`.
     #[arg(long, default_value_t = 1)]
     pub overlap: usize,
+    /// Retrain each pool's live tree after this many new answers, in the background (0: never).
+    #[arg(long, default_value_t = 50)]
+    pub retrain_every: usize,
     /// Seconds a handed-out pair stays with its annotator before it goes back to the queue.
     #[arg(long, default_value_t = 600.0)]
     pub lease: f64,
@@ -108,6 +111,9 @@ pub(crate) struct ServeBenchArgs {
     /// Pairs each /api/next asks for.
     #[arg(long, default_value_t = 4)]
     pub held: usize,
+    /// Retrain the live tree after this many answers, as `serve` does (0: never).
+    #[arg(long, default_value_t = 50)]
+    pub retrain_every: usize,
     /// Print the report as one JSON line.
     #[arg(long)]
     pub json: bool,
