@@ -10,7 +10,8 @@
 // comes back. Checks: every answer the pages count as acknowledged is stored exactly once; the
 // answers given offline arrived after the reconnect; the export (`ddt-train serve export`)
 // trains with `ddt-train train` to >= 95% on the standard CartPole validation pairs; the
-// service's Cohen's and Fleiss' kappa equal a count over the exported answers. Prints "N passed,
+// service's Cohen's and Fleiss' kappa equal a count over the exported answers, and its admin page
+// (/admin) shows them with the live tree. Prints "N passed,
 // M failed"; exits non-zero on any failure.
 import { readFile, mkdir, rm } from "node:fs/promises";
 import { join, resolve } from "node:path";
@@ -187,6 +188,19 @@ try {
   const pE = [0, 1, 2].reduce((s, j) => s + (counts.reduce((t, c) => t + c[j], 0) / N) ** 2, 0);
   result.fleiss = (pBar - pE) / (1 - pE);
   check("Fleiss' kappa equals a hand count", Math.abs(result.fleiss - stats.fleiss.kappa) < 1e-9, `${result.fleiss} vs ${stats.fleiss.kappa}`);
+
+  // The admin's page shows the same numbers, and the live tree.
+  const adminPage = await pages[0].context.newPage();
+  await adminPage.goto(`${base}/admin`);
+  await adminPage.fill("#token", admin);
+  await adminPage.dispatchEvent("#token", "change");
+  const shown = await adminPage.waitForFunction((k) => document.querySelector("#fleiss")?.textContent === k, stats.fleiss.kappa.toFixed(3), { timeout: 10000 }).then(() => true, () => false);
+  check("the admin page shows the pool's Fleiss' kappa", shown, await adminPage.textContent("#cards").catch(() => "no cards"));
+  const rows = await adminPage.$$eval("#annotators tbody tr", (r) => r.length);
+  check("the admin page lists the three annotators", rows === 3, `${rows} rows`);
+  const treeShown = await adminPage.waitForFunction(() => /live tree v[0-9]+ on [0-9]+ answers/.test(document.querySelector("#cards")?.textContent ?? ""), null, { timeout: 60000 }).then(() => true, () => false);
+  check("the admin page shows the live tree and its held-out agreement", treeShown, await adminPage.textContent("#cards").catch(() => ""));
+  await adminPage.screenshot({ path: join(shots, "service-admin.png"), fullPage: true });
 
   // The export trains natively.
   const run = (args) => execFileSync(ddtTrain, args, { maxBuffer: 1 << 26 }).toString();

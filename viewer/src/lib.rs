@@ -48,7 +48,7 @@ pub fn App() -> impl IntoView {
         crate::label::actions::open_url(labels, state, url);
     } else if let Some(invite) = load::loading::query_param("invite") {
         labels.active.set(true);
-        crate::label::service_link::start(labels, state, invite);
+        crate::label::service_batches::start(labels, state, invite);
     }
 
     let rewards = move || {

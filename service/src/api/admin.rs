@@ -22,6 +22,11 @@ pub(crate) fn query<T>(q: Result<Query<T>, QueryRejection>) -> Result<T, Service
         .map_err(|e| ServiceError::bad("query string", "this endpoint's parameters", e.body_text()))
 }
 
+/// `GET /admin`: the admin's page (it asks for the token and reads the stats every 2 s).
+pub(crate) async fn page() -> Response {
+    axum::response::Html(include_str!("admin.html")).into_response()
+}
+
 /// `GET /api/health`.
 pub(crate) async fn health(State(s): State<AppState>) -> Response {
     Json(serde_json::json!({ "ok": true, "database": s.service.store.backend.name() }))

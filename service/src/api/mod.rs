@@ -40,6 +40,7 @@ pub(crate) fn token(headers: &HeaderMap) -> Result<&str, ServiceError> {
 /// The API, the explorer's files from `www` (when given) and the origin rule.
 pub fn router(state: AppState, www: Option<&std::path::Path>, allow_origins: &[String]) -> Router {
     let api = Router::new()
+        .route("/admin", get(admin::page))
         .route("/api/health", get(admin::health))
         .route(
             "/api/pools",

@@ -1,13 +1,19 @@
 //! Retraining a pool's live tree in the background ([`crate::live_tree`]): started from an
 //! answer's acknowledgement, one training per pool at a time, never holding the lock while it
-//! trains; a tree that lands reorders an `uncertain` pool's queue.
+//! trains, and at most one start every [`MIN_GAP`] per pool (a fast team, or a load test, would
+//! otherwise keep a core training back to back); a tree that lands reorders an `uncertain`
+//! pool's queue.
 
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use ddt_learn::dataset::Split;
 
 use crate::live_tree::{most_uncertain_first, train_tree};
 use crate::service::{ExportLabels, Service};
+
+/// The least time between the end of one training of a pool's tree and the start of the next.
+pub const MIN_GAP: Duration = Duration::from_secs(2);
 
 impl Service {
     /// Starts a retraining of `pool`'s tree when `retrain_every` answers came since the last and
@@ -20,6 +26,24 @@ impl Service {
                 return;
             };
             if every == 0 || p.live.training || p.answers < p.live.trained_on + every {
+                return;
+            }
+            let wait = p
+                .live
+                .last_done
+                .map_or(Duration::ZERO, |t| MIN_GAP.saturating_sub(t.elapsed()));
+            if !wait.is_zero() {
+                if !p.live.scheduled {
+                    p.live.scheduled = true;
+                    let me = self.clone();
+                    tokio::spawn(async move {
+                        tokio::time::sleep(wait).await;
+                        if let Some(p) = me.hub().pools.get_mut(&pool) {
+                            p.live.scheduled = false;
+                        }
+                        me.maybe_retrain(pool);
+                    });
+                }
                 return;
             }
             p.live.training = true;
@@ -54,6 +78,7 @@ impl Service {
         };
         p.live.training = false;
         p.live.trained_on = answers;
+        p.live.last_done = Some(Instant::now());
         match trained {
             Ok(Some(t)) => {
                 p.live.trees = t.info.version;

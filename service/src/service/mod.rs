@@ -63,6 +63,9 @@ pub(crate) struct LiveState {
     pub training: bool,
     pub trees: u64,
     pub error: Option<String>,
+    /// When the last training ended, and whether a later start is already scheduled.
+    pub last_done: Option<std::time::Instant>,
+    pub scheduled: bool,
 }
 
 /// An answer the service knows (stored, or on its way to the database).

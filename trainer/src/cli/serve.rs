@@ -187,14 +187,15 @@ fn bench(a: &ServeBenchArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
-            "serve bench ({}, {} annotators, pool {} with {pairs} pairs, overlap {}, pairs per /api/next: {}, \
-             service and load in one process on 127.0.0.1): {} answers in {:.2} s = {:.0} answers/s; \
+            "serve bench ({}, {} annotators, pool {} with {pairs} pairs to label, overlap {}, pairs per /api/next: {}, \
+             live tree every {} answers, service and load in one process on 127.0.0.1): {} answers in {:.2} s = {:.0} answers/s; \
              answer latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; /api/next p50 {:.2} ms, p99 {:.2} ms; {} failed requests",
             db.backend.name(),
             report.annotators,
             a.pool.display(),
             a.annotators,
             a.held,
+            a.retrain_every,
             report.answers,
             report.seconds,
             report.per_second,

@@ -104,8 +104,8 @@ pub(crate) struct ServeBenchArgs {
     /// Stop after this many seconds.
     #[arg(long, default_value_t = 10.0)]
     pub seconds: f64,
-    /// Stop after this many answers (default: the pool's pairs x the annotators, every pair
-    /// answered by everyone: the overlap is the number of annotators).
+    /// Stop after this many answers (default: the pool's training pairs x the annotators, every
+    /// pair answered by everyone: the overlap is the number of annotators).
     #[arg(long)]
     pub max_answers: Option<usize>,
     /// Pairs each /api/next asks for.

@@ -223,7 +223,7 @@ pub fn act(ls: LabelState, app: AppState, action: Action) {
         };
     });
     if let Some(label) = given {
-        service_link::answered(ls, app, &label);
+        service_link::answered(ls, &label);
     }
     if let Some(label) = taken_back {
         service_link::undone(ls, &label);
@@ -308,8 +308,6 @@ fn show_next(ls: LabelState, app: AppState) {
     });
     ls.playback.frame.set(0.0);
     let Some(shown) = shown else {
-        // A service's batch is done: the next one, once its answers are acknowledged.
-        service_link::batch_done(ls, app);
         return;
     };
     ls.service.shown_at.set_value(js_sys::Date::now());

@@ -4,13 +4,14 @@
 //! in a Web Worker ([`worker`], its messages [`wire`]) or, where none starts, in slices between
 //! the page's frames; both follow one policy ([`schedule`]). [`actions`] is what the page does
 //! on each event; [`state`] its signals. With `?invite=` the tab is the label service's client
-//! ([`service_link`], its pure part [`remote`], the browser's side [`service_io`], its line
-//! [`service_view`]).
+//! ([`service_batches`] joins and opens batches, [`service_link`] keeps and sends the answers,
+//! [`remote`] their pure part, [`service_io`] the browser's side, [`service_view`] its line).
 
 pub mod actions;
 pub mod cartpole_drawing;
 pub mod remote;
 pub mod schedule;
+pub mod service_batches;
 pub mod service_io;
 pub mod service_link;
 pub mod service_view;

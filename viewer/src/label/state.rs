@@ -7,8 +7,10 @@ use ddt_core::RewardTree;
 use ddt_learn::dataset::PreferenceDataset;
 use ddt_learn::train_config::model_features;
 use leptos::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::background::{Lazy, Same};
+use crate::label::remote::Outbox;
 use crate::label::schedule::Shown;
 use crate::label::session::LabelSession;
 use crate::label::training::{LiveTrainer, TrainerStatus, TreeChoice};
@@ -70,7 +72,7 @@ pub struct LabelState {
     /// What a frame gap or a slow answer is made of.
     pub timing: Timing,
     /// The label service this tab answers for (`?invite=`), if any.
-    pub service: crate::label::service_link::ServiceLink,
+    pub service: ServiceLink,
 }
 
 /// How the snippets play, and what the page shows beside them.
@@ -156,12 +158,70 @@ impl LabelState {
                 trees_shown: RwSignal::new(0),
                 longest: RwSignal::new((0.0, 0.0)),
             },
-            service: crate::label::service_link::ServiceLink::new(),
+            service: ServiceLink::new(),
         }
     }
 }
 
 impl Default for LabelState {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// What joining gave this browser.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Joined {
+    /// The annotator's token.
+    pub token: String,
+    /// Their id.
+    pub annotator: i64,
+    /// Their name.
+    pub name: String,
+}
+
+/// The label service's client: who joined, the batch's pool pairs, the outbox, the connection
+/// ([`crate::label::service_link`], [`crate::label::service_batches`]).
+#[derive(Clone, Copy)]
+pub struct ServiceLink {
+    /// Joined (None: the tab labels a file, not for a service).
+    pub joined: RwSignal<Option<Joined>>,
+    /// Pool pair of each pair of the batch on screen.
+    pub source_pairs: RwSignal<Vec<usize>>,
+    /// Answers not yet acknowledged.
+    pub outbox: RwSignal<Outbox>,
+    /// The service answered the last request.
+    pub online: RwSignal<bool>,
+    /// The service has nothing more for this person.
+    pub finished: RwSignal<bool>,
+    /// A send loop runs.
+    pub sending: StoredValue<bool>,
+    /// An IndexedDB write runs (and another is wanted after it).
+    pub saving: StoredValue<(bool, bool)>,
+    /// A batch is being fetched.
+    pub fetching: StoredValue<bool>,
+    /// When the pair on screen was shown (ms since the epoch).
+    pub shown_at: StoredValue<f64>,
+}
+
+impl ServiceLink {
+    /// Not joined.
+    pub fn new() -> Self {
+        Self {
+            joined: RwSignal::new(None),
+            source_pairs: RwSignal::new(Vec::new()),
+            outbox: RwSignal::new(Outbox::default()),
+            online: RwSignal::new(true),
+            finished: RwSignal::new(false),
+            sending: StoredValue::new(false),
+            saving: StoredValue::new((false, false)),
+            fetching: StoredValue::new(false),
+            shown_at: StoredValue::new(0.0),
+        }
+    }
+}
+
+impl Default for ServiceLink {
     fn default() -> Self {
         Self::new()
     }
