@@ -119,8 +119,9 @@ fn export(db: &str, pool: &str, labels: LabelsArg, out: &std::path::Path) -> Res
 
 fn bench(a: &ServeBenchArgs) -> Result<()> {
     let file = std::fs::read(&a.pool).with_context(|| format!("reading {}", a.pool.display()))?;
+    // The pairs the service hands out: the pool's training pairs.
     let pairs = ddt_learn::dataset::file::parse_dataset(&a.pool, &file)?
-        .pairs
+        .pair_indices(ddt_learn::dataset::Split::Train)
         .len();
     if !(1..=64).contains(&a.annotators) {
         bail!(
@@ -188,7 +189,7 @@ fn bench(a: &ServeBenchArgs) -> Result<()> {
     } else {
         println!(
             "serve bench ({}, {} annotators, pool {} with {pairs} pairs to label, overlap {}, pairs per /api/next: {}, \
-             live tree every {} answers, service and load in one process on 127.0.0.1): {} answers in {:.2} s = {:.0} answers/s; \
+             live tree every {} answers (0: none), service and load in one process on 127.0.0.1): {} answers in {:.2} s = {:.0} answers/s; \
              answer latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; /api/next p50 {:.2} ms, p99 {:.2} ms; {} failed requests",
             db.backend.name(),
             report.annotators,

@@ -46,6 +46,8 @@ async fn join(invite: &str) -> Result<Joined, String> {
 
 /// Joins with `invite`, restores the outbox, sends it, and opens the first batch.
 pub fn start(ls: LabelState, app: AppState, invite: String) {
+    // Made here, under the page's owner (not inside the task below, which has none).
+    watch_batches(ls, app);
     spawn_local(async move {
         let j = match join(&invite).await {
             Ok(j) => j,
@@ -69,7 +71,6 @@ pub fn start(ls: LabelState, app: AppState, invite: String) {
         }
         ls.service.joined.set(Some(j));
         send(ls);
-        watch_batches(ls, app);
     });
 }
 
@@ -148,16 +149,19 @@ async fn fetch_batch(token: &str) -> Result<Option<(Vec<usize>, Vec<u8>)>, Strin
     Ok(Some((pairs, file)))
 }
 
-/// Opens the next batch whenever the one on screen is done and the outbox is empty.
+/// Opens a batch once joined, and the next whenever the one on screen is done and the outbox
+/// is empty.
 fn watch_batches(ls: LabelState, app: AppState) {
     Effect::new(move |_| {
-        let done = ls.pool.with(Option::is_some)
-            && ls
+        let batch_done = ls.pool.with(Option::is_none)
+            || ls
                 .session
-                .with(|s| s.as_ref().is_some_and(|s| s.current.is_none()))
+                .with(|s| s.as_ref().is_none_or(|s| s.current.is_none()));
+        let wanted = ls.service.joined.with(Option::is_some)
+            && batch_done
             && ls.service.outbox.with(|b| b.waiting.is_empty())
             && !ls.service.finished.get();
-        if done {
+        if wanted {
             next_batch(ls, app);
         }
     });
