@@ -25,8 +25,18 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
-/// Starts `ddt-train serve` on `db`; returns the child and its base URL.
-fn serve(dir: &Path, db: &str) -> (Child, String) {
+/// A service process, killed when dropped (also when a check fails and the test unwinds).
+struct Service(Child);
+
+impl Drop for Service {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `ddt-train serve` on `db`; returns the process and its base URL.
+fn serve(dir: &Path, db: &str) -> (Service, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
         .args(["serve", "--addr", "127.0.0.1:0", "--db", db, "--www"])
         .arg(dir.join("no-www"))
@@ -45,7 +55,7 @@ fn serve(dir: &Path, db: &str) -> (Child, String) {
         .find(|w| w.starts_with("http://"))
         .unwrap_or_else(|| panic!("no address in {line:?}"))
         .to_string();
-    (child, base)
+    (Service(child), base)
 }
 
 /// The client ids of pool `pool`'s stored answers.
@@ -98,8 +108,8 @@ async fn kill_mid_load(name: &str, db_arg: &str) {
         tokio::spawn(async move { drive(&http, &base, &people, limits).await.unwrap() })
     };
     tokio::time::sleep(Duration::from_millis(1500)).await;
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    child.0.kill().unwrap(); // SIGKILL
+    child.0.wait().unwrap();
     let outcome = load.await.unwrap();
     assert!(
         outcome.acked.len() > 100,
@@ -121,7 +131,7 @@ async fn kill_mid_load(name: &str, db_arg: &str) {
     assert!(after_kill.len() <= outcome.acked.len() + outcome.unacked.len());
 
     // Restarted, the service takes the unacknowledged answers again: each stored once.
-    let (mut child, base) = serve(&dir, db_arg);
+    let (child, base) = serve(&dir, db_arg);
     let mut duplicates = 0;
     for (k, answer) in &outcome.unacked {
         let r = http
@@ -139,8 +149,7 @@ async fn kill_mid_load(name: &str, db_arg: &str) {
         );
         duplicates += usize::from(status == 200);
     }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    drop(child);
     let all = stored(&db, id).await;
     let expected: HashSet<&String> = outcome
         .acked
