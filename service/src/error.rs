@@ -84,6 +84,15 @@ pub enum ServiceError {
     /// The service is shutting down or its writer stopped (503).
     #[error("the service is not taking writes: {0}")]
     Stopped(String),
+
+    /// A call to a service ([`crate::client`]) failed: no answer, or an error status.
+    #[error("the label service at {url}: {message}")]
+    Remote {
+        /// The endpoint called.
+        url: String,
+        /// Its status and message, or why there was no answer.
+        message: String,
+    },
 }
 
 impl ServiceError {
@@ -114,6 +123,7 @@ impl ServiceError {
                 StatusCode::SERVICE_UNAVAILABLE
             }
             Self::Corrupt { .. } | Self::Io { .. } => StatusCode::INTERNAL_SERVER_ERROR,
+            Self::Remote { .. } => StatusCode::BAD_GATEWAY,
         }
     }
 }

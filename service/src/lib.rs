@@ -7,11 +7,13 @@
 //!
 //! The flow: [`store`] (rows, migrations) <- [`writer`] (batched commits) <- [`service`]
 //! (pools, [`queue`], answers, results; in memory, rebuilt from the store at start) <- [`api`]
-//! (routes, auth, limits) <- [`server`] (listen, stop).
+//! (routes, auth, limits) <- [`server`] (listen, stop). [`client`] calls a running service as its
+//! admin (the RLHF loop's teacher).
 
 pub mod answer;
 pub mod api;
 pub mod auth;
+pub mod client;
 pub mod clock;
 pub mod error;
 pub mod live_tree;

@@ -106,9 +106,24 @@ impl LoadOutcome {
     }
 }
 
+/// Whether `base` (`http://HOST:PORT`) names this machine: `localhost`, 127.0.0.0/8 or `[::1]`.
+fn is_loopback(base: &str) -> bool {
+    let Some(rest) = base.strip_prefix("http://") else {
+        return false;
+    };
+    let authority = rest.split('/').next().unwrap_or("");
+    if let Some(v6) = authority.strip_prefix('[') {
+        return v6.split(']').next() == Some("::1");
+    }
+    let host = authority.split(':').next().unwrap_or("");
+    host == "localhost"
+        || host
+            .parse::<std::net::Ipv4Addr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
 fn refuse_remote(base: &str) -> Result<(), ServiceError> {
-    let host = base.strip_prefix("http://").unwrap_or(base);
-    if host.starts_with("127.") || host.starts_with("localhost") || host.starts_with("[::1]") {
+    if is_loopback(base) {
         Ok(())
     } else {
         Err(ServiceError::Config {
@@ -311,4 +326,31 @@ pub async fn drive(
         std::mem::take(&mut *shared.outcome.lock().unwrap_or_else(|e| e.into_inner()));
     outcome.seconds = start.elapsed().as_secs_f64();
     Ok(outcome)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_loopback;
+
+    #[test]
+    fn only_this_machine_is_a_load_target() {
+        for ok in [
+            "http://127.0.0.1:8080",
+            "http://127.3.4.5",
+            "http://localhost:9/api",
+            "http://[::1]:80",
+        ] {
+            assert!(is_loopback(ok), "{ok}");
+        }
+        for no in [
+            "http://localhost.example.com:80",
+            "http://127.0.0.1.example.com",
+            "http://10.0.0.1:8080",
+            "https://127.0.0.1",
+            "http://[::2]:80",
+            "127.0.0.1:80",
+        ] {
+            assert!(!is_loopback(no), "{no}");
+        }
+    }
 }

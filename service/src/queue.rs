@@ -51,6 +51,14 @@ impl PairQueue {
         }
     }
 
+    /// Adds the pairs of `order` (new indices below `pairs`, the pool's new size) after the
+    /// ones there: a pool that grew by a batch. Every annotator's place holds.
+    pub fn extend(&mut self, order: Vec<usize>, pairs: usize) {
+        self.answered.resize(pairs, 0);
+        self.leased.resize(pairs, 0);
+        self.order.extend(order);
+    }
+
     /// Hands out pairs in a new order (a new tree's most uncertain first): every annotator's
     /// place starts over; pairs they had are still never given twice.
     pub fn reorder(&mut self, order: Vec<usize>) {
@@ -99,8 +107,11 @@ impl PairQueue {
         while at < self.order.len() && !self.open(self.order[at], annotator) {
             at += 1;
         }
-        self.cursors.insert(annotator, at + 1);
-        self.order.get(at).copied()
+        // Past the end the place stays at the end: pairs added later start there.
+        let pair = self.order.get(at).copied();
+        self.cursors
+            .insert(annotator, at + usize::from(pair.is_some()));
+        pair
     }
 
     /// The pairs `annotator` holds (all of them), topped up to `want` with new ones when the
@@ -269,6 +280,23 @@ mod tests {
         assert!(q.was_given(1, 0));
         q.answered(1, 0, false);
         assert_eq!(q.pairs_open(), 3);
+    }
+
+    #[test]
+    fn a_grown_queue_hands_out_the_new_pairs_after_the_old() {
+        let mut q = PairQueue::new(vec![1, 0], 2, 1, 1000);
+        let (a, _) = q.next(1, 5, 0);
+        assert_eq!(a.len(), 2);
+        q.answered(1, 1, false);
+        q.answered(1, 0, false);
+        // Asking past the end, twice, loses no place.
+        assert!(q.next(1, 5, 10).0.is_empty());
+        assert!(q.next(1, 5, 11).0.is_empty());
+        q.extend(vec![3, 2], 4);
+        let (b, fresh) = q.next(1, 5, 20);
+        assert_eq!(fresh, vec![3, 2]);
+        assert_eq!(b.len(), 2);
+        assert_eq!((q.to_label(), q.pairs_open()), (4, 2));
     }
 
     #[test]

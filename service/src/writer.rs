@@ -78,7 +78,11 @@ async fn run(store: Store, mut rx: mpsc::Receiver<Job>) {
                 }
             }
             Err(e) => {
-                let message = e.to_string();
+                // `NotStored` says "not stored: the database failed:" itself.
+                let message = match e {
+                    ServiceError::Database(inner) => inner.to_string(),
+                    other => other.to_string(),
+                };
                 for job in batch {
                     let _ = job.done.send(Err(message.clone()));
                 }

@@ -269,6 +269,10 @@ async fn a_retried_answer_is_stored_once_across_restarts() {
     // The same client id for another answer is refused.
     let other = json!({ "client_id": "x-1", "pair": held[0], "answer": "left", "shown_swapped": false, "took_ms": 5 });
     assert_eq!(c.answer(&token, other).await.0, 409);
+    // ... and so is the same answer shown the other way round (its label would differ).
+    let flipped = json!({ "client_id": "x-1", "pair": held[0], "answer": "equal", "shown_swapped": true, "took_ms": 5 });
+    let (s, said) = c.answer(&token, flipped).await;
+    assert_eq!(s, 409, "{said}");
     // Another id for a pair answered already: refused.
     let again = json!({ "client_id": "x-2", "pair": held[0], "answer": "left", "shown_swapped": false, "took_ms": 5 });
     assert_eq!(c.answer(&token, again).await.0, 409);

@@ -46,6 +46,25 @@ pub(crate) async fn create_pool(
     Ok((StatusCode::CREATED, Json(pool)).into_response())
 }
 
+/// `POST /api/pools/{id}/pairs` with a dataset file as the body: the pool grows by its pairs
+/// (201; 200 when a batch of that file is there already).
+pub(crate) async fn add_pairs(
+    State(s): State<AppState>,
+    id: Result<Path<i64>, PathRejection>,
+    req: Request,
+) -> Result<Response, ServiceError> {
+    s.service.check_admin(token(req.headers())?)?;
+    let id = path_id(id)?;
+    let file = read_body(req, s.max_pool_bytes).await?;
+    let batch = s.service.add_pairs(id, &file, s.max_pool_bytes).await?;
+    let status = if batch.added {
+        StatusCode::CREATED
+    } else {
+        StatusCode::OK
+    };
+    Ok((status, Json(batch)).into_response())
+}
+
 /// `GET /api/pools`.
 pub(crate) async fn list_pools(
     State(s): State<AppState>,

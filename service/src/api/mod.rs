@@ -47,6 +47,7 @@ pub fn router(state: AppState, www: Option<&std::path::Path>, allow_origins: &[S
             post(admin::create_pool).get(admin::list_pools),
         )
         .route("/api/pools/{id}/invites", post(admin::invite))
+        .route("/api/pools/{id}/pairs", post(admin::add_pairs))
         .route("/api/invites/{id}", delete(admin::revoke))
         .route("/api/pools/{id}/stats", get(admin::stats))
         .route("/api/pools/{id}/export", get(admin::export))

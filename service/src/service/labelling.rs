@@ -235,7 +235,11 @@ impl Service {
                 )
             })?;
         if let Some(known) = hub.answers.get(&a.client_id) {
-            if known.annotator != who.id || known.pair != pair || known.answer != answer {
+            if known.annotator != who.id
+                || known.pair != pair
+                || known.answer != answer
+                || known.shown_swapped != a.shown_swapped
+            {
                 return Err(ServiceError::Conflict(format!(
                     "client_id {} names another answer already",
                     a.client_id

@@ -3,6 +3,7 @@
 //! behind one lock, rebuilt from the database at start, and every write goes through the
 //! [`Writer`] and is acknowledged only once committed.
 
+mod batches;
 mod labelling;
 mod live;
 mod pools;
@@ -23,8 +24,9 @@ use crate::queue::PairQueue;
 use crate::store::{AnnotatorRow, InviteRow, PoolRow, Store};
 use crate::writer::Writer;
 
+pub use batches::{Batch, BatchStats};
 pub use labelling::{Ack, AnswerIn, Handed, NextPairs};
-pub use pools::{Invite, Joined, PoolParams, PoolSummary};
+pub use pools::{check_name, Invite, Joined, PoolParams, PoolSummary};
 pub use results::{AnnotatorStats, ExportLabels, PoolStats};
 
 /// Settings of a running service.
@@ -53,6 +55,8 @@ pub(crate) struct LivePool {
     pub answers: usize,
     /// The live tree and its training's state.
     pub live: LiveState,
+    /// The files it was made from and grew by, in order.
+    pub batches: Vec<crate::store::BatchRow>,
 }
 
 /// A pool's live tree: the latest, what it was trained on, whether one is training.
@@ -97,6 +101,8 @@ pub struct Service {
     pub store: Store,
     writer: Writer,
     hub: Mutex<Hub>,
+    /// One pool grows at a time (a batch is checked, stored, then shown).
+    growing: tokio::sync::Mutex<()>,
     /// Its settings.
     pub settings: ServiceSettings,
 }
@@ -123,6 +129,7 @@ pub(crate) fn live_pool(row: PoolRow, file: &[u8]) -> Result<LivePool, ServiceEr
         queue,
         answers: 0,
         live: LiveState::default(),
+        batches: Vec::new(),
     })
 }
 
@@ -151,6 +158,11 @@ impl Service {
             let file = store.pool_file(row.id).await?;
             hub.pools.insert(row.id, live_pool(row, &file)?);
         }
+        for b in store.batches().await? {
+            if let Some(p) = hub.pools.get_mut(&b.pool_id) {
+                p.batches.push(b);
+            }
+        }
         hub.invites = store
             .invites()
             .await?
@@ -169,6 +181,7 @@ impl Service {
             store,
             writer,
             hub: Mutex::new(hub),
+            growing: tokio::sync::Mutex::new(()),
             settings,
         }))
     }

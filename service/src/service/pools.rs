@@ -159,6 +159,13 @@ impl Service {
             })
             .await?;
         live.row.id = id;
+        live.batches.push(crate::store::BatchRow {
+            pool_id: id,
+            fingerprint: live.row.fingerprint.clone(),
+            first_pair: 0,
+            pairs: live.row.pairs,
+            created_ms: live.row.created_ms,
+        });
         let out = summary(&live);
         self.hub().pools.insert(id, live);
         Ok(out)

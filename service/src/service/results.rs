@@ -68,6 +68,8 @@ pub struct PoolStats {
     pub fleiss: Option<FleissKappa>,
     /// Each annotator against the others' majority.
     pub majority: Vec<MajorityAgreement>,
+    /// Per batch (the upload, then each file the pool grew by): how far it is answered.
+    pub batches: Vec<crate::service::BatchStats>,
     /// The live tree's numbers (None before the first).
     pub tree: Option<crate::live_tree::LiveTreeInfo>,
     /// A live tree is training now.
@@ -180,13 +182,23 @@ impl Service {
             })
             .collect();
         let merged = merged_answers(&dataset, &row.name, &row.fingerprint, &names, &answers)?;
-        let (tree, training, tree_error) = {
+        let (tree, training, tree_error, batches) = {
             let hub = self.hub();
-            let live = hub.pools.get(&pool).map(|p| &p.live);
+            let p = hub.pools.get(&pool);
+            let live = p.map(|p| &p.live);
             (
                 live.and_then(|l| l.tree.as_ref().map(|t| t.info.clone())),
                 live.is_some_and(|l| l.training),
                 live.and_then(|l| l.error.clone()),
+                p.map(|p| {
+                    crate::service::batches::batch_stats(
+                        &p.batches,
+                        &dataset,
+                        &per_pair,
+                        row.overlap as usize,
+                    )
+                })
+                .unwrap_or_default(),
             )
         };
         let here = Path::new(&row.name);
@@ -211,6 +223,7 @@ impl Service {
             cohen,
             fleiss,
             majority,
+            batches,
             tree,
             training,
             tree_error,

@@ -2,6 +2,7 @@
 //! SQLite (a file, WAL mode, foreign keys on, every commit synced) or PostgreSQL (a server),
 //! the same SQL for both but for the two words [`schema`] swaps.
 
+pub mod batches;
 pub mod rows;
 pub mod schema;
 
@@ -13,6 +14,7 @@ use sqlx::{AnyPool, Executor};
 
 use crate::error::ServiceError;
 
+pub use batches::BatchRow;
 pub use rows::{AnnotatorRow, AnswerRow, AssignmentRow, InviteRow, NewPool, PoolRow, Write};
 
 /// Which database a [`Store`] talks to.

@@ -166,9 +166,11 @@ impl Store {
         Ok(())
     }
 
-    /// Stores a pool; returns its id. A taken name is refused.
+    /// Stores a pool and its first batch (the file as uploaded); returns its id. A taken name
+    /// is refused.
     pub async fn insert_pool(&self, p: &NewPool) -> Result<i64, ServiceError> {
         let r = &p.row;
+        let mut tx = self.pool.begin().await?;
         let id: i64 = sqlx::query(
             "INSERT INTO pools (name, file, fingerprint, environment, pairs, overlap, rule, \
              lease_ms, seed, created_ms) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) \
@@ -184,10 +186,19 @@ impl Store {
         .bind(r.lease_ms)
         .bind(r.seed)
         .bind(r.created_ms)
-        .fetch_optional(&self.pool)
+        .fetch_optional(&mut *tx)
         .await?
         .ok_or_else(|| ServiceError::Conflict(format!("a pool named {:?} exists already", r.name)))?
         .try_get(0)?;
+        let first = crate::store::BatchRow {
+            pool_id: id,
+            fingerprint: r.fingerprint.clone(),
+            first_pair: 0,
+            pairs: r.pairs,
+            created_ms: r.created_ms,
+        };
+        crate::store::batches::insert_batch(&mut tx, &first).await?;
+        tx.commit().await?;
         Ok(id)
     }
 

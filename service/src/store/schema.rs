@@ -9,10 +9,11 @@ use crate::error::ServiceError;
 use crate::store::Backend;
 
 /// The migrations, oldest first: (version, what it does, SQL with `{id}` and `{blob}`).
-const MIGRATIONS: &[(i64, &str, &str)] = &[(
-    1,
-    "pools, invites, annotators, assignments, answers, exports, admin tokens",
-    "CREATE TABLE admin_tokens (
+const MIGRATIONS: &[(i64, &str, &str)] = &[
+    (
+        1,
+        "pools, invites, annotators, assignments, answers, exports, admin tokens",
+        "CREATE TABLE admin_tokens (
         id {id}, token_hash TEXT NOT NULL, created_ms BIGINT NOT NULL);
     CREATE TABLE pools (
         id {id}, name TEXT NOT NULL UNIQUE, file {blob} NOT NULL, fingerprint TEXT NOT NULL,
@@ -39,7 +40,18 @@ const MIGRATIONS: &[(i64, &str, &str)] = &[(
     CREATE TABLE exports (
         id {id}, pool_id BIGINT NOT NULL REFERENCES pools(id), labels TEXT NOT NULL,
         answers BIGINT NOT NULL, fingerprint TEXT NOT NULL, created_ms BIGINT NOT NULL);",
-)];
+    ),
+    (
+        2,
+        "pool batches: the files a pool grew by (the loop's rounds), the first as uploaded",
+        "CREATE TABLE pool_batches (
+        pool_id BIGINT NOT NULL REFERENCES pools(id), fingerprint TEXT NOT NULL,
+        first_pair BIGINT NOT NULL, pairs BIGINT NOT NULL, created_ms BIGINT NOT NULL,
+        PRIMARY KEY (pool_id, fingerprint));
+    INSERT INTO pool_batches (pool_id, fingerprint, first_pair, pairs, created_ms)
+        SELECT id, fingerprint, 0, pairs, created_ms FROM pools;",
+    ),
+];
 
 /// The newest schema version this build knows.
 pub const SCHEMA_VERSION: i64 = MIGRATIONS[MIGRATIONS.len() - 1].0;
