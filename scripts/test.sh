@@ -74,6 +74,7 @@ step "browser smoke test" node tests/browser/smoke.mjs www/dist "$target/screens
 step "browser test: deep trees (depth 6 to 12; navigation and the shared view)" node tests/browser/deep.mjs www/dist "$target/screenshots"
 step "browser test: the label tab (100 CartPole labels by key, reload, download, native training)" node tests/browser/label.mjs www/dist "$target/screenshots"
 step "browser test: the label service (3 people, overlap 2, one offline, the service SIGKILLed and restarted)" node tests/browser/service.mjs www/dist "$target/screenshots"
+step "browser test: the RLHF loop taught from a browser through the label service (two rounds, one invite)" node tests/browser/loop_service.mjs www/dist "$target/screenshots"
 step "browser test: an RLHF loop's rounds (?loop=, the [ and ] keys, the slider, the input kept)" node tests/browser/loop.mjs www/dist "$target/screenshots"
 # A small Breakout pool (48 pairs, 24 to label; recorded once per target dir: about 45 s) for the label tab's
 # Atari path: frame stacks are the heavy case for the page between frames.

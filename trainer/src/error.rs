@@ -49,6 +49,9 @@ pub enum TrainerError {
         /// What the file holds.
         found: String,
     },
+    /// The label service (the loop's teacher through it) failed or refused a call.
+    #[error(transparent)]
+    Service(#[from] ddt_service::ServiceError),
     /// An external command (npm) failed.
     #[error("`{command}` failed: {detail}")]
     Command {

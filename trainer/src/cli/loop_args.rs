@@ -10,7 +10,7 @@ pub(crate) enum LoopCommand {
     /// go to a teacher, the tree retrains from its previous weights, the agent goes on; each
     /// round writes rounds/NNN/ (tree.json, labels.safetensors, round.json) under each seed's
     /// directory.
-    Cartpole(LoopCartpoleArgs),
+    Cartpole(Box<LoopCartpoleArgs>),
     /// Tables (IQM with 95% bootstrap intervals over seeds) and a figure of return and theta*
     /// against labels, over the output directories of `loop cartpole` runs.
     Report {
@@ -62,6 +62,9 @@ pub(crate) enum TeacherArg {
     /// People: each round's queries are written as a label pool, and the round waits for an
     /// answers file in --answers.
     File,
+    /// People through the label service (`ddt-train serve` at --service): the run's pool
+    /// grows by each round's queries, and the round waits for their answers.
+    Service,
     /// Nobody: the pool's tree throughout (the no-loop baseline, the same agent steps).
     None,
 }
@@ -95,9 +98,33 @@ pub(crate) struct LoopCartpoleArgs {
     /// With --teacher file: the directory answers files are looked for in.
     #[arg(long)]
     pub(crate) answers: Option<PathBuf>,
-    /// With --teacher file: give up after this many seconds without answers.
+    /// With --teacher file: give up after this many seconds without answers. With --teacher
+    /// service: the round's deadline (then it goes on with the queries answered, if at least
+    /// --min-answers).
     #[arg(long)]
     pub(crate) answers_timeout: Option<u64>,
+    /// With --teacher service: the service's address.
+    #[arg(long, value_name = "URL")]
+    pub(crate) service: Option<String>,
+    /// With --teacher service: the file holding the service's admin token (the one `serve
+    /// --admin-token-file` writes).
+    #[arg(long)]
+    pub(crate) admin_token_file: Option<PathBuf>,
+    /// With --teacher service: the run's pool on the service, seed-N appended (default: the
+    /// --out directory's name).
+    #[arg(long)]
+    pub(crate) service_pool: Option<String>,
+    /// With --teacher service: people per query.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) overlap: usize,
+    /// With --teacher service: make an invite link for each of these names with the pool
+    /// (printed, and kept in seed-N/invites.json).
+    #[arg(long, value_delimiter = ',')]
+    pub(crate) invite: Vec<String>,
+    /// With --teacher service and --answers-timeout: the fewest queries answered a round goes
+    /// on with at its deadline.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) min_answers: usize,
     /// How queries are chosen among the candidates.
     #[arg(long, value_enum, default_value = "disagreement")]
     pub(crate) query: QueryArg,

@@ -7,7 +7,7 @@ use ddt_learn::rlhf::teacher::TeacherKind;
 use ddt_train::env::cartpole::StartDistribution;
 use ddt_train::rl::ppo::PpoConfig;
 use ddt_train::rlhf::cartpole::run_loop;
-use ddt_train::rlhf::config::{LoopRunConfig, PoolChoice, TeacherChoice};
+use ddt_train::rlhf::config::{LoopRunConfig, PoolChoice, ServiceTeacher, TeacherChoice};
 use ddt_train::rlhf::record::RoundRecord;
 
 use super::loop_args::*;
@@ -15,7 +15,7 @@ use super::loop_args::*;
 /// Runs a `loop` subcommand.
 pub(crate) fn run(command: LoopCommand) -> Result<()> {
     match command {
-        LoopCommand::Cartpole(a) => cartpole(a),
+        LoopCommand::Cartpole(a) => cartpole(*a),
         LoopCommand::Report { runs, out, solved } => {
             let text = ddt_train::rlhf::report::write_report(&runs, &out, solved)?;
             print!("{text}");
@@ -47,6 +47,7 @@ fn settings(a: &LoopCartpoleArgs) -> Result<LoopRunConfig> {
                 .context("--teacher file needs --answers DIR (where answers files arrive)")?,
             timeout_seconds: a.answers_timeout,
         },
+        TeacherArg::Service => TeacherChoice::Service(service_teacher(a)?),
         TeacherArg::None => TeacherChoice::None,
         t => TeacherChoice::Simulated(match t {
             TeacherArg::Oracle => TeacherKind::Oracle,
@@ -59,6 +60,11 @@ fn settings(a: &LoopCartpoleArgs) -> Result<LoopRunConfig> {
     };
     if a.answers.is_some() && a.teacher != TeacherArg::File {
         bail!("--answers is for --teacher file");
+    }
+    if a.teacher != TeacherArg::Service
+        && (a.service.is_some() || a.admin_token_file.is_some() || !a.invite.is_empty())
+    {
+        bail!("--service, --admin-token-file and --invite are for --teacher service");
     }
     let fast = a.preset == LoopPreset::Fast;
     let pool = match a.pool.as_str() {
@@ -108,6 +114,67 @@ fn settings(a: &LoopCartpoleArgs) -> Result<LoopRunConfig> {
     })
 }
 
+/// The label service as the teacher, from the flags (the pool's name gets seed-N per run).
+fn service_teacher(a: &LoopCartpoleArgs) -> Result<ServiceTeacher> {
+    let url = a
+        .service
+        .clone()
+        .context("--teacher service needs --service URL (where `ddt-train serve` listens)")?;
+    let admin_token_file = a.admin_token_file.clone().context(
+        "--teacher service needs --admin-token-file FILE (the one `serve --admin-token-file` wrote)",
+    )?;
+    let token = std::fs::read_to_string(&admin_token_file)
+        .with_context(|| format!("--admin-token-file {}", admin_token_file.display()))?;
+    if !token.trim().starts_with("ddt_admin_") {
+        bail!(
+            "--admin-token-file {}: expected the service's admin token (ddt_admin_...), found {} other characters",
+            admin_token_file.display(),
+            token.trim().len()
+        );
+    }
+    let pool = match &a.service_pool {
+        Some(p) => p.clone(),
+        None => a
+            .out
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "loop".into()),
+    };
+    // The names the service takes: seed-N is appended, so at most 55 characters here.
+    ddt_service::service::check_name("--service-pool", &format!("{pool}-seed-0"))?;
+    if pool.len() > 55 {
+        bail!(
+            "--service-pool: expected at most 55 characters, found {}",
+            pool.len()
+        );
+    }
+    for name in &a.invite {
+        ddt_service::service::check_name("--invite", name)?;
+    }
+    if !(1..=64).contains(&a.overlap) {
+        bail!(
+            "--overlap: expected 1 to 64 people per query, found {}",
+            a.overlap
+        );
+    }
+    if a.min_answers == 0 || a.min_answers > a.per_round {
+        bail!(
+            "--min-answers: expected 1 to --per-round ({}), found {}",
+            a.per_round,
+            a.min_answers
+        );
+    }
+    Ok(ServiceTeacher {
+        url,
+        admin_token_file,
+        pool,
+        overlap: a.overlap,
+        invites: a.invite.clone(),
+        timeout_seconds: a.answers_timeout,
+        min_answers: a.min_answers,
+    })
+}
+
 /// A round as one progress line.
 fn round_line(seed: u64, r: &RoundRecord) -> String {
     let s = &r.seconds;
@@ -129,13 +196,16 @@ fn cartpole(a: LoopCartpoleArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let runs =
         ddt_learn::parallel::map_on_threads(&seeds, ddt_learn::parallel::threads(), |&seed| {
-            let config = LoopRunConfig {
+            let mut config = LoopRunConfig {
                 ppo: PpoConfig {
                     seed,
                     ..base.ppo.clone()
                 },
                 ..base.clone()
             };
+            if let TeacherChoice::Service(s) = &mut config.teacher {
+                s.pool = format!("{}-seed-{seed}", s.pool);
+            }
             let dir = a.out.join(format!("seed-{seed}"));
             let on_round = |r: &RoundRecord| match progress {
                 LoopProgress::Lines => eprintln!("{}", round_line(seed, r)),

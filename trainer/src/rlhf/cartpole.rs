@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use super::answers::{wait_for_answers, write_queries};
 use super::config::{LoopRunConfig, PoolChoice, TeacherChoice};
 use super::record::{LoopDir, RoundRecord, RoundSeconds};
+use super::service_teacher::ask_service;
 use crate::env::cartpole::{StartDistribution, HORIZON, REWARD_FEATURES, STATE_NAMES, X_THRESHOLD};
 use crate::error::TrainerError;
 use crate::recipes::{cartpole, CartPoleDataConfig};
@@ -338,6 +339,14 @@ impl Run<'_> {
                 )?;
                 // `RewardLoop::add` checks them all before it adds any.
                 Ok((answers, file.display().to_string()))
+            }
+            TeacherChoice::Service(spec) => {
+                let round_dir = self.dir.round(r);
+                let queries = round_dir.join(LoopDir::QUERIES);
+                write_queries(&queries, &proposal.pool)?;
+                let bytes = std::fs::read(&queries).map_err(TrainerError::io(&queries))?;
+                let note = |text: &str| (self.note)(&format!("round {r}: {text}"));
+                ask_service(spec, &round_dir, &bytes, &note)
             }
             TeacherChoice::None => Ok((Vec::new(), "nobody".into())),
         }

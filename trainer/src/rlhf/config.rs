@@ -26,8 +26,31 @@ pub enum TeacherChoice {
         /// Give up after this many seconds without one (none: wait).
         timeout_seconds: Option<u64>,
     },
+    /// People through the label service (`ddt-train serve`): the round's queries grow one
+    /// pool of the run, and the round waits for their answers.
+    Service(ServiceTeacher),
     /// Nobody: the tree stays the pool's (the "no loop" baseline, same agent steps).
     None,
+}
+
+/// The label service as the loop's teacher.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServiceTeacher {
+    /// The service's address (`http://127.0.0.1:8080`).
+    pub url: String,
+    /// The file holding its admin token (`serve --admin-token-file`).
+    pub admin_token_file: PathBuf,
+    /// The run's pool (made by the first round, grown by each later one).
+    pub pool: String,
+    /// People per query.
+    pub overlap: usize,
+    /// Invite links made with the pool, one per name (written to `invites.json`).
+    pub invites: Vec<String>,
+    /// The round's deadline, seconds after its queries were posted (none: every query
+    /// answered `overlap` times).
+    pub timeout_seconds: Option<u64>,
+    /// At the deadline, go on with the queries answered if at least this many.
+    pub min_answers: usize,
 }
 
 impl TeacherChoice {
@@ -36,6 +59,7 @@ impl TeacherChoice {
         match self {
             Self::Simulated(k) => k.name().into(),
             Self::File { .. } => "file".into(),
+            Self::Service(_) => "service".into(),
             Self::None => "none".into(),
         }
     }

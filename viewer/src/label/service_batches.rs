@@ -2,7 +2,8 @@
 //! hands out): join once (the token is kept in this browser), restore the outbox, and open
 //! batches of pairs, labelled with the tab's own keys, clips and undo; a batch comes once the
 //! one on screen is done and its answers are acknowledged (until then its pairs are still this
-//! person's on the service). The outbox itself is [`crate::label::service_link`].
+//! person's on the service). With nothing left the tab asks again every few seconds: a pool
+//! grows by the RLHF loop's rounds. The outbox itself is [`crate::label::service_link`].
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
@@ -12,6 +13,9 @@ use crate::label::service_io;
 use crate::label::service_link::{outbox_key, send, RETRY_MS};
 use crate::label::state::{Joined, LabelState};
 use crate::state::AppState;
+
+/// How often a tab with nothing to label asks the service for new pairs.
+const MORE_MS: u64 = 3000;
 
 fn joined_key(invite: &str) -> String {
     format!("ddt-service-join:{invite}")
@@ -89,10 +93,19 @@ pub fn next_batch(ls: LabelState, app: AppState) {
         match got {
             Ok(Some((pairs, bytes))) => {
                 ls.service.online.set(true);
+                ls.service.finished.set(false);
                 ls.service.source_pairs.set(pairs);
                 crate::label::actions::open_bytes(ls, app, "label service batch", &bytes);
             }
-            Ok(None) => ls.service.finished.set(true),
+            Ok(None) => {
+                // Nothing now; a pool may grow (the RLHF loop's next round): ask again.
+                ls.service.online.set(true);
+                ls.service.finished.set(true);
+                set_timeout(
+                    move || next_batch(ls, app),
+                    std::time::Duration::from_millis(MORE_MS),
+                );
+            }
             Err(e) => {
                 ls.service.online.set(false);
                 ls.message

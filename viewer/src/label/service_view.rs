@@ -18,7 +18,7 @@ pub fn ServiceStatus() -> impl IntoView {
         let online = s.online.get();
         let finished = s.finished.get() && waiting == 0;
         let line = if finished {
-            format!("the label service has no more pairs for {}: thank you ({acknowledged} answers stored)", j.name)
+            format!("the label service has no more pairs for {} now: thank you ({acknowledged} answers stored); new pairs open here when they come", j.name)
         } else {
             format!(
                 "{} for the label service: {}",
