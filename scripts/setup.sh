@@ -9,7 +9,7 @@
 #   - trunk and wasm-bindgen-cli (the latter at exactly the version in Cargo.lock);
 #   - wasm-opt from npm's binaryen 132 and playwright-core (drives /usr/bin/chromium), in the
 #     tools directory ($DDT_TOOLS, default /opt/ddt-tools);
-#   - a Python venv ($DDT_TOOLS/venv) with numpy, maturin, pytest and gymnasium, and the
+#   - a Python venv ($DDT_TOOLS/venv) with numpy, maturin, pytest, gymnasium, Ray and rliable, and the
 #     project's `ddt` package built from shared/python and installed there.
 # A second run on a set-up machine changes nothing and takes a few seconds.
 # Source scripts/env.sh afterwards (the ./ddt script does) to put the tools on PATH.
@@ -174,6 +174,27 @@ then
   "$venv/bin/python" -m pip install -q --disable-pip-version-check "maturin==$MATURIN_VERSION" \
     "pytest==$PYTEST_VERSION" "gymnasium==$GYMNASIUM_VERSION" >&2 ||
     die "pip install maturin/pytest/gymnasium failed. $registry_hint"
+fi
+# Sweeps (`python -m ddt.sweep`): Ray core with its CLI and job server (`ray start`, `ray job
+# submit`; a few hundred MB, about 2 minutes to install here), rliable for the report's reference
+# statistics (its arch needs a pandas before 3), psutil for the local cluster's tests.
+RAY_VERSION="2.61.0"
+RLIABLE_VERSION="1.2.0"
+ARCH_VERSION="7.2.0"
+PANDAS_VERSION="2.3.3"
+PSUTIL_VERSION="7.2.2"
+if ! "$venv/bin/python" - "$RAY_VERSION" "$RLIABLE_VERSION" "$ARCH_VERSION" "$PANDAS_VERSION" "$PSUTIL_VERSION" 2>/dev/null <<'PY'
+import sys
+from importlib.metadata import version
+sys.exit([version(p) for p in ("ray", "rliable", "arch", "pandas", "psutil")] != sys.argv[1:])
+PY
+then
+  say "installing ray[default] $RAY_VERSION, rliable $RLIABLE_VERSION, psutil $PSUTIL_VERSION into $venv (a few minutes)"
+  t0=$SECONDS
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check "ray[default]==$RAY_VERSION" \
+    "rliable==$RLIABLE_VERSION" "arch==$ARCH_VERSION" "pandas==$PANDAS_VERSION" "psutil==$PSUTIL_VERSION" >&2 ||
+    die "pip install ray/rliable failed. $registry_hint"
+  say "ray and rliable installed in $((SECONDS - t0)) s"
 fi
 # The `ddt` package (shared/python), rebuilt only when its sources or the Rust it binds changed.
 bash "$here/build-python.sh" >&2 || die "building the ddt Python package failed (scripts/build-python.sh)"

@@ -547,9 +547,12 @@ pub(crate) struct SimulateArgs {
     /// Label budgets, comma separated (each at least 10, at most the training pairs).
     #[arg(long, value_delimiter = ',', default_value = "10,20,50,100,200")]
     pub(crate) budget: Vec<usize>,
-    /// Sessions per strategy (seeds 0 ..).
+    /// Sessions per strategy (seeds --first-seed ..).
     #[arg(long, default_value_t = 5)]
     pub(crate) seeds: u64,
+    /// The first session's seed (a sweep's cell runs one seed: `--first-seed S --seeds 1`).
+    #[arg(long, default_value_t = 0)]
+    pub(crate) first_seed: u64,
     /// Training settings of the trees (the dataset environment's preset).
     #[arg(long, value_enum, default_value = "paper")]
     pub(crate) preset: Preset,

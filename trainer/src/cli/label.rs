@@ -213,7 +213,7 @@ pub(crate) fn simulate(a: SimulateArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let mut points = Vec::new();
     for &strategy in &strategies {
-        for seed in 0..a.seeds {
+        for seed in a.first_seed..a.first_seed.saturating_add(a.seeds) {
             points.extend(run_session(
                 &dataset, &model, &config, strategy, &budgets, seed,
             )?);
