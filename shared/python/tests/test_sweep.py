@@ -88,6 +88,7 @@ def test_keys_follow_the_parameters_and_the_input_files(tmp_path):
     assert changed[0].params == cells[0].params  # the path as written, not resolved
 
 
+@pytest.mark.filterwarnings("ignore::FutureWarning")  # arch's, about rliable's RandomState
 def test_the_statistics_are_rliables():
     from rliable import library as rly
     from rliable import metrics
@@ -158,3 +159,34 @@ def test_no_ray_cluster_at_the_address_is_a_clear_error(tmp_path, cartpole, ddt_
                           "127.0.0.1:1", "--ddt-train", ddt_train], capture_output=True, text=True)
     assert out.returncode == 2
     assert "no Ray cluster at --address 127.0.0.1:1: nothing answers there" in out.stderr, out.stderr
+
+
+def test_loop_cells_report_each_budget_at_the_round_loop_report_picks(tmp_path, ddt_train):
+    path = write(tmp_path, """kind = "loop"
+results = "results"
+[cell]
+preset = "fast"
+budgets = [10, 20]
+per_round = 10
+steps_per_round = 512
+eval_episodes = 3
+[axes]
+teacher = ["oracle", "none"]
+query = ["disagreement"]
+seed = [0]
+""")
+    grid = sweep.load(path)
+    cells, computed = sweep.run(grid, via="local", jobs=2, tools={"ddt_train": ddt_train}, progress="none")
+    assert computed == 2
+    for c in cells:
+        result = json.loads((grid.results / "cells" / f"{c.key}.json").read_text())["result"]
+        rounds = result["rounds"]
+        assert all("seconds" not in r for r in rounds) and rounds[0]["round"] == 0
+        for b in (10, 20):
+            at = result["at"][str(b)]
+            if c.params["teacher"] == "none":
+                assert at["round"] == b // 10 + 1
+            else:
+                first = next(r for r in rounds if r["round"] > 0 and r["labels_before"] >= b)
+                assert at["round"] == first["round"] and at["labels_before"] >= b
+            assert at["return_out"] == rounds[at["round"]]["return_out"]
