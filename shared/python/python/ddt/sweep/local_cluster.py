@@ -6,6 +6,7 @@ the sweep's tests and its benchmark (``ray start --head`` and ``ray start --addr
         ddt.sweep.run(grid, via="ray", address=c.address)
 """
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -14,6 +15,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+
+# One token for every cluster this process starts: Ray's driver reads its token once per process.
+_TOKEN = secrets.token_hex(32)
 
 
 def free_port():
@@ -51,9 +56,7 @@ class LocalCluster:
         return r.stdout
 
     def start(self):
-        import secrets
-
-        self.token_file.write_text(secrets.token_hex(32))
+        self.token_file.write_text(_TOKEN)
         self.token_file.chmod(0o600)
         self._saved_env = {k: os.environ.get(k) for k in self.DRIVER_ENV}
         for k in self.DRIVER_ENV:

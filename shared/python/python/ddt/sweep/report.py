@@ -43,7 +43,7 @@ def write_report(grid, out=None, reps=RESAMPLES):
     out.mkdir(parents=True, exist_ok=True)
     data, axes, missing, seconds = gather(grid)
     metrics = [m for m in ([grid.report["metric"]] if "metric" in grid.report else kind.metrics) if m in data]
-    summary = {"grid": str(grid.path), "kind": grid.kind, "cells": len(grid.cells()), "missing": len(missing),
+    summary = {"grid": grid.path.name, "kind": grid.kind, "cells": len(grid.cells()), "missing": len(missing),
                "resamples": reps, "method": "IQM, 95% stratified bootstrap (rliable, percentile)", "metrics": {}}
     lines = [f"# Sweep `{grid.path.name}` ({grid.kind})", "",
              f"{summary['cells']} cells ({' x '.join(f'{len(v)} {k}' for k, v in grid.axes.items())})"
@@ -109,6 +109,9 @@ def figure(grid, summary, metric, path):
         ax.set_title(f"{panels_axis}={panel}" if panel is not None else grid.path.stem, fontsize=10)
         ax.set_xlabel(KINDS[grid.kind].x)
         ax.set_xscale("log")
+        ticks = sorted({float(x) for row in table.values() for x, v in row.items() if v is not None})
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.minorticks_off()
         ax.grid(alpha=0.3)
         if k % cols == 0:
             ax.set_ylabel(f"{metric} (IQM, 95% CI)")
