@@ -54,7 +54,7 @@ lines = "strategy"
      "axes.query: expected one of 'random', 'uncertain', 'disagreement', found 'sideways'"),
     ('kind = "loop"\nresults = "r"\n[axes]\nteacher = ["oracle"]\nseed = [0]\n',
      "expected a value for 'query'"),
-    ('kind = "loops"\nresults = "r"\n', "kind: expected one of atari_rl, label_simulate, loop, found 'loops'"),
+    ('kind = "loops"\nresults = "r"\n', "kind: expected one of atari_rl, label_simulate, loop, reproduce, found 'loops'"),
     ('kind = "loop"\nresults = "r"\nextra = 1\n', "unknown key 'extra'"),
     ('kind = "loop"\nresults = "r"\n[cell]\nseed = 1\n[axes]\nseed = [0]\nteacher = ["oracle"]\nquery = ["random"]\n',
      "cell.seed: expected a parameter set once"),

@@ -3,7 +3,8 @@ one CPU each, a temporary directory, every node on a loopback address as ``ray.n
 and every connection of a Ray process to a loopback address), an 8-cell CartPole
 label-simulation grid sent as Ray tasks, the second node's raylet killed with SIGKILL while it
 computes a cell. Then every cell is in the results exactly once and equals, byte for byte, the
-same grid computed by a local serial run."""
+same grid computed by a local serial run. And the paper's report from its two halves computed
+as Ray tasks: its tables are a local run's bytes."""
 import ipaddress
 import subprocess
 import threading
@@ -59,6 +60,30 @@ def test_the_cluster_is_two_nodes_on_the_loopback_address(cluster):
     assert not remote, f"Ray connections off the loopback network: {remote}"
 
 
+def test_the_papers_report_from_cells_computed_on_the_cluster_equals_a_local_runs(tmp_path, cluster, ddt_train):
+    """`python -m ddt.sweep.reproduce --via ray` (the smoke preset): its report, but for the
+    timings (the timings section and the tables' "train s" columns), is a local `ddt-train
+    reproduce`'s bytes."""
+    import os
+    import sys
+
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    subprocess.run([ddt_train, "reproduce", "--preset", "smoke", "--out", str(local)], check=True,
+                   capture_output=True)
+    r = subprocess.run([sys.executable, "-m", "ddt.sweep.reproduce", "--preset", "smoke", "--out", str(remote),
+                        "--via", "ray", "--address", cluster.address, "--ddt-train", ddt_train,
+                        "--progress", "lines"], capture_output=True, text=True, env=dict(os.environ))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "computed by the sweep (2 of its 2 halves computed now, via ray)" in r.stderr, r.stderr[-2000:]
+    from ddt.sweep.reproduce import TIMINGS, without_timings
+
+    ours, theirs = (d.joinpath("report.md").read_text() for d in (remote, local))
+    assert TIMINGS in ours and len(without_timings(ours)) > 10_000
+    assert without_timings(ours) == without_timings(theirs)
+    # The comparison would see a number that differs: the tables are there.
+    assert without_timings(ours.replace("53.33", "53.34", 1)) != without_timings(theirs)
+
+
 def test_a_node_killed_mid_sweep_leaves_every_cell_once_and_as_a_serial_runs(tmp_path, cluster, cartpole, ddt_train):
     tools = {"ddt_train": ddt_train}
     serial = sweep.load(_grid(tmp_path, "serial", cartpole))
@@ -91,7 +116,7 @@ def test_a_node_killed_mid_sweep_leaves_every_cell_once_and_as_a_serial_runs(tmp
     # The killed cell was attempted on the second node, then again elsewhere.
     attempts = (grid.results / "logs" / f"{killed['key']}.log").read_text().count("# attempt on")
     assert attempts >= 2, attempts
-    assert len(cluster.alive()) == 1
+    assert len(cluster.wait_for(1, timeout=90)) == 1  # the GCS marks the node dead after its heartbeats stop
     # Exactly once each, nothing left half-written, and the serial run's bytes.
     names = sorted(p.name for p in (grid.results / "cells").iterdir())
     assert names == sorted(f"{c.key}.json" for c in cells), names

@@ -11,7 +11,7 @@ field asks for (IQM and stratified bootstrap intervals)::
     print(ddt.sweep.write_report(grid))
 
 A grid file ([`grid`]) names a kind of cell ([`kinds`]: ``loop``, ``label_simulate``,
-``atari_rl``), the parameters every cell shares and the axes whose product makes the cells.
+``atari_rl``, ``reproduce``), the parameters every cell shares and the axes whose product makes the cells.
 Each cell has a key (from its kind, parameters and input files' digests); its result is one
 JSON file in the results directory ([`store`]), written once, so a finished cell is found and
 skipped on every rerun wherever it ran. [`runners`] computes the rest in local processes or as

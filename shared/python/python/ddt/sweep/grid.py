@@ -1,7 +1,7 @@
 """A sweep's grid file (TOML): which kind of cell, the parameters every cell shares, the axes
 whose product makes the cells, how to run them and how to report them::
 
-    kind = "loop"                        # loop | label_simulate | atari_rl
+    kind = "loop"                        # loop | label_simulate | atari_rl | reproduce
     results = "runs/sweeps/loop-cartpole"
     [cell]                               # every cell's parameters
     pool_seed = 1

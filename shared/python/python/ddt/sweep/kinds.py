@@ -151,4 +151,36 @@ class AtariRl(Kind):
         return {"final": result["eval"][metric]}
 
 
-KINDS = {k.name: k for k in (LabelSimulate(), Loop(), AtariRl())}
+class Reproduce(Kind):
+    """``ddt-train reproduce --only cartpole|mnist``: one half of the paper's report, its cells
+    in the scratch directory, which ``python -m ddt.sweep.reproduce`` gathers into one report
+    directory (the report is then written from them, nothing recomputed)."""
+
+    name = "reproduce"
+    params = {"preset": ("smoke", "fast", "paper"), "only": ("cartpole", "mnist")}
+    defaults = {"preset": "fast"}
+    x = None
+    metrics = ()
+
+    def argv(self, cell, workdir, tools, cpus):
+        p = cell.params
+        return [tools["ddt_train"], "reproduce", "--preset", p["preset"], "--only", p["only"],
+                "--threads", str(cpus), "--out", str(workdir)]
+
+    def resume(self, cell, workdir):
+        return (Path(workdir) / "scale.json").is_file()  # reproduce reuses its finished cells
+
+    def collect(self, cell, workdir):
+        cells = {}
+        for f in sorted((Path(workdir) / "cells").glob("*.json")):
+            c = json.loads(f.read_text())
+            if isinstance(c, dict):
+                c.pop("seconds", None)
+            cells[f.stem] = c
+        return {"cells": cells}
+
+    def rows(self, result, metric):
+        return {}
+
+
+KINDS = {k.name: k for k in (LabelSimulate(), Loop(), AtariRl(), Reproduce())}
