@@ -118,6 +118,21 @@ export function stackTimes(page, n) {
   }, n);
 }
 
+// A safetensors file's header (DATASETS.md: u64 header length, JSON header): { n, h }.
+export function header(bytes) {
+  const n = Number(bytes.readBigUInt64LE(0));
+  return { n, h: JSON.parse(bytes.subarray(8, 8 + n).toString()) };
+}
+
+// The tensor `name` as plain numbers (I64 or F32).
+export function numbers(bytes, name) {
+  const { n, h } = header(bytes);
+  const [start, end] = h[name].data_offsets;
+  const data = bytes.subarray(8 + n + start, 8 + n + end);
+  const buf = data.buffer.slice(data.byteOffset, data.byteOffset + data.length);
+  return h[name].dtype === "I64" ? Array.from(new BigInt64Array(buf), Number) : Array.from(new Float32Array(buf));
+}
+
 // The F32 tensor `name` of a safetensors file (DATASETS.md: u64 header length, JSON header).
 export function tensor(bytes, name) {
   const n = Number(bytes.readBigUInt64LE(0));

@@ -19,7 +19,7 @@ import { tmpdir } from "node:os";
 import { execFileSync, spawn } from "node:child_process";
 import { createInterface } from "node:readline";
 
-import { checker, launch } from "./harness.mjs";
+import { checker, header, launch, numbers } from "./harness.mjs";
 
 const repo = resolve(new URL("../..", import.meta.url).pathname);
 const dist = resolve(process.argv[2] ?? join(repo, "www/dist"));
@@ -33,18 +33,6 @@ await rm(work, { recursive: true, force: true });
 await mkdir(work, { recursive: true });
 await mkdir(shots, { recursive: true });
 
-// The safetensors header, and tensors read as numbers (DATASETS.md).
-function header(bytes) {
-  const n = Number(bytes.readBigUInt64LE(0));
-  return { n, h: JSON.parse(bytes.subarray(8, 8 + n).toString()) };
-}
-function numbers(bytes, name) {
-  const { n, h } = header(bytes);
-  const [start, end] = h[name].data_offsets;
-  const data = bytes.subarray(8 + n + start, 8 + n + end);
-  const buf = data.buffer.slice(data.byteOffset, data.byteOffset + data.length);
-  return h[name].dtype === "I64" ? Array.from(new BigInt64Array(buf), Number) : Array.from(new Float32Array(buf));
-}
 const poolFile = await readFile(join(dist, "pools/cartpole.safetensors"));
 const returns = numbers(poolFile, "snippet_returns");
 const pairs = numbers(poolFile, "pairs");

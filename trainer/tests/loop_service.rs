@@ -7,9 +7,7 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -19,41 +17,6 @@ use ddt_learn::dataset::PreferenceDataset;
 use ddt_service::client::AdminClient;
 
 mod common;
-
-/// A service process, killed when dropped.
-struct Service(Child);
-
-impl Drop for Service {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn serve(dir: &Path) -> (Service, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--retrain-every", "0"])
-        .arg("--db")
-        .arg(dir.join("labels.sqlite"))
-        .arg("--www")
-        .arg(dir.join("no-www"))
-        .arg("--admin-token-file")
-        .arg(dir.join("admin-token"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let base = line
-        .split_whitespace()
-        .find(|w| w.starts_with("http://"))
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
-    (Service(child), base)
-}
 
 fn loop_args(base: &str, extra: &[&str]) -> Vec<String> {
     let mut a: Vec<String> = [
@@ -201,7 +164,8 @@ async fn person(base: String, admin: AdminClient, run: PathBuf, stop: Arc<Atomic
 #[test]
 fn people_drive_the_loop_through_the_label_service() {
     let dir = common::fresh("loop-service", "people");
-    let (_service, base) = serve(&dir);
+    let db = dir.join("labels.sqlite");
+    let (_service, base) = common::serve(&dir, db.to_str().unwrap(), &["--retrain-every", "0"]);
     let admin_token = std::fs::read_to_string(dir.join("admin-token")).unwrap();
     let admin = AdminClient::new(&base, &admin_token).unwrap();
     let run = dir.join("lp/seed-0");

@@ -6,10 +6,11 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::collections::HashSet;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
+
+mod common;
 
 use ddt_service::load::{drive, join_annotators, LoadLimits};
 use ddt_service::store::{DbLocation, Store, StoreLimits};
@@ -23,39 +24,6 @@ fn temp_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// A service process, killed when dropped (also when a check fails and the test unwinds).
-struct Service(Child);
-
-impl Drop for Service {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Starts `ddt-train serve` on `db`; returns the process and its base URL.
-fn serve(dir: &Path, db: &str) -> (Service, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--db", db, "--www"])
-        .arg(dir.join("no-www"))
-        .arg("--admin-token-file")
-        .arg(dir.join("admin-token"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let base = line
-        .split_whitespace()
-        .find(|w| w.starts_with("http://"))
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
-    (Service(child), base)
 }
 
 /// The client ids of pool `pool`'s stored answers.
@@ -75,7 +43,7 @@ async fn stored(db: &DbLocation, pool: i64) -> Vec<String> {
 async fn kill_mid_load(name: &str, db_arg: &str) {
     let dir = temp_dir(name);
     let db = DbLocation::parse(db_arg).unwrap();
-    let (mut child, base) = serve(&dir, db_arg);
+    let (mut child, base) = common::serve(&dir, db_arg, &[]);
     let admin = std::fs::read_to_string(dir.join("admin-token"))
         .unwrap()
         .trim()
@@ -131,7 +99,7 @@ async fn kill_mid_load(name: &str, db_arg: &str) {
     assert!(after_kill.len() <= outcome.acked.len() + outcome.unacked.len());
 
     // Restarted, the service takes the unacknowledged answers again: each stored once.
-    let (child, base) = serve(&dir, db_arg);
+    let (child, base) = common::serve(&dir, db_arg, &[]);
     let mut duplicates = 0;
     for (k, answer) in &outcome.unacked {
         let r = http

@@ -1,8 +1,9 @@
 //! Helpers of the tests that run the real `ddt-train` binary.
 #![allow(dead_code)] // each test file uses part of them
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 
 /// Runs `ddt-train args` in `cwd`.
 pub fn run(args: &[&str], cwd: &Path) -> Output {
@@ -48,4 +49,40 @@ pub fn cartpole_data(cwd: &Path, file: &str) {
         ],
         cwd,
     );
+}
+
+/// A `ddt-train serve` process, killed when dropped (also when a check fails and the test
+/// unwinds).
+pub struct ServiceProcess(pub Child);
+
+impl Drop for ServiceProcess {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `ddt-train serve` on `db` (no explorer files, the admin token in `dir/admin-token`)
+/// with `extra` flags; returns the process and its base URL.
+pub fn serve(dir: &Path, db: &str, extra: &[&str]) -> (ServiceProcess, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ddt-train"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--db", db, "--www"])
+        .arg(dir.join("no-www"))
+        .arg("--admin-token-file")
+        .arg(dir.join("admin-token"))
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("starting ddt-train serve: {e}"));
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().expect("piped stdout"))
+        .read_line(&mut line)
+        .unwrap_or_else(|e| panic!("reading the service's first line: {e}"));
+    let base = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .to_string();
+    (ServiceProcess(child), base)
 }
