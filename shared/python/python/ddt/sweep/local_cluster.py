@@ -72,16 +72,20 @@ class LocalCluster:
 
     def alive(self):
         """The nodes alive now, as ``ray.nodes()`` says (through a short-lived driver)."""
-        code = ("import json, ray; ray.init(address=%r, logging_level='ERROR'); "
-                "print(json.dumps([{'id': n['NodeID'], 'ip': n['NodeManagerAddress'], 'port': n['NodeManagerPort'], "
+        code = ("import json, ray; ray.init(address=%r, logging_level='ERROR', log_to_driver=False); "
+                "print('NODES ' + json.dumps([{'id': n['NodeID'], 'ip': n['NodeManagerAddress'], 'port': n['NodeManagerPort'], "
                 "'head': n.get('Labels', {}).get('ray.io/node-type') == 'head' or n['Resources'].get('node:__internal_head__', 0) > 0, "
-                "'cpus': n['Resources'].get('CPU', 0), 'socket': n['RayletSocketName']} for n in ray.nodes() if n['Alive']]))" % self.address)
+                "'cpus': n['Resources'].get('CPU', 0), 'socket': n['RayletSocketName']} for n in ray.nodes() if n['Alive']]), flush=True)" % self.address)
         r = subprocess.run([sys.executable, "-c", code], env=self.env, capture_output=True, text=True, timeout=120)
         if r.returncode != 0:
             raise RuntimeError(f"ray.nodes() failed: {r.stderr}")
         import json
 
-        return json.loads(r.stdout.strip().splitlines()[-1])
+        # Ray may print its own lines (a dead node's notices) around ours.
+        line = next((x for x in r.stdout.splitlines() if x.startswith("NODES ")), None)
+        if line is None:
+            raise RuntimeError(f"ray.nodes() printed no nodes: {r.stdout[-2000:]}")
+        return json.loads(line[len("NODES "):])
 
     def wait_for(self, n, timeout=60):
         t0 = time.time()
