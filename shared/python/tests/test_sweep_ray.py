@@ -113,7 +113,8 @@ def test_a_node_killed_mid_sweep_leaves_every_cell_once_and_as_a_serial_runs(tmp
     killer.join(timeout=5)
     assert killed, "the second node never ran a cell"
     assert computed == 8
-    # The killed cell was attempted on the second node, then again elsewhere.
+    # The killed cell was attempted on the second node, then again elsewhere (the retry finds
+    # the result when the killed node's worker still finished the cell: it lingers a moment).
     attempts = (grid.results / "logs" / f"{killed['key']}.log").read_text().count("# attempt on")
     assert attempts >= 2, attempts
     assert len(cluster.wait_for(1, timeout=90)) == 1  # the GCS marks the node dead after its heartbeats stop

@@ -31,8 +31,18 @@ def compute(cell_dict, results, tools, cpus, via):
     """Computes the cell (unless its result exists); returns what happened, for the progress."""
     cell = Cell.from_dict(cell_dict)
     kind = KINDS[cell.kind]
+    # Beside the scratch directory, which a new attempt empties: every attempt's header stays.
+    log = Path(results) / "logs" / f"{cell.key}.log"
+    where = socket.gethostname()
+    if via == "ray":
+        import ray
+
+        where += f", Ray node {ray.get_runtime_context().get_node_id()}"
     status, _ = store.read_result(results, cell)
     if status == "ok":
+        if log.exists():  # a retry after its first attempt wrote the result (a node killed late)
+            with open(log, "ab") as out:
+                out.write(f"\n# attempt on {where}, via {via}: the result was there already\n".encode())
         return {"key": cell.key, "status": "done before", "seconds": 0.0}
     work = Path(results) / "work" / cell.key
     if not kind.resume(cell, work):
@@ -40,14 +50,7 @@ def compute(cell_dict, results, tools, cpus, via):
     work.mkdir(parents=True, exist_ok=True)
     argv = kind.argv(cell, work, tools, cpus)
     env = dict(os.environ, DDT_THREADS=str(cpus))
-    # Beside the scratch directory, which a new attempt empties: every attempt's header stays.
-    log = Path(results) / "logs" / f"{cell.key}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
-    where = socket.gethostname()
-    if via == "ray":
-        import ray
-
-        where += f", Ray node {ray.get_runtime_context().get_node_id()}"
     t0 = time.time()
     with open(log, "ab") as out:
         out.write(f"\n$ {' '.join(argv)}   # attempt on {where}, via {via}\n".encode())
